@@ -1,0 +1,16 @@
+# shardmesh_test(NAME SOURCES... [LIBS ...] [LABELS ...])
+# One GoogleTest program, registered with CTest test by test.
+include(GoogleTest)
+function(shardmesh_test name)
+  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main GTest::gmock shardmesh_warnings)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 600)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+    PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}"
+               ENVIRONMENT "SHARDMESH_ASSETS=${SHARDMESH_ASSETS_DIR};SHARDMESH_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()

@@ -1,0 +1,81 @@
+// shardmesh: the in-process API. One Extractor per session: it keeps the rest mesh, the
+// broken-edge bits, the rest-space surface and the per-particle rotation history, and turns
+// each frame (positions + newly broken bonds) into that frame's Surface.
+//
+//   auto ex = Extractor::Create(mesh, options);           // StatusOr<std::unique_ptr<...>>
+//   ex->Feed(frame_positions /* N x 3 float */, broken_bond_ids);
+//   const Surface& s = ex->surface();
+//
+// The topology step re-derives only the tets whose pattern changed; the transform step runs
+// every frame over the particles and the vertices that exist. A Feed that fails (wrong counts,
+// NaN positions, unknown bond ids) leaves the session exactly as it was.
+#pragma once
+
+#include "core/cases/CaseTable.h"
+#include "core/common/Status.h"
+#include "core/extract/Surface.h"
+#include "core/mesh/RestMesh.h"
+
+#include <memory>
+#include <vector>
+
+namespace shardmesh {
+
+enum class TransformMethod : uint8_t {
+  PerParticle = 0,     ///< the paper: Procrustes about each particle over its intact bonds
+  PerComponent = 1,    ///< the paper's baseline: one Kabsch fit per component of intact bonds
+  TranslationOnly = 2, ///< R = I: a lower bound
+};
+const char* TransformMethodName(TransformMethod m);
+StatusOr<TransformMethod> ParseTransformMethod(const std::string& s);  ///< particle|component|translation
+
+/// Backend request: Auto picks CUDA when built with it and a GPU is present.
+enum class BackendChoice : uint8_t { Auto = 0, Cpu = 1, Cuda = 2 };
+
+struct ExtractOptions {
+  TransformMethod method = TransformMethod::PerParticle;
+  F3Set f3 = F3Set::Six;
+  /// Per-edge cut-point parameter t_e in (0, 1), measured from the edge's lower particle id;
+  /// empty means 1/2 for every edge.
+  std::vector<float> cut_t;
+  BackendChoice backend = BackendChoice::Auto;
+};
+
+/// Per-stage timings of the last Feed, milliseconds.
+struct FeedStats {
+  double upload_ms = 0, topology_ms = 0, rotations_ms = 0, positions_ms = 0, download_ms = 0;
+  int64_t tets_rederived = 0;
+  bool topology_changed = false;
+};
+
+class Extractor {
+ public:
+  virtual ~Extractor() = default;
+
+  static StatusOr<std::unique_ptr<Extractor>> Create(std::shared_ptr<const RestMesh> mesh,
+                                                     ExtractOptions options);
+
+  /// Feeds one frame: `positions` N x 3 float32 (all particles), `broken_bonds` the ids of the
+  /// bonds newly broken in this frame (already broken ones are accepted and ignored). The
+  /// first frame may break bonds too. On error nothing changes.
+  virtual Status Feed(const float* positions, size_t num_floats,
+                      const std::vector<int32_t>& broken_bonds) = 0;
+
+  virtual const Surface& surface() const = 0;
+  virtual const FeedStats& last_stats() const = 0;
+  virtual Device device() const = 0;
+  virtual const RestMesh& mesh() const = 0;
+  virtual const ExtractOptions& options() const = 0;
+
+  /// Session state, for persistence and resume: broken-edge... bits per bond (1 = broken),
+  /// per-particle rotations (row-major 3x3, N x 9) and the number of frames fed.
+  struct State {
+    std::vector<uint8_t> bond_broken;
+    std::vector<float> rotations;
+    int64_t frames = 0;
+  };
+  virtual State SaveState() const = 0;
+  virtual Status RestoreState(const State& s) = 0;
+};
+
+}  // namespace shardmesh

@@ -1,0 +1,5 @@
+file(GLOB SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(SRC)
+  add_library(shardmesh_sim STATIC ${SRC})
+  target_link_libraries(shardmesh_sim PUBLIC shardmesh_core PRIVATE OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json shardmesh_warnings)
+endif()
