@@ -1,0 +1,144 @@
+// tinygltf's implementation lives in this one translation unit (see GltfTinygltf.h).
+#define TINYGLTF_IMPLEMENTATION
+#include "core/io/GltfTinygltf.h"
+
+#include "core/io/GltfWriter.h"
+
+#include <algorithm>
+#include <cstring>
+#include <limits>
+#include <sstream>
+
+namespace shardmesh {
+namespace {
+
+constexpr int kArrayBuffer = 34962;         // bufferView.target for vertex attributes
+constexpr int kElementArrayBuffer = 34963;  // bufferView.target for indices
+
+// Appends `bytes` to buffer 0 as a new bufferView; returns its index.
+int AddView(tinygltf::Model& m, const void* bytes, size_t n, int target) {
+  tinygltf::Buffer& buf = m.buffers[0];
+  tinygltf::BufferView view;
+  view.buffer = 0;
+  view.byteOffset = buf.data.size();  // every array holds 4-byte values: stays aligned
+  view.byteLength = n;
+  view.target = target;
+  buf.data.resize(buf.data.size() + n);
+  std::memcpy(buf.data.data() + view.byteOffset, bytes, n);
+  m.bufferViews.push_back(view);
+  return int(m.bufferViews.size()) - 1;
+}
+
+int AddAccessor(tinygltf::Model& m, int view, int component, int type, size_t count) {
+  tinygltf::Accessor a;
+  a.bufferView = view;
+  a.byteOffset = 0;
+  a.componentType = component;
+  a.type = type;
+  a.count = count;
+  m.accessors.push_back(a);
+  return int(m.accessors.size()) - 1;
+}
+
+// An integer as a JSON value: tinygltf integers are int32, larger ones go as reals.
+template <class T>
+tinygltf::Value Integer(T v) {
+  if (v >= T(0) ? uint64_t(v) <= uint64_t(std::numeric_limits<int32_t>::max())
+                : int64_t(v) >= int64_t(std::numeric_limits<int32_t>::min()))
+    return tinygltf::Value(int(v));
+  return tinygltf::Value(double(v));
+}
+
+tinygltf::Material MakeMaterial(const char* name, double r, double g, double b) {
+  tinygltf::Material mat;
+  mat.name = name;
+  mat.pbrMetallicRoughness.baseColorFactor = {r, g, b, 1.0};
+  mat.pbrMetallicRoughness.metallicFactor = 0.0;
+  mat.pbrMetallicRoughness.roughnessFactor = 0.8;
+  return mat;
+}
+
+}  // namespace
+
+StatusOr<std::string> EncodeGlb(const Surface& s, SurfaceSelect select) {
+  const size_t V = s.num_vertices(), T = s.num_triangles();
+  for (size_t v = 0; v < V; ++v)
+    if (s.owner[v] > kGltfMaxExactOwner)
+      return InvalidArgument("glb frame {}: vertex {}: owner {} exceeds {}, the largest id a float _OWNER holds exactly",
+                             s.frame, v, s.owner[v], kGltfMaxExactOwner);
+
+  // Selected triangles per group (0 boundary, 1 interior), Surface order kept.
+  const bool want[2] = {select != SurfaceSelect::InteriorOnly, select != SurfaceSelect::BoundaryOnly};
+  std::vector<uint32_t> group[2];
+  for (size_t t = 0; t < T; ++t) {
+    const int g = s.interior[t] ? 1 : 0;
+    if (want[g]) group[g].insert(group[g].end(), s.indices.begin() + 3 * t, s.indices.begin() + 3 * t + 3);
+  }
+
+  tinygltf::Model m;
+  m.asset.version = "2.0";
+  m.asset.generator = "shardmesh";
+  const char* names[2] = {"boundary", "interior"};
+  m.materials.push_back(MakeMaterial(names[0], 0.8, 0.8, 0.8));
+  m.materials.push_back(MakeMaterial(names[1], 0.85, 0.35, 0.25));
+
+  tinygltf::Scene scene;
+  scene.name = "surface";
+  tinygltf::Value::Object extras;
+  extras["frame"] = Integer(s.frame);
+  extras["topology_version"] = Integer(s.topology_version);
+  scene.extras = tinygltf::Value(std::move(extras));
+  for (int g = 0; g < 2; ++g) {
+    tinygltf::Node node;
+    node.name = names[g];
+    m.nodes.push_back(node);
+    scene.nodes.push_back(g);
+  }
+
+  if (!group[0].empty() || !group[1].empty()) {
+    m.buffers.emplace_back();
+    m.buffers[0].data.reserve(V * 40 + 4 * (group[0].size() + group[1].size()));
+    const int pos = AddAccessor(m, AddView(m, s.positions.data(), 12 * V, kArrayBuffer),
+                                TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, V);
+    tinygltf::Accessor& pa = m.accessors[pos];
+    pa.minValues = {s.positions[0], s.positions[1], s.positions[2]};
+    pa.maxValues = pa.minValues;
+    for (size_t v = 1; v < V; ++v)
+      for (int c = 0; c < 3; ++c) {
+        pa.minValues[c] = std::min(pa.minValues[c], double(s.positions[3 * v + c]));
+        pa.maxValues[c] = std::max(pa.maxValues[c], double(s.positions[3 * v + c]));
+      }
+    const int nrm = AddAccessor(m, AddView(m, s.normals.data(), 12 * V, kArrayBuffer),
+                                TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, V);
+    const std::vector<float> owner(s.owner.begin(), s.owner.end());
+    const int own = AddAccessor(m, AddView(m, owner.data(), 4 * V, kArrayBuffer),
+                                TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, V);
+    const int rst = AddAccessor(m, AddView(m, s.rest.data(), 12 * V, kArrayBuffer),
+                                TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, V);
+    for (int g = 0; g < 2; ++g) {
+      if (group[g].empty()) continue;
+      tinygltf::Primitive prim;
+      prim.mode = TINYGLTF_MODE_TRIANGLES;
+      prim.material = g;
+      prim.attributes = {{"POSITION", pos}, {"NORMAL", nrm}, {"_OWNER", own}, {"_REST", rst}};
+      prim.indices = AddAccessor(m, AddView(m, group[g].data(), 4 * group[g].size(), kElementArrayBuffer),
+                                 TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, group[g].size());
+      tinygltf::Mesh mesh;
+      mesh.name = names[g];
+      mesh.primitives.push_back(prim);
+      m.meshes.push_back(mesh);
+      m.nodes[g].mesh = int(m.meshes.size()) - 1;
+    }
+    m.buffers[0].data.shrink_to_fit();
+  }
+  m.scenes.push_back(scene);
+  m.defaultScene = 0;
+
+  std::ostringstream os(std::ios::binary);
+  tinygltf::TinyGLTF gltf;
+  if (!gltf.WriteGltfSceneToStream(&m, os, /*prettyPrint=*/false, /*writeBinary=*/true) || !os)
+    return Internal("glb frame {}: tinygltf could not serialise the model", s.frame);
+  return os.str();
+}
+
+}  // namespace shardmesh

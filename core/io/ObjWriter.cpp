@@ -1,0 +1,39 @@
+#include "core/io/ObjWriter.h"
+
+#include <fmt/format.h>
+
+#include <iterator>
+
+namespace shardmesh {
+
+std::string EncodeObj(const Surface& s, SurfaceSelect select) {
+  const size_t V = s.num_vertices(), T = s.num_triangles();
+  size_t counts[2] = {0, 0};  // boundary, interior
+  for (size_t t = 0; t < T; ++t) ++counts[s.interior[t] ? 1 : 0];
+  const bool want[2] = {select != SurfaceSelect::InteriorOnly, select != SurfaceSelect::BoundaryOnly};
+  const size_t selected = (want[0] ? counts[0] : 0) + (want[1] ? counts[1] : 0);
+
+  fmt::memory_buffer b;
+  auto it = std::back_inserter(b);
+  fmt::format_to(it, "# shardmesh surface\n# frame {}\n# topology_version {}\n# vertices {} triangles {}\n",
+                 s.frame, s.topology_version, V, selected);
+  // fmt's "{}" prints a float in the shortest form that parses back to the same float.
+  for (size_t v = 0; v < V; ++v)
+    fmt::format_to(it, "v {} {} {}\n", s.positions[3 * v], s.positions[3 * v + 1], s.positions[3 * v + 2]);
+  for (size_t v = 0; v < V; ++v)
+    fmt::format_to(it, "vn {} {} {}\n", s.normals[3 * v], s.normals[3 * v + 1], s.normals[3 * v + 2]);
+  const char* names[2] = {"boundary", "interior"};
+  for (int g = 0; g < 2; ++g) {
+    if (!want[g] || counts[g] == 0) continue;
+    fmt::format_to(it, "g {}\n", names[g]);
+    for (size_t t = 0; t < T; ++t) {
+      if ((s.interior[t] ? 1 : 0) != g) continue;
+      const uint64_t a = uint64_t(s.indices[3 * t]) + 1, c = uint64_t(s.indices[3 * t + 1]) + 1,
+                     d = uint64_t(s.indices[3 * t + 2]) + 1;
+      fmt::format_to(it, "f {0}//{0} {1}//{1} {2}//{2}\n", a, c, d);
+    }
+  }
+  return fmt::to_string(b);
+}
+
+}  // namespace shardmesh

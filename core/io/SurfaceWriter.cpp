@@ -1,0 +1,162 @@
+#include "core/io/SurfaceWriter.h"
+
+#include "core/io/GltfWriter.h"
+#include "core/io/ObjWriter.h"
+#include "core/io/PlyWriter.h"
+#include "core/io/VtkWriter.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <system_error>
+
+#include <unistd.h>
+
+namespace shardmesh {
+
+StatusOr<SurfaceFormat> ParseSurfaceFormat(const std::string& s) {
+  const std::string n = (!s.empty() && s[0] == '.') ? s.substr(1) : s;
+  if (n == "ply") return SurfaceFormat::Ply;
+  if (n == "obj") return SurfaceFormat::Obj;
+  if (n == "glb") return SurfaceFormat::Glb;
+  if (n == "vtp") return SurfaceFormat::Vtp;
+  return InvalidArgument("surface format '{}': expected ply, obj, glb or vtp", s);
+}
+
+const char* SurfaceFormatName(SurfaceFormat f) {
+  switch (f) {
+    case SurfaceFormat::Ply: return "ply";
+    case SurfaceFormat::Obj: return "obj";
+    case SurfaceFormat::Glb: return "glb";
+    case SurfaceFormat::Vtp: return "vtp";
+  }
+  return "unknown";
+}
+
+Status ValidateSurface(const Surface& s) {
+  const size_t V = s.owner.size(), T = s.interior.size();
+  if (V >= size_t(std::numeric_limits<int32_t>::max()))
+    return InvalidArgument("surface frame {}: {} vertices, at most {} can be written", s.frame, V,
+                           std::numeric_limits<int32_t>::max() - 1);
+  struct Arr { const char* name; size_t have, rows; const char* what; };
+  const Arr arrays[] = {{"positions", s.positions.size(), V, "vertices"},
+                        {"normals", s.normals.size(), V, "vertices"},
+                        {"rest", s.rest.size(), V, "vertices"},
+                        {"indices", s.indices.size(), T, "triangles"}};
+  for (const Arr& a : arrays)
+    if (a.have != 3 * a.rows)
+      return InvalidArgument("surface frame {}: {} has {} values, expected {} ({} {} x 3)", s.frame,
+                             a.name, a.have, 3 * a.rows, a.rows, a.what);
+  for (size_t v = 0; v < V; ++v) {
+    if (s.owner[v] < 0)
+      return InvalidArgument("surface frame {}: vertex {}: owner {} is negative", s.frame, v, s.owner[v]);
+    for (int c = 0; c < 3; ++c)
+      if (!std::isfinite(s.positions[3 * v + c]) || !std::isfinite(s.normals[3 * v + c]) ||
+          !std::isfinite(s.rest[3 * v + c]))
+        return InvalidArgument("surface frame {}: vertex {}: non-finite position, normal or rest", s.frame, v);
+  }
+  for (size_t t = 0; t < T; ++t) {
+    if (s.interior[t] > 1)
+      return InvalidArgument("surface frame {}: triangle {}: interior flag {} is not 0 or 1", s.frame, t,
+                             int(s.interior[t]));
+    for (int k = 0; k < 3; ++k)
+      if (s.indices[3 * t + k] >= V)
+        return InvalidArgument("surface frame {}: triangle {}: vertex {} out of range [0, {})", s.frame, t,
+                               s.indices[3 * t + k], V);
+  }
+  return Status();
+}
+
+StatusOr<std::string> EncodeSurface(const Surface& s, SurfaceFormat format, SurfaceSelect select) {
+  SHARDMESH_RETURN_IF_ERROR(ValidateSurface(s));
+  switch (format) {
+    case SurfaceFormat::Ply: return EncodePly(s, select);
+    case SurfaceFormat::Obj: return EncodeObj(s, select);
+    case SurfaceFormat::Glb: return EncodeGlb(s, select);
+    case SurfaceFormat::Vtp: return EncodeVtp(s, select);
+  }
+  return InvalidArgument("surface format {}: unknown", int(format));
+}
+
+Status WriteFileAtomically(const std::string& path, const std::string& bytes) {
+  const std::string tmp = path + ".tmp";
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) return Unavailable("cannot create '{}': {}", tmp, std::strerror(errno));
+  const size_t wrote = bytes.empty() ? 0 : std::fwrite(bytes.data(), 1, bytes.size(), f);
+  const int write_errno = errno;
+  const bool closed = std::fclose(f) == 0;
+  if (wrote != bytes.size() || !closed) {
+    std::remove(tmp.c_str());
+    return Unavailable("cannot write {} bytes to '{}': {}", bytes.size(), tmp,
+                       std::strerror(wrote != bytes.size() ? write_errno : errno));
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int e = errno;
+    std::remove(tmp.c_str());
+    return Unavailable("cannot rename '{}' to '{}': {}", tmp, path, std::strerror(e));
+  }
+  return Status();
+}
+
+Status WriteSurface(const Surface& s, SurfaceFormat format, const std::string& path, SurfaceSelect select) {
+  SHARDMESH_ASSIGN_OR_RETURN(std::string bytes, EncodeSurface(s, format, select));
+  return WriteFileAtomically(path, bytes);
+}
+
+// --- FrameSequenceWriter -------------------------------------------------------------------
+
+FrameSequenceWriter::FrameSequenceWriter(std::string folder, SurfaceFormat format, SurfaceSelect select,
+                                         FrameSequenceOptions options)
+    : folder_(std::move(folder)), format_(format), select_(select), options_(std::move(options)) {}
+
+StatusOr<std::unique_ptr<FrameSequenceWriter>> FrameSequenceWriter::Create(const std::string& folder,
+                                                                           SurfaceFormat format,
+                                                                           SurfaceSelect select,
+                                                                           FrameSequenceOptions options) {
+  if (folder.empty()) return InvalidArgument("frame sequence: empty folder name");
+  if (options.digits < 1 || options.digits > 19)
+    return InvalidArgument("frame sequence '{}': digits {} not in [1, 19]", folder, options.digits);
+  if (options.prefix.empty() || options.prefix.find('/') != std::string::npos)
+    return InvalidArgument("frame sequence '{}': prefix '{}' must be a non-empty file name", folder,
+                           options.prefix);
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(folder, ec);
+  if (ec) return Unavailable("frame sequence: cannot create folder '{}': {}", folder, ec.message());
+  if (!fs::is_directory(folder, ec))
+    return Unavailable("frame sequence: '{}' is not a directory", folder);
+  if (::access(folder.c_str(), W_OK | X_OK) != 0)
+    return Unavailable("frame sequence: folder '{}' is not writable: {}", folder, std::strerror(errno));
+  return std::unique_ptr<FrameSequenceWriter>(new FrameSequenceWriter(folder, format, select, std::move(options)));
+}
+
+std::string FrameSequenceWriter::FramePath(int64_t frame) const {
+  return folder_ + "/" + fmt::format("{}_{:0{}d}.{}", options_.prefix, frame, options_.digits,
+                                     SurfaceFormatName(format_));
+}
+
+std::string FrameSequenceWriter::SeriesPath() const { return folder_ + "/" + options_.prefix + ".pvd"; }
+
+Status FrameSequenceWriter::Write(const Surface& s) {
+  if (finished_) return FailedPrecondition("frame sequence '{}': Write(frame {}) after Finish", folder_, s.frame);
+  if (s.frame < 0) return InvalidArgument("frame sequence '{}': frame {} is negative", folder_, s.frame);
+  const std::string path = FramePath(s.frame);
+  SHARDMESH_RETURN_IF_ERROR(WriteSurface(s, format_, path, select_));
+  frames_[s.frame] = path.substr(folder_.size() + 1);
+  if (format_ == SurfaceFormat::Vtp) return WriteSeries();
+  return Status();
+}
+
+Status FrameSequenceWriter::Finish() {
+  if (finished_) return Status();
+  finished_ = true;
+  if (format_ == SurfaceFormat::Vtp) return WriteSeries();
+  return Status();
+}
+
+Status FrameSequenceWriter::WriteSeries() const { return WriteFileAtomically(SeriesPath(), EncodePvd(frames_)); }
+
+}  // namespace shardmesh
