@@ -67,11 +67,13 @@ class Extractor {
   virtual const RestMesh& mesh() const = 0;
   virtual const ExtractOptions& options() const = 0;
 
-  /// Session state, for persistence and resume: broken-edge... bits per bond (1 = broken),
-  /// per-particle rotations (row-major 3x3, N x 9) and the number of frames fed.
+  /// Session state, for persistence and resume: a flag per bond (1 = broken), per-particle
+  /// rotations (row-major 3x3, N x 9), the vertex identities in id order (so a restored
+  /// session numbers vertices exactly as before) and the number of frames fed.
   struct State {
     std::vector<uint8_t> bond_broken;
     std::vector<float> rotations;
+    std::vector<int64_t> vertex_keys;
     int64_t frames = 0;
   };
   virtual State SaveState() const = 0;

@@ -14,6 +14,7 @@
 // table's order. Vertex ids are stable while the topology does not change; new cracks append.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 

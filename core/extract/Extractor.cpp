@@ -1,0 +1,195 @@
+#include "core/extract/Extractor.h"
+
+#include "core/extract/Backend.h"
+#include "core/extract/Topology.h"
+#include "core/extract/Transform.h"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+
+namespace shardmesh {
+
+const char* TransformMethodName(TransformMethod m) {
+  switch (m) {
+    case TransformMethod::PerParticle: return "particle";
+    case TransformMethod::PerComponent: return "component";
+    default: return "translation";
+  }
+}
+
+StatusOr<TransformMethod> ParseTransformMethod(const std::string& s) {
+  if (s == "particle" || s == "per-particle") return TransformMethod::PerParticle;
+  if (s == "component" || s == "per-component") return TransformMethod::PerComponent;
+  if (s == "translation" || s == "translation-only") return TransformMethod::TranslationOnly;
+  return InvalidArgument("unknown transform method '{}' (expected particle, component or translation)", s);
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Ms(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+Status ValidatePositions(const float* x, size_t n, int32_t N) {
+  if (n != 3 * size_t(N))
+    return InvalidArgument("positions: expected 3 x {} = {} floats, got {}", N, 3 * size_t(N), n);
+  if (n && !x) return InvalidArgument("positions: null buffer");
+  for (size_t k = 0; k < n; ++k)
+    if (!std::isfinite(x[k]))
+      return InvalidArgument("positions: particle {} has a non-finite coordinate {} = {}", k / 3,
+                             "xyz"[k % 3], x[k]);
+  return absl::OkStatus();
+}
+
+class CpuExtractor final : public Extractor {
+ public:
+  CpuExtractor(std::shared_ptr<const RestMesh> mesh, ExtractOptions opt)
+      : mesh_(std::move(mesh)), opt_(std::move(opt)), topo_(*mesh_, opt_.f3, opt_.cut_t),
+        xf_(*mesh_, opt_.method), bond_broken_(mesh_->num_bonds(), 0) {
+    CopyTopology();
+  }
+
+  Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken) override {
+    const auto t0 = Clock::now();
+    SHARDMESH_RETURN_IF_ERROR(ValidatePositions(x, n, mesh_->num_particles()));
+    const int32_t B = mesh_->num_bonds();
+    for (size_t k = 0; k < broken.size(); ++k)
+      if (broken[k] < 0 || broken[k] >= B)
+        return InvalidArgument("broken bonds: id {} (entry {}) out of range [0, {})", broken[k], k, B);
+    // Validated: from here on nothing fails.
+    stats_ = FeedStats{};
+    std::vector<int32_t> new_edges;
+    bool bonds_changed = false;
+    for (int32_t b : broken) {
+      if (bond_broken_[b]) continue;
+      bond_broken_[b] = 1;
+      bonds_changed = true;
+      if (mesh_->bond_edge[b] >= 0) new_edges.push_back(mesh_->bond_edge[b]);
+    }
+    const auto t1 = Clock::now();
+    stats_.tets_rederived = new_edges.empty() ? 0 : topo_.BreakEdges(new_edges);
+    const auto t2 = Clock::now();
+    if (bonds_changed) xf_.BondsChanged(bond_broken_);
+    xf_.Fit(x, bond_broken_);
+    const auto t3 = Clock::now();
+    if (topo_.version() != surface_.topology_version) {
+      CopyTopology();
+      stats_.topology_changed = true;
+    }
+    const int64_t V = topo_.num_vertices();
+    surface_.positions.resize(3 * size_t(V));
+    surface_.normals.resize(3 * size_t(V));
+    TransformVertices(V, topo_.vertex_owner().data(), topo_.vertex_offset().data(),
+                      topo_.vertex_rest_normal().data(), xf_.rotations().data(), xf_.anchors().data(),
+                      surface_.positions.data(), surface_.normals.data());
+    surface_.frame = frames_++;
+    const auto t4 = Clock::now();
+    stats_.upload_ms = Ms(t0, t1);
+    stats_.topology_ms = Ms(t1, t2);
+    stats_.rotations_ms = Ms(t2, t3);
+    stats_.positions_ms = Ms(t3, t4);
+    return absl::OkStatus();
+  }
+
+  const Surface& surface() const override { return surface_; }
+  const FeedStats& last_stats() const override { return stats_; }
+  Device device() const override { return Device::Cpu; }
+  const RestMesh& mesh() const override { return *mesh_; }
+  const ExtractOptions& options() const override { return opt_; }
+
+  State SaveState() const override {
+    State s;
+    s.bond_broken = bond_broken_;
+    s.frames = frames_;
+    s.vertex_keys = topo_.vertex_key();
+    s.rotations.resize(9 * size_t(mesh_->num_particles()));
+    for (int32_t i = 0; i < mesh_->num_particles(); ++i) {
+      const Mat3f R = QuatToMat(xf_.rotations()[i]);
+      std::copy(R.m, R.m + 9, s.rotations.begin() + 9 * size_t(i));
+    }
+    return s;
+  }
+
+  Status RestoreState(const State& s) override {
+    const int32_t N = mesh_->num_particles(), B = mesh_->num_bonds();
+    if (s.bond_broken.size() != size_t(B))
+      return InvalidArgument("state: {} bond flags for {} bonds", s.bond_broken.size(), B);
+    if (s.rotations.size() != 9 * size_t(N))
+      return InvalidArgument("state: {} rotation floats for {} particles", s.rotations.size(), N);
+    std::vector<Quatf> q(N);
+    for (int32_t i = 0; i < N; ++i) {
+      Mat3d R;
+      for (int k = 0; k < 9; ++k) {
+        R.m[k] = s.rotations[9 * size_t(i) + k];
+        if (!std::isfinite(R.m[k])) return InvalidArgument("state: rotation of particle {} is not finite", i);
+      }
+      if (std::abs(Determinant(R) - 1.0) > 1e-3)
+        return InvalidArgument("state: rotation of particle {} is not a rotation (det {})", i, Determinant(R));
+      q[i] = ExtractRotation(R, Quatf{1, 0, 0, 0});
+    }
+    std::vector<int32_t> edges;
+    for (int32_t b = 0; b < B; ++b)
+      if (s.bond_broken[b] && !bond_broken_[b] && mesh_->bond_edge[b] >= 0) edges.push_back(mesh_->bond_edge[b]);
+    for (int32_t b = 0; b < B; ++b)
+      if (bond_broken_[b] && !s.bond_broken[b])
+        return FailedPrecondition("state: bond {} is broken in this session but intact in the state (breaks never heal)", b);
+    SHARDMESH_RETURN_IF_ERROR(topo_.PreassignVertices(s.vertex_keys));
+    bond_broken_ = s.bond_broken;
+    topo_.BreakEdges(edges);
+    xf_.BondsChanged(bond_broken_);
+    xf_.mutable_rotations() = q;
+    frames_ = s.frames;
+    CopyTopology();
+    return absl::OkStatus();
+  }
+
+ private:
+  void CopyTopology() {
+    surface_.topology_version = topo_.version();
+    surface_.owner = topo_.vertex_owner();
+    surface_.rest = topo_.vertex_rest();
+    surface_.indices = topo_.triangles();
+    surface_.interior = topo_.triangle_interior();
+  }
+
+  std::shared_ptr<const RestMesh> mesh_;
+  ExtractOptions opt_;
+  Topology topo_;
+  Transformer xf_;
+  std::vector<uint8_t> bond_broken_;
+  Surface surface_;
+  FeedStats stats_;
+  int64_t frames_ = 0;
+};
+
+}  // namespace
+
+StatusOr<std::unique_ptr<Extractor>> Extractor::Create(std::shared_ptr<const RestMesh> mesh,
+                                                        ExtractOptions options) {
+  if (!mesh) return InvalidArgument("no rest mesh");
+  if (mesh->num_tets() == 0) return InvalidArgument("rest mesh has no tets");
+  if (mesh->bond_adj_offsets.size() != size_t(mesh->num_particles()) + 1)
+    return InvalidArgument("rest mesh is not finalized (call FinalizeRestMesh)");
+  if (!options.cut_t.empty()) {
+    if (options.cut_t.size() != size_t(mesh->num_edges()))
+      return InvalidArgument("cut_t: {} values for {} edges", options.cut_t.size(), mesh->num_edges());
+    for (size_t e = 0; e < options.cut_t.size(); ++e)
+      if (!(options.cut_t[e] > 0.f && options.cut_t[e] < 1.f))
+        return InvalidArgument("cut_t: edge {} has t = {} (must be in (0, 1))", e, options.cut_t[e]);
+  }
+  if (options.f3 != F3Set::Six && options.f3 != F3Set::Three) return InvalidArgument("f3: unknown set");
+  std::string reason;
+  SHARDMESH_ASSIGN_OR_RETURN(Device d, ChooseDevice(options.backend, &reason));
+  if (d == Device::Cuda) {
+    // The CUDA extractor is created in ExtractorCUDA (when built); until then the CPU serves.
+    spdlog::warn("{}; the CUDA extractor is not available in this build, using cpu", reason);
+  } else {
+    spdlog::debug("{}", reason);
+  }
+  return std::unique_ptr<Extractor>(new CpuExtractor(std::move(mesh), std::move(options)));
+}
+
+}  // namespace shardmesh

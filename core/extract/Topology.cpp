@@ -1,0 +1,322 @@
+#include "core/extract/Topology.h"
+
+#include <algorithm>
+#include <numeric>
+
+namespace shardmesh {
+namespace {
+
+// Builds a CSR from (key, value) pairs with keys in [0, n).
+void BuildCsr(int64_t n, const std::vector<std::pair<int32_t, int32_t>>& kv, std::vector<int32_t>& off,
+              std::vector<int32_t>& val) {
+  off.assign(n + 1, 0);
+  for (auto& p : kv) ++off[p.first + 1];
+  for (int64_t i = 0; i < n; ++i) off[i + 1] += off[i];
+  val.resize(kv.size());
+  std::vector<int32_t> pos(off.begin(), off.end() - 1);
+  for (auto& p : kv) val[pos[p.first]++] = p.second;
+}
+
+// The tet and local face of a boundary face.
+void BoundaryTetOf(const RestMesh& m, int32_t f, int32_t& tet, int& local) {
+  tet = m.face_tets[f][0] >= 0 ? m.face_tets[f][0] : m.face_tets[f][1];
+  local = 0;
+  for (int k = 0; k < 4; ++k)
+    if (m.tet_faces[tet][k] == f) local = k;
+}
+
+}  // namespace
+
+Topology::Topology(const RestMesh& mesh, F3Set set, std::vector<float> cut_t)
+    : mesh_(mesh), set_(set), cut_t_(std::move(cut_t)) {
+  ks_ = {mesh.num_particles(), mesh.num_edges(), mesh.num_faces(), mesh.num_tets()};
+  for (int32_t f = 0; f < mesh.num_faces(); ++f)
+    if (mesh.face_boundary[f]) boundary_faces_.push_back(f);
+  std::vector<int32_t> face_emitter(mesh.num_faces(), -1);
+  for (size_t k = 0; k < boundary_faces_.size(); ++k) face_emitter[boundary_faces_[k]] = int32_t(k);
+
+  std::vector<std::pair<int32_t, int32_t>> et, ef;
+  et.reserve(size_t(mesh.num_tets()) * 6);
+  for (int32_t t = 0; t < mesh.num_tets(); ++t)
+    for (int k = 0; k < 6; ++k) et.push_back({mesh.tet_edges[t][k], t});
+  BuildCsr(mesh.num_edges(), et, edge_tet_off_, edge_tet_);
+  for (size_t k = 0; k < boundary_faces_.size(); ++k) {
+    int32_t tet;
+    int local;
+    BoundaryTetOf(mesh, boundary_faces_[k], tet, local);
+    for (int i = 0; i < 3; ++i) ef.push_back({mesh.tet_edges[tet][FaceEdgeToTetEdge(local, i)], int32_t(k)});
+  }
+  BuildCsr(mesh.num_edges(), ef, edge_bf_off_, edge_bf_);
+
+  edge_broken_.assign(mesh.num_edges(), 0);
+  tet_pattern_.assign(mesh.num_tets(), 0);
+  key_to_vid_.assign(size_t(ks_.size()), -1);
+  emit_off_.assign(boundary_faces_.size() + size_t(mesh.num_tets()) + 1, 0);
+  std::vector<int32_t> all(boundary_faces_.size());
+  std::iota(all.begin(), all.end(), 0);
+  Rederive(all);
+}
+
+int64_t Topology::num_active_tets() const {
+  return std::count_if(tet_pattern_.begin(), tet_pattern_.end(), [](uint8_t p) { return p != 0; });
+}
+
+Vec3d Topology::KeyRestPoint(int64_t key) const {
+  const auto& X = mesh_.X;
+  if (key < ks_.N) return X[key];
+  key -= ks_.N;
+  if (key < 2 * ks_.E) {
+    const auto& e = mesh_.edges[key / 2];
+    const double t = cut_t_.empty() ? 0.5 : double(cut_t_[key / 2]);
+    return X[e[0]] + t * (X[e[1]] - X[e[0]]);
+  }
+  key -= 2 * ks_.E;
+  if (key < 3 * ks_.F) {
+    const auto& f = mesh_.faces[key / 3];
+    return (1.0 / 3.0) * (X[f[0]] + X[f[1]] + X[f[2]]);
+  }
+  key -= 3 * ks_.F;
+  const auto& t = mesh_.tets[key / 4];
+  double b[4];
+  InteriorPointBary(0, b);
+  Vec3d p{0, 0, 0};
+  for (int k = 0; k < 4; ++k) p = p + b[k] * X[t[k]];
+  return p;
+}
+
+int32_t Topology::KeyOwner(int64_t key) const {
+  if (key < ks_.N) return int32_t(key);
+  key -= ks_.N;
+  if (key < 2 * ks_.E) return mesh_.edges[key / 2][key % 2];
+  key -= 2 * ks_.E;
+  if (key < 3 * ks_.F) return mesh_.faces[key / 3][key % 3];
+  key -= 3 * ks_.F;
+  return mesh_.tets[key / 4][key % 4];
+}
+
+void Topology::EmitInto(int32_t emitter, Emitted& out) const {
+  const int32_t nbf = int32_t(boundary_faces_.size());
+  const int32_t* tets = &mesh_.tets[0][0];
+  const int32_t* tet_edges = &mesh_.tet_edges[0][0];
+  const int32_t* tet_faces = &mesh_.tet_faces[0][0];
+  const int32_t* edges = &mesh_.edges[0][0];
+  const int32_t* faces = mesh_.faces.empty() ? nullptr : &mesh_.faces[0][0];
+  out.emitter = emitter;
+  if (emitter < nbf) {
+    const int32_t f = boundary_faces_[emitter];
+    int32_t t;
+    int local;
+    BoundaryTetOf(mesh_, f, t, local);
+    int broken = 0;
+    int64_t gid[3];
+    for (int i = 0; i < 3; ++i) {
+      gid[i] = mesh_.tets[t][kFaceCorners[local][i]];
+      if (edge_broken_[mesh_.tet_edges[t][FaceEdgeToTetEdge(local, i)]]) broken |= 1 << i;
+    }
+    FaceTri ft[kMaxFaceTris];
+    out.count = FaceTriangles(broken, gid, set_, ft);
+    for (int k = 0; k < out.count; ++k) {
+      for (int c = 0; c < 3; ++c) {
+        const FacePoint fp = ft[k].v[c];
+        LocalPoint lp;
+        lp.kind = fp.kind;
+        lp.owner = uint8_t(kFaceCorners[local][fp.owner]);
+        lp.index = fp.kind == PointKind::Vertex     ? uint8_t(kFaceCorners[local][fp.index])
+                   : fp.kind == PointKind::EdgeCut ? uint8_t(FaceEdgeToTetEdge(local, fp.index))
+                                                   : uint8_t(local);
+        out.keys[3 * k + c] = LocalPointKey(ks_, t, lp, tets, tet_edges, tet_faces, edges, faces);
+      }
+      out.interior[k] = 0;
+    }
+  } else {
+    const int32_t t = emitter - nbf;
+    LocalTri lt[kMaxInteriorTris];
+    out.count = InteriorTriangles(tet_pattern_[t], set_, lt);
+    for (int k = 0; k < out.count; ++k) {
+      for (int c = 0; c < 3; ++c)
+        out.keys[3 * k + c] = LocalPointKey(ks_, t, lt[k].v[c], tets, tet_edges, tet_faces, edges, faces);
+      out.interior[k] = 1;
+    }
+  }
+}
+
+int64_t Topology::BreakEdges(const std::vector<int32_t>& edges) {
+  std::vector<int32_t> emitters;
+  const int32_t nbf = int32_t(boundary_faces_.size());
+  for (int32_t e : edges) {
+    if (edge_broken_[e]) continue;
+    edge_broken_[e] = 1;
+    for (int32_t k = edge_tet_off_[e]; k < edge_tet_off_[e + 1]; ++k) emitters.push_back(nbf + edge_tet_[k]);
+    for (int32_t k = edge_bf_off_[e]; k < edge_bf_off_[e + 1]; ++k) emitters.push_back(edge_bf_[k]);
+  }
+  if (emitters.empty()) return 0;
+  std::sort(emitters.begin(), emitters.end());
+  emitters.erase(std::unique(emitters.begin(), emitters.end()), emitters.end());
+  Rederive(emitters);
+  return int64_t(emitters.size());
+}
+
+int64_t Topology::RederiveAll() {
+  std::vector<int32_t> all(boundary_faces_.size() + mesh_.tets.size());
+  std::iota(all.begin(), all.end(), 0);
+  Rederive(all);
+  return int64_t(all.size());
+}
+
+void Topology::Rederive(const std::vector<int32_t>& changed) {
+  const int32_t nbf = int32_t(boundary_faces_.size());
+  const int64_t nem = int64_t(emit_off_.size()) - 1;
+  const int64_t nch = int64_t(changed.size());
+
+  // 1. patterns of changed tets
+#pragma omp parallel for schedule(static)
+  for (int64_t c = 0; c < nch; ++c) {
+    const int32_t em = changed[c];
+    if (em < nbf) continue;
+    const int32_t t = em - nbf;
+    int p = 0;
+    for (int k = 0; k < 6; ++k)
+      if (edge_broken_[mesh_.tet_edges[t][k]]) p |= 1 << k;
+    tet_pattern_[t] = uint8_t(p);
+  }
+
+  // 2. emit the changed emitters' triangles as keys (in chunks, to bound temp memory)
+  std::vector<int64_t> ch_off(nch + 1, 0);
+  {
+    std::vector<int32_t> cnt(nch);
+#pragma omp parallel for schedule(static)
+    for (int64_t c = 0; c < nch; ++c) {
+      const int32_t em = changed[c];
+      if (em < nbf) {
+        int32_t t;
+        int local;
+        BoundaryTetOf(mesh_, boundary_faces_[em], t, local);
+        int broken = 0;
+        for (int i = 0; i < 3; ++i)
+          if (edge_broken_[mesh_.tet_edges[t][FaceEdgeToTetEdge(local, i)]]) broken |= 1 << i;
+        const int64_t gid[3] = {0, 1, 2};
+        cnt[c] = FaceTriangles(broken, gid, set_, nullptr);
+      } else {
+        cnt[c] = InteriorTriangles(tet_pattern_[em - nbf], set_, nullptr);
+      }
+    }
+    for (int64_t c = 0; c < nch; ++c) ch_off[c + 1] = ch_off[c] + cnt[c];
+  }
+  std::vector<int64_t> ch_keys(size_t(3 * ch_off[nch]));
+  std::vector<uint8_t> ch_int(static_cast<size_t>(ch_off[nch]));
+#pragma omp parallel
+  {
+    Emitted buf;
+#pragma omp for schedule(dynamic, 1024)
+    for (int64_t c = 0; c < nch; ++c) {
+      EmitInto(changed[c], buf);
+      std::copy(buf.keys, buf.keys + 3 * buf.count, ch_keys.begin() + 3 * ch_off[c]);
+      std::copy(buf.interior, buf.interior + buf.count, ch_int.begin() + ch_off[c]);
+    }
+  }
+
+  // 3. new vertex identities, appended in ascending key order
+  {
+    std::vector<int64_t> fresh;
+    for (int64_t k : ch_keys)
+      if (key_to_vid_[k] < 0) fresh.push_back(k);
+    std::sort(fresh.begin(), fresh.end());
+    fresh.erase(std::unique(fresh.begin(), fresh.end()), fresh.end());
+    AppendVertices(fresh);
+  }
+
+  // 4. new emitter offsets and triangle arrays: unchanged runs copied, changed ones mapped
+  std::vector<int64_t> new_off(nem + 1, 0);
+  {
+    std::vector<int32_t> cnt(nem);
+#pragma omp parallel for schedule(static)
+    for (int64_t e = 0; e < nem; ++e) cnt[e] = int32_t(emit_off_[e + 1] - emit_off_[e]);
+    for (int64_t c = 0; c < nch; ++c) cnt[changed[c]] = int32_t(ch_off[c + 1] - ch_off[c]);
+    for (int64_t e = 0; e < nem; ++e) new_off[e + 1] = new_off[e] + cnt[e];
+  }
+  std::vector<uint32_t> new_tri(size_t(3 * new_off[nem]));
+  std::vector<uint8_t> new_int(static_cast<size_t>(new_off[nem]));
+  // Copy unchanged runs between consecutive changed emitters.
+  const int64_t nseg = nch + 1;
+#pragma omp parallel for schedule(dynamic, 64)
+  for (int64_t s = 0; s < nseg; ++s) {
+    const int64_t e_begin = s == 0 ? 0 : changed[s - 1] + 1;
+    const int64_t e_end = s < nch ? changed[s] : nem;
+    if (e_end > e_begin) {
+      const int64_t o0 = emit_off_[e_begin], o1 = emit_off_[e_end], n0 = new_off[e_begin];
+      std::copy(tri_.begin() + 3 * o0, tri_.begin() + 3 * o1, new_tri.begin() + 3 * n0);
+      std::copy(tri_interior_.begin() + o0, tri_interior_.begin() + o1, new_int.begin() + n0);
+    }
+    if (s < nch) {
+      const int64_t n0 = new_off[changed[s]];
+      for (int64_t k = ch_off[s]; k < ch_off[s + 1]; ++k) {
+        const int64_t d = n0 + (k - ch_off[s]);
+        for (int c = 0; c < 3; ++c) new_tri[3 * d + c] = uint32_t(key_to_vid_[ch_keys[3 * k + c]]);
+        new_int[d] = ch_int[k];
+      }
+    }
+  }
+  tri_.swap(new_tri);
+  tri_interior_.swap(new_int);
+  emit_off_.swap(new_off);
+  RecomputeRestNormals();
+  ++version_;
+}
+
+Status Topology::PreassignVertices(const std::vector<int64_t>& keys) {
+  if (keys.size() < vkey_.size() || !std::equal(vkey_.begin(), vkey_.end(), keys.begin()))
+    return FailedPrecondition("vertex numbering: the saved ids do not extend this session's");
+  std::vector<int64_t> fresh(keys.begin() + int64_t(vkey_.size()), keys.end());
+  for (int64_t k : fresh)
+    if (k < 0 || k >= ks_.size() || key_to_vid_[k] >= 0)
+      return InvalidArgument("vertex numbering: key {} is out of range or repeated", k);
+  AppendVertices(fresh);
+  return absl::OkStatus();
+}
+
+void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
+  const size_t v0 = vkey_.size();
+  vkey_.resize(v0 + fresh.size());
+  vowner_.resize(v0 + fresh.size());
+  voffset_.resize(3 * (v0 + fresh.size()));
+  vrest_.resize(3 * (v0 + fresh.size()));
+  vnormal_.resize(3 * (v0 + fresh.size()));
+  vrest_d_.resize(v0 + fresh.size());
+#pragma omp parallel for schedule(static)
+  for (int64_t i = 0; i < int64_t(fresh.size()); ++i) {
+    const int64_t k = fresh[i];
+    const size_t v = v0 + size_t(i);
+    key_to_vid_[k] = int32_t(v);
+    vkey_[v] = k;
+    const int32_t o = KeyOwner(k);
+    vowner_[v] = o;
+    const Vec3d p = KeyRestPoint(k);
+    vrest_d_[v] = p;
+    const Vec3d d = p - mesh_.X[o];
+    for (int c = 0; c < 3; ++c) {
+      voffset_[3 * v + c] = float(d[c]);
+      vrest_[3 * v + c] = float(p[c]);
+    }
+  }
+}
+
+void Topology::RecomputeRestNormals() {
+  std::fill(vnormal_.begin(), vnormal_.end(), 0.f);
+  const int64_t nt = num_triangles();
+  std::vector<double> acc(vnormal_.size(), 0.0);
+  for (int64_t t = 0; t < nt; ++t) {
+    const uint32_t a = tri_[3 * t], b = tri_[3 * t + 1], c = tri_[3 * t + 2];
+    const Vec3d pa = vrest_d_[a];
+    const Vec3d n = Cross(vrest_d_[b] - pa, vrest_d_[c] - pa);  // area-weighted
+    for (uint32_t v : {a, b, c})
+      for (int k = 0; k < 3; ++k) acc[3 * v + k] += n[k];
+  }
+#pragma omp parallel for schedule(static)
+  for (int64_t v = 0; v < int64_t(vowner_.size()); ++v) {
+    const Vec3d n{acc[3 * v], acc[3 * v + 1], acc[3 * v + 2]};
+    const double l = Norm(n);
+    for (int k = 0; k < 3; ++k) vnormal_[3 * v + k] = l > 0 ? float(n[k] / l) : 0.f;
+  }
+}
+
+}  // namespace shardmesh

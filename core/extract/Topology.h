@@ -1,0 +1,89 @@
+// shardmesh: the topology step (paper Sect. 3, step 1) on the CPU.
+//
+// From the broken-edge bits, the rest-space surface: the interior (fracture) triangles of
+// every tet with a broken edge and the face triangles of every boundary face, as indexed
+// triangles over vertex identities (TopologyImpl.h). Incremental: Update() re-derives only the
+// tets whose pattern changed and the boundary faces whose broken edges changed; intact
+// interior tets cost nothing. Vertex ids are append-only (new cracks append vertices).
+//
+// Emitter order (the documented triangle order): boundary faces in ascending face id, then
+// tets in ascending tet id; within an emitter, the case table's order.
+#pragma once
+
+#include "core/cases/CaseTable.h"
+#include "core/extract/TopologyImpl.h"
+#include "core/mesh/RestMesh.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace shardmesh {
+
+class Topology {
+ public:
+  /// cut_t: per-edge cut parameter (empty = 1/2).
+  Topology(const RestMesh& mesh, F3Set set, std::vector<float> cut_t);
+
+  /// Marks `edges` broken (ids into mesh.edges; already broken ones ignored) and re-derives
+  /// what changed. Returns the number of emitters (tets + boundary faces) re-derived.
+  int64_t BreakEdges(const std::vector<int32_t>& edges);
+  /// Restores a saved vertex numbering: `keys` (in id order) must extend the current one.
+  /// Call before BreakEdges() when restoring a session, so ids come out as they were.
+  Status PreassignVertices(const std::vector<int64_t>& keys);
+  /// Re-derives every tet and boundary face (the "full" step; same result as incremental).
+  int64_t RederiveAll();
+
+  const RestMesh& mesh() const { return mesh_; }
+  uint64_t version() const { return version_; }
+  const std::vector<uint8_t>& edge_broken() const { return edge_broken_; }
+  const std::vector<uint8_t>& tet_pattern() const { return tet_pattern_; }
+
+  // The rest-space surface. V vertices, T triangles.
+  const std::vector<int64_t>& vertex_key() const { return vkey_; }      ///< V
+  const std::vector<int32_t>& vertex_owner() const { return vowner_; }  ///< V
+  const std::vector<float>& vertex_offset() const { return voffset_; }  ///< V x 3: p_rest - X_owner
+  const std::vector<float>& vertex_rest() const { return vrest_; }      ///< V x 3: p_rest
+  const std::vector<float>& vertex_rest_normal() const { return vnormal_; }  ///< V x 3
+  const std::vector<uint32_t>& triangles() const { return tri_; }      ///< T x 3
+  const std::vector<uint8_t>& triangle_interior() const { return tri_interior_; }  ///< T
+  int64_t num_vertices() const { return int64_t(vowner_.size()); }
+  int64_t num_triangles() const { return int64_t(tri_interior_.size()); }
+  /// Tets whose pattern is non-zero (the active set, with the boundary faces).
+  int64_t num_active_tets() const;
+
+  /// Rest position of a key (double).
+  Vec3d KeyRestPoint(int64_t key) const;
+  int32_t KeyOwner(int64_t key) const;
+
+ private:
+  struct Emitted {
+    int32_t emitter;
+    int32_t count;
+    int64_t keys[3 * kMaxInteriorTris];
+    uint8_t interior[kMaxInteriorTris];
+  };
+  void Rederive(const std::vector<int32_t>& emitters);
+  void AppendVertices(const std::vector<int64_t>& fresh);
+  void EmitInto(int32_t emitter, Emitted& out) const;
+  void RecomputeRestNormals();
+
+  const RestMesh& mesh_;
+  F3Set set_;
+  std::vector<float> cut_t_;
+  KeySpace ks_;
+  std::vector<int32_t> boundary_faces_;                 // ascending
+  std::vector<int32_t> edge_tet_off_, edge_tet_;        // edge -> tets (CSR)
+  std::vector<int32_t> edge_bf_off_, edge_bf_;          // edge -> boundary-face emitters (CSR)
+  std::vector<uint8_t> edge_broken_, tet_pattern_;
+  std::vector<int32_t> key_to_vid_;                     // size ks_.size(), -1 = none
+  std::vector<int64_t> vkey_;
+  std::vector<int32_t> vowner_;
+  std::vector<float> voffset_, vrest_, vnormal_;
+  std::vector<Vec3d> vrest_d_;
+  std::vector<int64_t> emit_off_;                       // emitters + 1
+  std::vector<uint32_t> tri_;
+  std::vector<uint8_t> tri_interior_;
+  uint64_t version_ = 0;
+};
+
+}  // namespace shardmesh

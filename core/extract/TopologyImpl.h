@@ -1,0 +1,52 @@
+// shardmesh: kernel bodies of the topology step (vertex identities), shared by backends.
+//
+// A vertex identity is (rest point, owner). It is encoded as one 64-bit key in a fixed key
+// space, so that identities from different tets and faces compare equal without a hash map:
+//   P(i)            i                                   (particle i, owned by i)
+//   C(e) @ side     N + 2e + side                       (side 0: owner edges[e][0], 1: [1])
+//   F(f) @ k        N + 2E + 3f + k                     (owner faces[f][k])
+//   T(t) @ owner    N + 2E + 3F + 4t + local owner      (tet-interior point, case 6 set 1)
+// Dense vertex ids are assigned to keys append-only, in ascending key order within a frame,
+// so every backend numbers vertices identically.
+#pragma once
+
+#include "core/cases/CaseTable.h"
+#include "core/common/Device.h"
+
+#include <cstdint>
+
+namespace shardmesh {
+
+struct KeySpace {
+  int64_t N, E, F, T;
+  SHARDMESH_HD int64_t size() const { return N + 2 * E + 3 * F + 4 * T; }
+  SHARDMESH_HD int64_t particle(int64_t i) const { return i; }
+  SHARDMESH_HD int64_t edge_cut(int64_t e, int side) const { return N + 2 * e + side; }
+  SHARDMESH_HD int64_t face_cut(int64_t f, int k) const { return N + 2 * E + 3 * f + k; }
+  SHARDMESH_HD int64_t interior(int64_t t, int local_owner) const { return N + 2 * E + 3 * F + 4 * t + local_owner; }
+};
+
+/// Key of a tet-local point of tet t. tets: T x 4, tet_edges: T x 6, tet_faces: T x 4,
+/// edges: E x 2, faces: F x 3 (flattened).
+SHARDMESH_HD int64_t LocalPointKey(const KeySpace& ks, int32_t t, LocalPoint p, const int32_t* tets,
+                                   const int32_t* tet_edges, const int32_t* tet_faces,
+                                   const int32_t* edges, const int32_t* faces) {
+  const int32_t g = tets[4 * t + p.owner];
+  switch (p.kind) {
+    case PointKind::Vertex:
+      return ks.particle(tets[4 * t + p.index]);
+    case PointKind::EdgeCut: {
+      const int32_t e = tet_edges[6 * t + p.index];
+      return ks.edge_cut(e, edges[2 * e + 1] == g ? 1 : 0);
+    }
+    case PointKind::FaceCut: {
+      const int32_t f = tet_faces[4 * t + p.index];
+      const int k = faces[3 * f] == g ? 0 : (faces[3 * f + 1] == g ? 1 : 2);
+      return ks.face_cut(f, k);
+    }
+    default:
+      return ks.interior(t, p.owner);
+  }
+}
+
+}  // namespace shardmesh

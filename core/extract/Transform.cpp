@@ -1,0 +1,108 @@
+#include "core/extract/Transform.h"
+
+#include <numeric>
+
+namespace shardmesh {
+
+std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint8_t>& bond_broken) {
+  std::vector<int32_t> parent(mesh.num_particles());
+  std::iota(parent.begin(), parent.end(), 0);
+  auto find = [&](int32_t a) {
+    while (parent[a] != a) a = parent[a] = parent[parent[a]];
+    return a;
+  };
+  for (int32_t b = 0; b < mesh.num_bonds(); ++b) {
+    if (bond_broken[b]) continue;
+    int32_t r0 = find(mesh.bonds[b][0]), r1 = find(mesh.bonds[b][1]);
+    if (r0 == r1) continue;
+    if (r0 < r1) parent[r1] = r0; else parent[r0] = r1;  // root = smallest id
+  }
+  for (int32_t i = 0; i < mesh.num_particles(); ++i) parent[i] = find(i);
+  return parent;
+}
+
+Transformer::Transformer(const RestMesh& mesh, TransformMethod method)
+    : mesh_(mesh), method_(method), rot_(mesh.num_particles(), Quatf{1, 0, 0, 0}),
+      anchor_(3 * size_t(mesh.num_particles()), 0.f) {
+  BondsChanged(std::vector<uint8_t>(mesh.num_bonds(), 0));
+}
+
+void Transformer::BondsChanged(const std::vector<uint8_t>& bond_broken) {
+  if (method_ == TransformMethod::PerComponent) comp_ = BondComponents(mesh_, bond_broken);
+}
+
+void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken) {
+  const int32_t N = mesh_.num_particles();
+  const double* X = &mesh_.X[0].x;
+  if (method_ == TransformMethod::TranslationOnly) {
+#pragma omp parallel for schedule(static)
+    for (int32_t i = 0; i < N; ++i) rot_[i] = {1, 0, 0, 0};
+    std::copy(x, x + 3 * size_t(N), anchor_.begin());
+    return;
+  }
+  if (method_ == TransformMethod::PerParticle) {
+    const int32_t* off = mesh_.bond_adj_offsets.data();
+    const int32_t* nbr = mesh_.bond_adj.data();
+    const int32_t* bid = mesh_.bond_adj_id.data();
+    const uint8_t* br = bond_broken.data();
+#pragma omp parallel for schedule(dynamic, 2048)
+    for (int32_t i = 0; i < N; ++i) rot_[i] = FitParticleRotation(i, off, nbr, bid, br, X, x, rot_[i]);
+    std::copy(x, x + 3 * size_t(N), anchor_.begin());
+    return;
+  }
+  // Per component: one Kabsch fit about the centroids (serial sums in particle order, so the
+  // result does not depend on the thread count).
+  std::vector<double> cX(3 * size_t(N), 0.0), cx(3 * size_t(N), 0.0), A(9 * size_t(N), 0.0);
+  std::vector<int32_t> cnt(N, 0);
+  for (int32_t i = 0; i < N; ++i) {
+    const int32_t c = comp_[i];
+    ++cnt[c];
+    for (int k = 0; k < 3; ++k) {
+      cX[3 * c + k] += X[3 * i + k];
+      cx[3 * c + k] += x[3 * i + k];
+    }
+  }
+  for (int32_t c = 0; c < N; ++c)
+    if (cnt[c])
+      for (int k = 0; k < 3; ++k) {
+        cX[3 * c + k] /= cnt[c];
+        cx[3 * c + k] /= cnt[c];
+      }
+  for (int32_t i = 0; i < N; ++i) {
+    const int32_t c = comp_[i];
+    double q[3], p[3];
+    for (int k = 0; k < 3; ++k) {
+      q[k] = double(x[3 * i + k]) - cx[3 * c + k];
+      p[k] = X[3 * i + k] - cX[3 * c + k];
+    }
+    for (int r = 0; r < 3; ++r)
+      for (int s = 0; s < 3; ++s) A[9 * size_t(c) + 3 * r + s] += q[r] * p[s];
+  }
+  std::vector<Quatf> crot(N);
+#pragma omp parallel for schedule(dynamic, 256)
+  for (int32_t c = 0; c < N; ++c) {
+    if (!cnt[c]) continue;
+    Mat3d M;
+    for (int k = 0; k < 9; ++k) M.m[k] = A[9 * size_t(c) + k];
+    crot[c] = cnt[c] > 1 ? ExtractRotation(M, rot_[c]) : rot_[c];
+  }
+#pragma omp parallel for schedule(static)
+  for (int32_t i = 0; i < N; ++i) {
+    const int32_t c = comp_[i];
+    rot_[i] = crot[c];
+    const Mat3f Rf = QuatToMat(crot[c]);
+    Mat3d R;
+    for (int k = 0; k < 9; ++k) R.m[k] = Rf.m[k];
+    const Vec3d d{X[3 * i] - cX[3 * c], X[3 * i + 1] - cX[3 * c + 1], X[3 * i + 2] - cX[3 * c + 2]};
+    const Vec3d w = R * d;
+    for (int k = 0; k < 3; ++k) anchor_[3 * size_t(i) + k] = float(w[k] + cx[3 * c + k]);
+  }
+}
+
+void TransformVertices(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal,
+                       const Quatf* rot, const float* anchor, float* pos, float* nrm) {
+#pragma omp parallel for schedule(static)
+  for (int64_t v = 0; v < V; ++v) TransformVertex(int32_t(v), owner, offset, rest_normal, rot, anchor, pos, nrm);
+}
+
+}  // namespace shardmesh

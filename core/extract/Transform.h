@@ -1,0 +1,45 @@
+// shardmesh: the transform step (paper Sect. 3.4) on the CPU: per-particle rigid transforms
+// (rotation + the world position of the particle's rest position, its "anchor"), then every
+// vertex as x = R_owner (p_rest - X_owner) + anchor_owner. Methods: per particle (the paper,
+// with history), per component (the paper's baseline), translation only. Kernel bodies in
+// TransformImpl.h.
+#pragma once
+
+#include "core/extract/Extractor.h"
+#include "core/extract/TransformImpl.h"
+
+#include <vector>
+
+namespace shardmesh {
+
+class Transformer {
+ public:
+  Transformer(const RestMesh& mesh, TransformMethod method);
+
+  /// Bonds changed: recompute components (per-component method only).
+  void BondsChanged(const std::vector<uint8_t>& bond_broken);
+  /// One frame: x (N x 3) world positions.
+  void Fit(const float* x, const std::vector<uint8_t>& bond_broken);
+
+  const std::vector<Quatf>& rotations() const { return rot_; }
+  std::vector<Quatf>& mutable_rotations() { return rot_; }
+  const std::vector<float>& anchors() const { return anchor_; }  ///< N x 3
+  /// Component of each particle (smallest particle id in it); valid for PerComponent.
+  const std::vector<int32_t>& components() const { return comp_; }
+
+ private:
+  const RestMesh& mesh_;
+  TransformMethod method_;
+  std::vector<Quatf> rot_;
+  std::vector<float> anchor_;
+  std::vector<int32_t> comp_;
+};
+
+/// Connected components of the intact bonds: comp[i] = smallest particle id in i's component.
+std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint8_t>& bond_broken);
+
+/// Vertex positions and normals for V vertices (CPU, parallel).
+void TransformVertices(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal,
+                       const Quatf* rot, const float* anchor, float* pos, float* nrm);
+
+}  // namespace shardmesh

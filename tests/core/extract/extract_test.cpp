@@ -1,0 +1,221 @@
+// Topology step and transform step: spec section 5 properties 5 (global closure) and 6 (rigid
+// separation), incremental == full, stable vertex ids, the rigid-fragment and hinged scenes.
+#include "ExtractTestUtil.h"
+#include "core/extract/Topology.h"
+#include "core/extract/Transform.h"
+#include "core/metrics/Closure.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <map>
+#include <set>
+
+namespace shardmesh::testing {
+namespace {
+
+std::shared_ptr<RestMesh> Block(int n, uint32_t seed) {
+  auto m = BlockLattice(n, n, n, 1.0 / n, 0.2, seed);
+  EXPECT_TRUE(m.ok()) << m.status();
+  return std::make_shared<RestMesh>(std::move(m).value());
+}
+
+std::vector<int64_t> KeyTriangles(const Topology& t) {
+  std::vector<int64_t> out;
+  for (uint32_t v : t.triangles()) out.push_back(t.vertex_key()[v]);
+  return out;
+}
+
+std::vector<int32_t> EdgesOfBonds(const RestMesh& m, const std::vector<int32_t>& bonds) {
+  std::vector<int32_t> e;
+  for (int32_t b : bonds)
+    if (m.bond_edge[b] >= 0) e.push_back(m.bond_edge[b]);
+  return e;
+}
+
+class GlobalClosure : public ::testing::TestWithParam<std::tuple<F3Set, double>> {};
+
+TEST_P(GlobalClosure, UnionOfInteriorAndBoundaryIsClosed) {
+  const auto [set, p] = GetParam();
+  for (uint32_t seed : {1u, 2u, 3u}) {
+    auto m = Block(4, seed);
+    Topology topo(*m, set, {});
+    ASSERT_TRUE(CheckClosure(topo.triangles()).closed()) << "intact block";
+    topo.BreakEdges(EdgesOfBonds(*m, RandomBonds(*m, p, seed)));
+    const ClosureReport r = CheckClosure(topo.triangles());
+    EXPECT_TRUE(r.closed()) << "seed " << seed << ": " << r.first_problem << " (" << r.unmatched << " unmatched, "
+                            << r.duplicated << " duplicated of " << r.directed_edges << ")";
+    EXPECT_GT(topo.num_triangles(), 0);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(BothSets, GlobalClosure,
+                         ::testing::Combine(::testing::Values(F3Set::Six, F3Set::Three),
+                                            ::testing::Values(0.02, 0.1, 0.3, 0.6, 1.0)));
+
+TEST(Topology, IncrementalEqualsFullAndIdsAreStable) {
+  auto m = Block(5, 7);
+  for (F3Set set : {F3Set::Six, F3Set::Three}) {
+    Topology inc(*m, set, {});
+    std::vector<int32_t> all;
+    std::vector<int64_t> prev_keys = inc.vertex_key();
+    uint64_t prev_version = inc.version();
+    for (int batch = 0; batch < 6; ++batch) {
+      auto e = EdgesOfBonds(*m, RandomBonds(*m, 0.05, 100 + batch));
+      all.insert(all.end(), e.begin(), e.end());
+      const int64_t n = inc.BreakEdges(e);
+      EXPECT_GT(n, 0);
+      EXPECT_GT(inc.version(), prev_version);
+      prev_version = inc.version();
+      // Old vertex ids keep their identity; new ones are appended.
+      ASSERT_GE(inc.vertex_key().size(), prev_keys.size());
+      EXPECT_TRUE(std::equal(prev_keys.begin(), prev_keys.end(), inc.vertex_key().begin()));
+      prev_keys = inc.vertex_key();
+      // The same breaks at once, and a full re-derivation, give the same triangles.
+      Topology once(*m, set, {});
+      once.BreakEdges(all);
+      EXPECT_EQ(KeyTriangles(inc), KeyTriangles(once)) << "batch " << batch;
+      EXPECT_EQ(inc.triangle_interior(), once.triangle_interior());
+    }
+    const auto before = KeyTriangles(inc);
+    inc.RederiveAll();
+    EXPECT_EQ(KeyTriangles(inc), before);
+    // Breaking an already broken edge changes nothing.
+    const uint64_t v = inc.version();
+    EXPECT_EQ(inc.BreakEdges({all.front()}), 0);
+    EXPECT_EQ(inc.version(), v);
+  }
+}
+
+TEST(Topology, IntactBlockEmitsOnlyBoundary) {
+  auto m = Block(3, 1);
+  Topology topo(*m, F3Set::Six, {});
+  int64_t boundary_faces = 0;
+  for (uint8_t b : m->face_boundary) boundary_faces += b;
+  EXPECT_EQ(topo.num_triangles(), boundary_faces);
+  EXPECT_EQ(topo.num_active_tets(), 0);
+  for (uint8_t f : topo.triangle_interior()) EXPECT_EQ(f, 0);
+}
+
+// Property 6: each component of the intact bonds gets its own random rigid motion; vertices
+// whose owner keeps >= 2 non-collinear intact bonds land where the component's motion takes
+// their rest point.
+TEST(Transform, RigidSeparation) {
+  for (F3Set set : {F3Set::Six, F3Set::Three}) {
+    for (uint32_t seed : {11u, 12u}) {
+      auto m = Block(5, seed);
+      auto broken = RandomBonds(*m, 0.25, seed);
+      std::vector<uint8_t> flags(m->num_bonds(), 0);
+      for (int32_t b : broken) flags[b] = 1;
+      const auto comp = BondComponents(*m, flags);
+      std::mt19937 rng(seed);
+      std::uniform_real_distribution<double> u(-1, 1);
+      std::map<int32_t, Rigid> motion;
+      for (int32_t c : comp)
+        if (!motion.count(c))
+          motion[c] = RigidAbout({u(rng), u(rng), u(rng)}, {u(rng), u(rng), u(rng) + 2}, 3 * u(rng),
+                                 {u(rng), u(rng), u(rng)});
+      std::vector<float> x(3 * m->X.size());
+      for (size_t i = 0; i < m->X.size(); ++i) {
+        const Vec3d w = motion[comp[i]].Apply(m->X[i]);
+        for (int k = 0; k < 3; ++k) x[3 * i + k] = float(w[k]);
+      }
+      // Owners with >= 2 non-collinear intact bonds.
+      std::vector<uint8_t> determined(m->X.size(), 0);
+      for (int32_t i = 0; i < m->num_particles(); ++i) {
+        std::vector<Vec3d> d;
+        for (int32_t k = m->bond_adj_offsets[i]; k < m->bond_adj_offsets[i + 1]; ++k)
+          if (!flags[m->bond_adj_id[k]]) d.push_back(m->X[m->bond_adj[k]] - m->X[i]);
+        for (size_t a = 0; a < d.size() && !determined[i]; ++a)
+          for (size_t b = a + 1; b < d.size(); ++b)
+            if (Norm(Cross(d[a], d[b])) > 1e-3 * Norm(d[a]) * Norm(d[b])) determined[i] = 1;
+      }
+      for (TransformMethod method : {TransformMethod::PerParticle, TransformMethod::PerComponent}) {
+        auto ex = MakeExtractor(m, method, set);
+        const auto rest = RestPositions(*m);
+        ASSERT_TRUE(ex->Feed(rest.data(), rest.size(), {}).ok());
+        ASSERT_TRUE(ex->Feed(x.data(), x.size(), broken).ok());
+        const Surface& s = ex->surface();
+        double max_err = 0;
+        int64_t checked = 0;
+        for (size_t v = 0; v < s.num_vertices(); ++v) {
+          const int32_t o = s.owner[v];
+          if (!determined[o]) continue;
+          const Vec3d p{s.rest[3 * v], s.rest[3 * v + 1], s.rest[3 * v + 2]};
+          max_err = std::max(max_err, Dist(&s.positions[3 * v], motion[comp[o]].Apply(p)));
+          ++checked;
+        }
+        EXPECT_GT(checked, 100);
+        EXPECT_LT(max_err, 2e-5) << TransformMethodName(method) << " seed " << seed;
+      }
+    }
+  }
+}
+
+double MaxPieceError(const SyntheticScene& sc, const Surface& s, int k, const std::vector<uint8_t>& use) {
+  double e = 0;
+  for (size_t v = 0; v < s.num_vertices(); ++v) {
+    const int32_t o = s.owner[v];
+    if (!use[o]) continue;
+    const Vec3d p{s.rest[3 * v], s.rest[3 * v + 1], s.rest[3 * v + 2]};
+    e = std::max(e, Dist(&s.positions[3 * v], sc.motion(k, sc.piece[o]).Apply(p)));
+  }
+  return e;
+}
+
+TEST(Scenes, RigidFragmentsExactForParticleAndComponent) {
+  auto sc = FragmentedBlock(8, 6, 8, 3);
+  ASSERT_TRUE(sc.ok()) << sc.status();
+  std::vector<uint8_t> all(sc->mesh->X.size(), 1);
+  for (TransformMethod method : {TransformMethod::PerParticle, TransformMethod::PerComponent,
+                                 TransformMethod::TranslationOnly}) {
+    auto ex = MakeExtractor(sc->mesh, method);
+    std::vector<float> x;
+    std::vector<int32_t> broken;
+    double worst = 0;
+    for (int k = 0; k < sc->num_frames; ++k) {
+      sc->frame(k, x, broken);
+      ASSERT_TRUE(ex->Feed(x.data(), x.size(), broken).ok());
+      worst = std::max(worst, MaxPieceError(*sc, ex->surface(), k, all));
+      EXPECT_TRUE(CheckClosure(ex->surface().indices).closed());
+    }
+    std::printf("rigid fragments, %s: max vertex error %.3g (block size 1)\n", TransformMethodName(method), worst);
+    if (method == TransformMethod::TranslationOnly)
+      EXPECT_GT(worst, 1e-3);  // translation only cannot follow the rotations
+    else
+      EXPECT_LT(worst, 1e-5);
+  }
+}
+
+TEST(Scenes, HingedPerParticleFollowsPerComponentCannot) {
+  auto sc = HingedScene(4, 10, 0.8);
+  ASSERT_TRUE(sc.ok()) << sc.status();
+  const RestMesh& m = *sc->mesh;
+  // Particles whose bonds all stay inside their own piece (away from the bridge).
+  std::vector<uint8_t> inner(m.X.size(), 0);
+  for (int32_t i = 0; i < m.num_particles(); ++i) {
+    if (sc->piece[i] < 0) continue;
+    bool ok = true;
+    for (int32_t k = m.bond_adj_offsets[i]; k < m.bond_adj_offsets[i + 1]; ++k)
+      ok = ok && sc->piece[m.bond_adj[k]] == sc->piece[i];
+    inner[i] = ok;
+  }
+  double err[2] = {0, 0};
+  int mi = 0;
+  for (TransformMethod method : {TransformMethod::PerParticle, TransformMethod::PerComponent}) {
+    auto ex = MakeExtractor(sc->mesh, method);
+    std::vector<float> x;
+    std::vector<int32_t> broken;
+    for (int k = 0; k < sc->num_frames; ++k) {
+      sc->frame(k, x, broken);
+      ASSERT_TRUE(ex->Feed(x.data(), x.size(), broken).ok());
+      err[mi] = std::max(err[mi], MaxPieceError(*sc, ex->surface(), k, inner));
+    }
+    std::printf("hinged, %s: max vertex error on the pieces %.4g (piece size 1)\n", TransformMethodName(method), err[mi]);
+    ++mi;
+  }
+  EXPECT_LT(err[0], 1e-5);  // per particle follows each piece exactly
+  EXPECT_GT(err[1], 0.05);  // one fit for the whole component cannot
+}
+
+}  // namespace
+}  // namespace shardmesh::testing

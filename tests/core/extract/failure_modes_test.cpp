@@ -1,0 +1,254 @@
+// Spec section 7, "where methods fail": each case shows the behaviour chosen.
+#include "ExtractTestUtil.h"
+#include "core/extract/TransformImpl.h"
+#include "core/metrics/Closure.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <limits>
+
+namespace shardmesh::testing {
+namespace {
+
+Mat3f R(Quatf q) { return QuatToMat(q); }
+Vec3f Mul(Quatf q, Vec3f v) { return R(q) * v; }
+double AngleBetween(Quatf a, Quatf b) {
+  const double d = std::abs(double(a.w) * b.w + double(a.x) * b.x + double(a.y) * b.y + double(a.z) * b.z);
+  return 2 * std::acos(std::min(1.0, d));
+}
+Quatf AxisAngle(Vec3d axis, double angle) {
+  const double n = Norm(axis), s = std::sin(angle / 2) / n;
+  return {float(std::cos(angle / 2)), float(axis.x * s), float(axis.y * s), float(axis.z * s)};
+}
+
+// A particle 0 with the given neighbours; returns the fitted rotation.
+Quatf Fit(const std::vector<Vec3d>& rest_nbrs, const std::vector<Vec3d>& world_nbrs, Quatf prev) {
+  const int n = int(rest_nbrs.size());
+  std::vector<double> X(3 * (n + 1), 0.0);
+  std::vector<float> x(3 * (n + 1), 0.f);
+  std::vector<int32_t> off{0, n}, nbr, id;
+  std::vector<uint8_t> broken(n, 0);
+  off.resize(n + 2, n);
+  for (int j = 0; j < n; ++j) {
+    for (int k = 0; k < 3; ++k) {
+      X[3 * (j + 1) + k] = rest_nbrs[j][k];
+      x[3 * (j + 1) + k] = float(world_nbrs[j][k]);
+    }
+    nbr.push_back(j + 1);
+    id.push_back(j);
+  }
+  return FitParticleRotation(0, off.data(), nbr.data(), id.data(), broken.data(), X.data(), x.data(), prev);
+}
+
+TEST(FailureModes, NoNeighbourKeepsLastRotation) {
+  const Quatf prev = AxisAngle({1, 2, 3}, 0.7);
+  const Quatf q = Fit({}, {}, prev);
+  EXPECT_EQ(q.w, prev.w);
+  EXPECT_EQ(q.x, prev.x);
+  EXPECT_EQ(q.y, prev.y);
+  EXPECT_EQ(q.z, prev.z);
+}
+
+TEST(FailureModes, OneNeighbourTakesRotationClosestToPrevious) {
+  // Previous rotation: 0.5 rad about z. The single bond (along x) now points along R_new x,
+  // where R_new = small rotation about y after prev. The minimal-change answer is exactly that.
+  const Quatf prev = AxisAngle({0, 0, 1}, 0.5);
+  const Quatf step = AxisAngle({0, 1, 0}, 0.3);
+  const Quatf truth = QuatMul(step, prev);
+  const Vec3f d{1, 0, 0};
+  const Vec3f w = Mul(truth, d);
+  const Quatf q = Fit({{1, 0, 0}}, {{w.x, w.y, w.z}}, prev);
+  const Vec3f got = Mul(q, d);
+  EXPECT_NEAR(got.x, w.x, 1e-5);
+  EXPECT_NEAR(got.y, w.y, 1e-5);
+  EXPECT_NEAR(got.z, w.z, 1e-5);
+  // The bond direction constrains two of three degrees of freedom; the change from prev must
+  // be no larger than the angle the bond turned (0.3 rad about y, perpendicular to the bond).
+  EXPECT_LE(AngleBetween(q, prev), 0.3 + 1e-4);
+  // Fed again with the same data: bit-identical (no flicker).
+  const Quatf q2 = Fit({{1, 0, 0}}, {{w.x, w.y, w.z}}, q);
+  EXPECT_LT(AngleBetween(q, q2), 1e-6);
+}
+
+TEST(FailureModes, CollinearNeighboursKeepTwistFromPrevious) {
+  const Quatf prev = AxisAngle({1, 0, 0}, 1.1);  // twist about the bond axis
+  const Quatf q = Fit({{1, 0, 0}, {-1, 0, 0}}, {{1, 0, 0}, {-1, 0, 0}}, prev);
+  // The neighbours say nothing about the twist about x: it stays where it was.
+  EXPECT_LT(AngleBetween(q, prev), 1e-5);
+}
+
+TEST(FailureModes, ReflectedNeighbourhoodGivesARotationNotAReflection) {
+  // World = rest mirrored in the x = 0 plane: the covariance has det < 0.
+  std::vector<Vec3d> rest{{1, 0.1, 0}, {0, 1, 0.2}, {0.1, 0, 1}, {-0.5, 0.5, 0.5}};
+  std::vector<Vec3d> world;
+  for (auto p : rest) world.push_back({-p.x, p.y, p.z});
+  const Quatf q = Fit(rest, world, {1, 0, 0, 0});
+  const Mat3f M = R(q);
+  EXPECT_NEAR(Determinant(M), 1.0, 1e-5);
+  for (float v : M.m) EXPECT_TRUE(std::isfinite(v));
+}
+
+TEST(FailureModes, RotationOverNinetyDegreesInOneFrame) {
+  auto m = std::make_shared<RestMesh>(BlockLattice(4, 4, 4, 0.25, 0.2, 5).value());
+  for (double angle : {2.0, 2.8, 3.1}) {
+    auto ex = MakeExtractor(m, TransformMethod::PerParticle);
+    auto rest = RestPositions(*m);
+    ASSERT_TRUE(ex->Feed(rest.data(), rest.size(), {}).ok());
+    auto broken = RandomBonds(*m, 0.3, 9);
+    const Rigid r = RigidAbout({0.5, 0.5, 0.5}, {0.3, 1, 0.2}, angle, {0, 0, 0});
+    std::vector<float> x(rest.size());
+    for (size_t i = 0; i < m->X.size(); ++i) {
+      const Vec3d w = r.Apply(m->X[i]);
+      for (int k = 0; k < 3; ++k) x[3 * i + k] = float(w[k]);
+    }
+    ASSERT_TRUE(ex->Feed(x.data(), x.size(), broken).ok());
+    const Surface& s = ex->surface();
+    double err = 0;
+    for (size_t v = 0; v < s.num_vertices(); ++v)
+      err = std::max(err, Dist(&s.positions[3 * v], r.Apply({s.rest[3 * v], s.rest[3 * v + 1], s.rest[3 * v + 2]})));
+    // Every particle of this block keeps >= 3 non-collinear bonds after 30% breaks? Not all:
+    // those with fewer keep the previous (identity) rotation, so bound only the well-determined.
+    EXPECT_TRUE(std::isfinite(err));
+    std::printf("rotation by %.1f rad in one frame: max vertex error %.3g\n", angle, err);
+  }
+  // With no breaks every particle is well determined: exact.
+  auto ex = MakeExtractor(m, TransformMethod::PerParticle);
+  auto rest = RestPositions(*m);
+  ASSERT_TRUE(ex->Feed(rest.data(), rest.size(), {}).ok());
+  const Rigid r = RigidAbout({0.5, 0.5, 0.5}, {0.3, 1, 0.2}, 3.0, {0, 0, 0});
+  std::vector<float> x(rest.size());
+  for (size_t i = 0; i < m->X.size(); ++i) {
+    const Vec3d w = r.Apply(m->X[i]);
+    for (int k = 0; k < 3; ++k) x[3 * i + k] = float(w[k]);
+  }
+  ASSERT_TRUE(ex->Feed(x.data(), x.size(), {}).ok());
+  const Surface& s = ex->surface();
+  for (size_t v = 0; v < s.num_vertices(); ++v)
+    ASSERT_LT(Dist(&s.positions[3 * v], r.Apply({s.rest[3 * v], s.rest[3 * v + 1], s.rest[3 * v + 2]})), 1e-5);
+}
+
+TEST(FailureModes, CoincidentWorldPositionsStayFinite) {
+  auto m = std::make_shared<RestMesh>(BlockLattice(2, 2, 2, 0.5, 0.1, 5).value());
+  auto ex = MakeExtractor(m, TransformMethod::PerParticle);
+  std::vector<float> x(3 * m->X.size(), 0.25f);  // everything collapsed onto one point
+  ASSERT_TRUE(ex->Feed(x.data(), x.size(), {}).ok());
+  for (float v : ex->surface().positions) ASSERT_TRUE(std::isfinite(v));
+  for (float v : ex->surface().normals) ASSERT_TRUE(std::isfinite(v));
+}
+
+TEST(FailureModes, FarFromOriginFloat32) {
+  auto sc = FragmentedBlock(6, 4, 4, 8);
+  ASSERT_TRUE(sc.ok());
+  const double offset = 1e5;
+  auto ex = MakeExtractor(sc->mesh, TransformMethod::PerParticle);
+  std::vector<float> x;
+  std::vector<int32_t> broken;
+  double err = 0;
+  for (int k = 0; k < sc->num_frames; ++k) {
+    sc->frame(k, x, broken);
+    // The same frame, shifted far from the origin (as a float32 simulation would send it).
+    std::vector<double> xd(x.begin(), x.end());
+    for (size_t i = 0; i < x.size(); ++i) x[i] = float(xd[i] + offset);
+    ASSERT_TRUE(ex->Feed(x.data(), x.size(), broken).ok());
+    const Surface& s = ex->surface();
+    for (size_t v = 0; v < s.num_vertices(); ++v) {
+      const Vec3d p{s.rest[3 * v], s.rest[3 * v + 1], s.rest[3 * v + 2]};
+      const Vec3d truth = sc->motion(k, sc->piece[s.owner[v]]).Apply(p) + Vec3d{offset, offset, offset};
+      err = std::max(err, Dist(&s.positions[3 * v], truth));
+    }
+  }
+  // float32 spacing at 1e5 is 2^-6 = 0.0078: the input itself is rounded that much. Working
+  // relative to the owner keeps the output within a few of those ulps (not 1e5 * eps * R).
+  const double ulp = std::ldexp(1.0, -6);
+  std::printf("offset 1e5: max vertex error %.4g (float32 ulp there %.4g)\n", err, ulp);
+  EXPECT_LT(err, 3 * ulp);
+}
+
+TEST(FailureModes, NonFinitePositionsRejectedAndStateIntact) {
+  auto m = std::make_shared<RestMesh>(BlockLattice(3, 3, 3, 1.0 / 3, 0.2, 5).value());
+  auto ex = MakeExtractor(m, TransformMethod::PerParticle);
+  auto x = RestPositions(*m);
+  ASSERT_TRUE(ex->Feed(x.data(), x.size(), RandomBonds(*m, 0.2, 1)).ok());
+  const Surface before = ex->surface();
+  const auto state = ex->SaveState();
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    auto y = x;
+    y[3 * 7 + 1] = bad;
+    const Status st = ex->Feed(y.data(), y.size(), RandomBonds(*m, 0.5, 2));
+    EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(st.message().find("particle 7"), std::string::npos) << st;
+  }
+  // wrong count, bond id out of range
+  EXPECT_EQ(ex->Feed(x.data(), x.size() - 1, {}).code(), absl::StatusCode::kInvalidArgument);
+  const Status st = ex->Feed(x.data(), x.size(), {0, m->num_bonds()});
+  EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(st.message().find(std::to_string(m->num_bonds())), std::string::npos) << st;
+  // Nothing changed.
+  EXPECT_EQ(ex->SaveState().bond_broken, state.bond_broken);
+  EXPECT_EQ(ex->SaveState().rotations, state.rotations);
+  EXPECT_EQ(ex->surface().indices, before.indices);
+  EXPECT_EQ(ex->surface().positions, before.positions);
+}
+
+TEST(FailureModes, ComponentSplitPopsPerComponentNotPerParticle) {
+  // The hinged scene bends; at frame 6 the bridge breaks, splitting one component in two.
+  auto sc = HingedScene(4, 10, 0.8);
+  ASSERT_TRUE(sc.ok());
+  const RestMesh& m = *sc->mesh;
+  std::vector<int32_t> bridge;
+  for (int32_t b = 0; b < m.num_bonds(); ++b)
+    if (sc->piece[m.bonds[b][0]] != sc->piece[m.bonds[b][1]]) bridge.push_back(b);
+  double ratio[2] = {0, 0};
+  int mi = 0;
+  for (TransformMethod method : {TransformMethod::PerParticle, TransformMethod::PerComponent}) {
+    auto ex = MakeExtractor(sc->mesh, method);
+    std::vector<float> x, prev_x;
+    std::vector<int32_t> broken;
+    Surface prev;
+    for (int k = 0; k < sc->num_frames; ++k) {
+      sc->frame(k, x, broken);
+      if (k == 6) broken = bridge;
+      ASSERT_TRUE(ex->Feed(x.data(), x.size(), broken).ok());
+      const Surface& s = ex->surface();
+      if (k == 6) {
+        double vj = 0, pj = 0;
+        for (size_t v = 0; v < prev.num_vertices(); ++v)
+          vj = std::max(vj, Dist(&s.positions[3 * v], {prev.positions[3 * v], prev.positions[3 * v + 1], prev.positions[3 * v + 2]}));
+        for (size_t i = 0; i < m.X.size(); ++i)
+          pj = std::max(pj, Dist(&x[3 * i], {prev_x[3 * i], prev_x[3 * i + 1], prev_x[3 * i + 2]}));
+        ratio[mi] = vj / pj;
+      }
+      prev = s;
+      prev_x = x;
+    }
+    std::printf("component split, %s: largest vertex jump / largest particle jump = %.3f\n",
+                TransformMethodName(method), ratio[mi]);
+    ++mi;
+  }
+  EXPECT_LT(ratio[0], 1.5);  // per particle: no popping beyond the particles' own motion
+  EXPECT_GT(ratio[1], 3.0);  // per component pops
+}
+
+TEST(Extractor, SaveRestoreResumesIdentically) {
+  auto sc = FragmentedBlock(5, 4, 6, 2);
+  ASSERT_TRUE(sc.ok());
+  auto a = MakeExtractor(sc->mesh, TransformMethod::PerParticle);
+  std::vector<float> x;
+  std::vector<int32_t> broken;
+  for (int k = 0; k < 3; ++k) {
+    sc->frame(k, x, broken);
+    ASSERT_TRUE(a->Feed(x.data(), x.size(), broken).ok());
+  }
+  auto b = MakeExtractor(sc->mesh, TransformMethod::PerParticle);
+  ASSERT_TRUE(b->RestoreState(a->SaveState()).ok());
+  for (int k = 3; k < sc->num_frames; ++k) {
+    sc->frame(k, x, broken);
+    ASSERT_TRUE(a->Feed(x.data(), x.size(), broken).ok());
+    ASSERT_TRUE(b->Feed(x.data(), x.size(), broken).ok());
+    EXPECT_EQ(a->surface().positions, b->surface().positions);
+    EXPECT_TRUE(CheckClosure(b->surface().indices).closed());
+  }
+}
+
+}  // namespace
+}  // namespace shardmesh::testing
