@@ -7,7 +7,8 @@
 #include <algorithm>
 #include <cstring>
 #include <limits>
-#include <sstream>
+#include <ostream>
+#include <streambuf>
 
 namespace shardmesh {
 namespace {
@@ -23,8 +24,8 @@ int AddView(tinygltf::Model& m, const void* bytes, size_t n, int target) {
   view.byteOffset = buf.data.size();  // every array holds 4-byte values: stays aligned
   view.byteLength = n;
   view.target = target;
-  buf.data.resize(buf.data.size() + n);
-  std::memcpy(buf.data.data() + view.byteOffset, bytes, n);
+  const auto* p = static_cast<const unsigned char*>(bytes);
+  buf.data.insert(buf.data.end(), p, p + n);
   m.bufferViews.push_back(view);
   return int(m.bufferViews.size()) - 1;
 }
@@ -58,6 +59,26 @@ tinygltf::Material MakeMaterial(const char* name, double r, double g, double b) 
   return mat;
 }
 
+// An output stream buffer appending to a std::string reserved up front: tinygltf writes the
+// GLB through it without the growth copies of std::ostringstream and the copy of str().
+class StringSink : public std::streambuf {
+ public:
+  explicit StringSink(std::string* out) : out_(out) {}
+
+ protected:
+  std::streamsize xsputn(const char* s, std::streamsize n) override {
+    out_->append(s, size_t(n));
+    return n;
+  }
+  int_type overflow(int_type c) override {
+    if (!traits_type::eq_int_type(c, traits_type::eof())) out_->push_back(traits_type::to_char_type(c));
+    return traits_type::not_eof(c);
+  }
+
+ private:
+  std::string* out_;
+};
+
 }  // namespace
 
 StatusOr<std::string> EncodeGlb(const Surface& s, SurfaceSelect select) {
@@ -79,8 +100,7 @@ StatusOr<std::string> EncodeGlb(const Surface& s, SurfaceSelect select) {
   m.asset.version = "2.0";
   m.asset.generator = "shardmesh";
   const char* names[2] = {"boundary", "interior"};
-  m.materials.push_back(MakeMaterial(names[0], 0.8, 0.8, 0.8));
-  m.materials.push_back(MakeMaterial(names[1], 0.85, 0.35, 0.25));
+  const double colors[2][3] = {{0.8, 0.8, 0.8}, {0.85, 0.35, 0.25}};  // grey stone, reddish fracture
 
   tinygltf::Scene scene;
   scene.name = "surface";
@@ -119,7 +139,8 @@ StatusOr<std::string> EncodeGlb(const Surface& s, SurfaceSelect select) {
       if (group[g].empty()) continue;
       tinygltf::Primitive prim;
       prim.mode = TINYGLTF_MODE_TRIANGLES;
-      prim.material = g;
+      m.materials.push_back(MakeMaterial(names[g], colors[g][0], colors[g][1], colors[g][2]));
+      prim.material = int(m.materials.size()) - 1;
       prim.attributes = {{"POSITION", pos}, {"NORMAL", nrm}, {"_OWNER", own}, {"_REST", rst}};
       prim.indices = AddAccessor(m, AddView(m, group[g].data(), 4 * group[g].size(), kElementArrayBuffer),
                                  TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, group[g].size());
@@ -129,16 +150,18 @@ StatusOr<std::string> EncodeGlb(const Surface& s, SurfaceSelect select) {
       m.meshes.push_back(mesh);
       m.nodes[g].mesh = int(m.meshes.size()) - 1;
     }
-    m.buffers[0].data.shrink_to_fit();
   }
   m.scenes.push_back(scene);
   m.defaultScene = 0;
 
-  std::ostringstream os(std::ios::binary);
+  std::string out;
+  out.reserve((m.buffers.empty() ? 0 : m.buffers[0].data.size()) + 4096);
+  StringSink sink(&out);
+  std::ostream os(&sink);
   tinygltf::TinyGLTF gltf;
   if (!gltf.WriteGltfSceneToStream(&m, os, /*prettyPrint=*/false, /*writeBinary=*/true) || !os)
     return Internal("glb frame {}: tinygltf could not serialise the model", s.frame);
-  return os.str();
+  return out;
 }
 
 }  // namespace shardmesh
