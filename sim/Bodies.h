@@ -1,0 +1,84 @@
+// shardmesh sim: turning one body's shape into particles, tets and bonds.
+//
+// Particles sit on a cubic lattice of spacing h in the body's own frame (optionally jittered
+// by up to `jitter * h` per coordinate, from a seeded generator). The rest mesh is the
+// Freudenthal (Kuhn) triangulation of that lattice: each lattice cube is cut along its main
+// diagonal into 6 tets, consistently in every cube, so the tets conform. A tet is kept when
+// its 4 particles lie inside the shape (the carving rule); particles in no kept tet are
+// dropped. On an unjittered lattice this is one of the Delaunay triangulations of the
+// particles (the 8 corners of a cube are cospherical); it needs no predicates, so it stays
+// valid with jitter (|jitter| < 0.1). The bonds are all particle pairs whose lattice offset
+// is within the horizon delta (|offset| * h <= delta); tet edges have lattice offsets of
+// length 1, sqrt 2 or sqrt 3, so with delta >= sqrt(3) h every tet edge is a bond.
+#pragma once
+
+#include "core/common/Status.h"
+#include "core/common/Vec.h"
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace shardmesh::sim {
+
+/// A shape in its body frame (metres; primitives centred at the origin, y up).
+struct Shape {
+  enum class Kind : uint8_t { Sphere, Box, Cylinder, Plate, Vase, Mesh };
+  Kind kind = Kind::Sphere;
+  double radius = 0.5;              ///< sphere, cylinder, disc plate (0: rectangular plate)
+  Vec3d size{1, 1, 1};              ///< box and rectangular plate: full extents x, y, z
+  double height = 1;                ///< cylinder (along y)
+  double thickness = 0.05;          ///< plate (along y)
+  // Vase (axis y): outer radius profile, piecewise linear, as (y, r) with y ascending.
+  std::vector<std::array<double, 2>> profile;
+  double wall = 0.05, bottom = 0.05;  ///< wall and bottom thickness
+  struct Handle {
+    double angle_deg = 0;  ///< azimuth of the handle's plane about the y axis (0: +x)
+    double y_top = 0.7, y_bottom = 0.3;  ///< where it meets the wall
+    double reach = 0.2;    ///< how far it bulges out past the wall
+    double thickness = 0.06;  ///< tube diameter
+  };
+  std::vector<Handle> handles;
+  // Closed triangle mesh (read from an OFF file), already scaled into the body frame.
+  std::string path;
+  std::vector<Vec3d> mesh_vertices;
+  std::vector<std::array<int32_t, 3>> mesh_faces;
+};
+const char* ShapeKindName(Shape::Kind k);
+StatusOr<Shape::Kind> ParseShapeKind(const std::string& s);
+
+/// Reads an OFF triangle (or polygon, fanned) mesh. Errors name the file and the element.
+Status ReadOff(const std::string& path, std::vector<Vec3d>* vertices,
+               std::vector<std::array<int32_t, 3>>* faces);
+
+/// Axis-aligned bounds of the shape in its frame.
+void ShapeBounds(const Shape& s, Vec3d* lo, Vec3d* hi);
+
+/// Whether p (body frame) is inside an analytic shape (not Mesh: meshes are classified a
+/// lattice row at a time by FillLattice).
+bool InsideAnalytic(const Shape& s, Vec3d p);
+
+/// One body's discretisation, in the body frame. Shapes: X  N, tets T x 4 (positively
+/// oriented), bonds B x 2 sorted unique with lo < hi, bond_edge B (1: a tet edge).
+struct LatticeBody {
+  std::vector<Vec3d> X;
+  std::vector<std::array<int32_t, 4>> tets;
+  std::vector<std::array<int32_t, 2>> bonds;
+  std::vector<uint8_t> bond_edge;
+};
+
+struct LatticeOptions {
+  double spacing = 0.05;       ///< h, m
+  double horizon = 3.015;      ///< delta / h
+  double jitter = 0.0;         ///< max offset per coordinate, in units of h; [0, 0.1)
+  uint64_t seed = 1;
+  int64_t max_particles = 4000000;  ///< refuse larger bodies (ResourceExhausted)
+};
+
+/// Fills `shape` with particles, tets and bonds as described at the top of this file.
+/// Errors: bad options, an empty result ("body fills no tet: spacing too large"), too many
+/// particles, and (Internal) a tet edge that is not a bond.
+StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& options);
+
+}  // namespace shardmesh::sim

@@ -1,0 +1,144 @@
+// shardmesh sim: the peridynamic brittle-fracture simulator (CPU, OpenMP).
+//
+//   SHARDMESH_ASSIGN_OR_RETURN(auto sim, Simulator::Create(model, params));
+//   while (sim->frame() < frames) {
+//     SHARDMESH_RETURN_IF_ERROR(sim->StepFrame());
+//     sim->PositionsFloat(&xyz);                        // N x 3 float32
+//     const auto& broken = sim->broken_edges_last_frame();  // ids into Model::bonds
+//   }
+//
+// Integration is velocity Verlet (kick, drift, forces, kick) with `substeps` steps of
+// dt = 1 / (fps * substeps) per frame. The stable step comes from the PMB bound of Silling &
+// Askari (2005), dt_i < sqrt(2 m_i / K_i) with K_i = sum over i's bonds of c V_i V_j / |xi|,
+// plus the contact springs i may feel, times a safety factor; Create warns (notes()) when the
+// requested step is larger and picks substeps itself when params.substeps == 0. Kernel
+// bodies live in PeridynamicsImpl.h. Deterministic: same model and params, same bits.
+#pragma once
+
+#include "core/common/Status.h"
+#include "sim/Model.h"
+#include "sim/PeridynamicsImpl.h"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace shardmesh::sim {
+
+struct Collider {
+  enum class Kind : uint8_t { Plane = 0, Box = 1 };
+  Kind kind = Kind::Plane;
+  Vec3d point{0, 0, 0};   ///< plane: a point on it; box: centre
+  Vec3d normal{0, 1, 0};  ///< plane: outward normal (normalised by Create)
+  Vec3d size{1, 1, 1};    ///< box: full extents (axis-aligned)
+  double friction = 0.5;
+};
+
+struct SimParams {
+  double fps = 60;             ///< frames per second of simulated time
+  int32_t substeps = 0;        ///< steps per frame; 0 = the smallest stable count
+  double safety = 0.5;         ///< fraction of the stable step used when substeps == 0
+  Vec3d gravity{0, -9.81, 0};  ///< m/s^2
+  double damping = 0;          ///< viscous damping of dynamic particles, 1/s (f -= d m v)
+  double contact_radius = 0.9;     ///< see ContactParams
+  double contact_stiffness = 15;   ///< see ContactParams
+  double contact_damping = 0.2;    ///< collider damping ratio
+  std::vector<Collider> colliders;
+};
+
+/// Energies of the current state, joules.
+struct Energy {
+  double kinetic = 0, gravity = 0, bonds = 0, contact = 0;
+  double total() const { return kinetic + gravity + bonds + contact; }
+};
+
+class Simulator {
+ public:
+  static StatusOr<std::unique_ptr<Simulator>> Create(Model model, SimParams params);
+
+  /// Advances one frame. Internal error (naming the particle) if the state stops being finite.
+  Status StepFrame();
+  /// Advances a single step of dt (tests).
+  void Step();
+
+  int64_t frame() const { return frame_; }
+  double time() const { return time_; }
+  double dt() const { return dt_; }
+  double stable_dt() const { return stable_dt_; }
+  int32_t substeps() const { return substeps_; }
+  const std::vector<std::string>& notes() const { return notes_; }
+
+  const Model& model() const { return model_; }
+  const SimParams& params() const { return params_; }
+  const std::vector<Vec3d>& positions() const { return x_; }
+  const std::vector<Vec3d>& velocities() const { return v_; }
+  /// Positions as N x 3 float32 (what a frame carries).
+  void PositionsFloat(std::vector<float>* out) const;
+
+  /// Per bond: 1 once broken.
+  const std::vector<uint8_t>& broken() const { return broken_; }
+  /// Per bond: the frame in whose simulation it broke (1-based: frame k covers (k-1, k]], or
+  /// -1 while intact.
+  const std::vector<int32_t>& break_frame() const { return break_frame_; }
+  /// The mesh-edge bonds that broke during the last StepFrame, ascending ids.
+  const std::vector<int32_t>& broken_edges_last_frame() const { return broken_edges_last_; }
+  int64_t num_broken() const { return num_broken_; }
+  int64_t num_broken_edges() const { return num_broken_edges_; }
+  /// Bond updates done so far (an intact bond evaluated once per step, both ends).
+  int64_t bond_updates() const { return bond_updates_; }
+
+  /// Connected components of the intact bonds: label per particle (0..count-1, numbered by
+  /// their smallest particle), and the count.
+  int32_t Fragments(std::vector<int32_t>* label = nullptr) const;
+  Energy ComputeEnergy() const;
+  Vec3d Momentum() const;
+
+ private:
+  Simulator() = default;
+  void ComputeForces();
+  void BuildGrid();
+  void PlaceKinematic(double t);
+
+  Model model_;
+  SimParams params_;
+  std::vector<BodyParams> bp_;
+  std::vector<ColliderParams> colliders_;
+  ContactParams cp_{};
+  // Bond CSR.
+  std::vector<int32_t> off_, nbr_, slot_bond_;
+  std::vector<double> slot_len_;
+  // State.
+  std::vector<Vec3d> x_, v_, f_;
+  std::vector<double> mass_;
+  std::vector<uint8_t> broken_, broken_new_;
+  std::vector<int32_t> break_frame_, broken_edges_last_, breaks_, intact_;
+  // Grid.
+  double cell_ = 0;
+  std::vector<int32_t> grid_start_, grid_items_;
+  std::vector<int64_t> grid_key_;
+  std::vector<uint32_t> grid_hash_;
+  std::vector<int32_t> grid_cursor_;
+  // Rigid bodies (indexed by body; unused entries for other motions).
+  struct RigidState {
+    double mass = 0;
+    Vec3d com{0, 0, 0}, P{0, 0, 0}, L{0, 0, 0}, F{0, 0, 0}, tau{0, 0, 0};
+    double q[4] = {1, 0, 0, 0};  // w, x, y, z
+    Mat3d I0inv = Mat3d::Identity();
+  };
+  std::vector<RigidState> rigid_;
+  std::vector<Vec3d> rest_offset_;  // X_i - body centroid (rigid and kinematic bodies)
+  std::vector<Vec3d> centroid_;     // rest centroid per body
+
+  int64_t frame_ = 0;
+  double time_ = 0, dt_ = 0, stable_dt_ = 0;
+  int32_t substeps_ = 1;
+  int64_t num_broken_ = 0, num_broken_edges_ = 0, bond_updates_ = 0;
+  std::vector<std::string> notes_;
+};
+
+/// The kinematic path's pose at time t: offset and rotation (XYZ Euler, degrees).
+void PathPose(const std::vector<Keyframe>& path, double t, Vec3d* offset, Vec3d* rotation_deg);
+/// R = Rz * Ry * Rx from XYZ Euler angles in degrees.
+Mat3d EulerXYZ(Vec3d degrees);
+
+}  // namespace shardmesh::sim
