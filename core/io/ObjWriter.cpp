@@ -13,8 +13,10 @@ std::string EncodeObj(const Surface& s, SurfaceSelect select) {
   const bool want[2] = {select != SurfaceSelect::InteriorOnly, select != SurfaceSelect::BoundaryOnly};
   const size_t selected = (want[0] ? counts[0] : 0) + (want[1] ? counts[1] : 0);
 
-  fmt::memory_buffer b;
-  auto it = std::back_inserter(b);
+  // fmt writes straight into a std::string's storage through back_inserter (contiguous).
+  std::string out;
+  out.reserve(128 + 2 * 40 * V + 48 * selected);
+  auto it = std::back_inserter(out);
   fmt::format_to(it, "# shardmesh surface\n# frame {}\n# topology_version {}\n# vertices {} triangles {}\n",
                  s.frame, s.topology_version, V, selected);
   // fmt's "{}" prints a float in the shortest form that parses back to the same float.
@@ -33,7 +35,7 @@ std::string EncodeObj(const Surface& s, SurfaceSelect select) {
       fmt::format_to(it, "f {0}//{0} {1}//{1} {2}//{2}\n", a, c, d);
     }
   }
-  return fmt::to_string(b);
+  return out;
 }
 
 }  // namespace shardmesh

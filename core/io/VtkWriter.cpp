@@ -93,8 +93,8 @@ std::string EncodeVtp(const Surface& in, SurfaceSelect select) {
 }
 
 std::string EncodePvd(const std::map<int64_t, std::string>& frames) {
-  fmt::memory_buffer b;
-  auto it = std::back_inserter(b);
+  std::string out;
+  auto it = std::back_inserter(out);
   fmt::format_to(it,
                  "<?xml version=\"1.0\"?>\n"
                  "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
@@ -102,7 +102,7 @@ std::string EncodePvd(const std::map<int64_t, std::string>& frames) {
   for (const auto& [frame, file] : frames)
     fmt::format_to(it, "    <DataSet timestep=\"{}\" group=\"\" part=\"0\" file=\"{}\"/>\n", frame, XmlAttr(file));
   fmt::format_to(it, "  </Collection>\n</VTKFile>\n");
-  return fmt::to_string(b);
+  return out;
 }
 
 }  // namespace shardmesh
