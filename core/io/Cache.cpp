@@ -1,6 +1,9 @@
 #include "core/io/Cache.h"
 
 #include "core/io/H5.h"
+#include "core/mesh/Build.h"
+
+#include <algorithm>
 
 #include <cmath>
 
@@ -17,6 +20,46 @@ Status CheckIds(const std::string& what, const int32_t* ids, size_t count, int p
   return absl::OkStatus();
 }
 }  // namespace
+
+StatusOr<double> MedianNeighbourSpacing(const std::vector<Vec3d>& X) {
+  if (X.size() < 4) return InvalidArgument("nearest-neighbour spacing needs at least 4 particles, got {}", X.size());
+  SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, DelaunayTets(X));
+  std::vector<double> nn(X.size(), std::numeric_limits<double>::infinity());
+  for (const Tet& t : tets)
+    for (const auto& e : kTetEdgeVerts) {
+      const int32_t a = t[size_t(e[0])], b = t[size_t(e[1])];
+      const double d = Norm(X[size_t(a)] - X[size_t(b)]);
+      nn[size_t(a)] = std::min(nn[size_t(a)], d);
+      nn[size_t(b)] = std::min(nn[size_t(b)], d);
+    }
+  nn.erase(std::remove_if(nn.begin(), nn.end(), [](double d) { return !std::isfinite(d) || d <= 0; }), nn.end());
+  if (nn.empty()) return InvalidArgument("nearest-neighbour spacing: all {} particles coincide", X.size());
+  std::nth_element(nn.begin(), nn.begin() + std::ptrdiff_t(nn.size() / 2), nn.end());
+  return nn[nn.size() / 2];
+}
+
+StatusOr<RestMesh> BuildRestMesh(const CacheRest& rest, MeshReport* report, double* used_max_edge) {
+  if (!rest.tets.empty()) {
+    if (used_max_edge) *used_max_edge = 0;
+    return FinalizeRestMesh(rest.X, rest.tets, rest.bonds, report);
+  }
+  CarveOptions carve;
+  if (!rest.bonds.empty()) {
+    carve.rule = CarveRule::Bonds;
+    carve.bonds = rest.bonds;
+    if (used_max_edge) *used_max_edge = 0;
+  } else {
+    carve.rule = CarveRule::Length;
+    double L = rest.max_edge;
+    if (!(L > 0)) {
+      SHARDMESH_ASSIGN_OR_RETURN(double h, MedianNeighbourSpacing(rest.X));
+      L = kDefaultMaxEdgeFactor * h;
+    }
+    carve.max_edge = L;
+    if (used_max_edge) *used_max_edge = L;
+  }
+  return BuildFromParticles(rest.X, carve, report);
+}
 
 struct CacheWriter::Impl {
   h5::File file;

@@ -42,6 +42,21 @@ struct CacheWriteOptions {
   bool flush_every_frame = true;  ///< flush after each frame (crash-safe, a little slower)
 };
 
+/// Multiple of the median nearest-neighbour spacing used as the default carving bound.
+inline constexpr double kDefaultMaxEdgeFactor = 3.0;
+
+/// Median over the particles of the distance to the nearest other particle (the nearest
+/// neighbour is always a Delaunay neighbour, so this runs one Delaunay). InvalidArgument for
+/// fewer than 4 particles.
+StatusOr<double> MedianNeighbourSpacing(const std::vector<Vec3d>& X);
+
+/// The rest mesh a cache (or a session created from particles) describes: with tets,
+/// FinalizeRestMesh(X, tets, bonds); without, Delaunay of X carved (core/mesh/Build.h) by the
+/// bonds when there are bonds (every tet edge a bond), else by the length bound max_edge
+/// (0 = kDefaultMaxEdgeFactor x MedianNeighbourSpacing). `used_max_edge` receives the bound.
+StatusOr<RestMesh> BuildRestMesh(const CacheRest& rest, MeshReport* report = nullptr,
+                                 double* used_max_edge = nullptr);
+
 class CacheWriter {
  public:
   /// Creates (truncates) `path` and writes the rest configuration. Errors name the element:

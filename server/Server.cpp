@@ -1,0 +1,111 @@
+#include "server/Server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <spdlog/spdlog.h>
+
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+namespace shardmesh::server {
+
+StatusOr<std::string> ReadTextFile(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return Unavailable("cannot read {}", path);
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+bool IsLoopback(const std::string& hp) {
+  if (hp.rfind("unix:", 0) == 0) return true;
+  std::string host = hp;
+  const auto colon = hp.rfind(':');
+  if (colon != std::string::npos) host = hp.substr(0, colon);
+  if (!host.empty() && host.front() == '[') host = host.substr(1, host.size() - 2);
+  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+}
+
+StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& o) {
+  if (!o.listen.empty() && !o.allow_remote && !IsLoopback(o.listen))
+    return FailedPrecondition("--listen {} is not a loopback address; pass --allow-remote to serve other hosts",
+                              o.listen);
+  if (o.tls_cert.empty() != o.tls_key.empty())
+    return InvalidArgument("TLS needs both a certificate and a key (got {} and {})", o.tls_cert.empty() ? "none" : o.tls_cert,
+                           o.tls_key.empty() ? "none" : o.tls_key);
+  if (!o.tls_client_ca.empty() && o.tls_cert.empty())
+    return InvalidArgument("--tls-client-ca needs --tls-cert and --tls-key");
+  std::unique_ptr<Server> s(new Server());
+  std::unique_ptr<StateStore> store;
+  if (!o.state_dir.empty()) store = std::make_unique<StateStore>(o.state_dir);
+  const int threads = o.worker_threads > 0 ? o.worker_threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  s->service_ = std::make_unique<Service>(o.limits, threads, std::move(store));
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder b;
+  if (!o.listen.empty()) {
+    std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
+    if (!o.tls_cert.empty()) {
+      grpc::SslServerCredentialsOptions ssl;
+      SHARDMESH_ASSIGN_OR_RETURN(std::string cert, ReadTextFile(o.tls_cert));
+      SHARDMESH_ASSIGN_OR_RETURN(std::string key, ReadTextFile(o.tls_key));
+      ssl.pem_key_cert_pairs.push_back({key, cert});
+      if (!o.tls_client_ca.empty()) {
+        SHARDMESH_ASSIGN_OR_RETURN(ssl.pem_root_certs, ReadTextFile(o.tls_client_ca));
+        ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
+      }
+      creds = grpc::SslServerCredentials(ssl);
+    }
+    b.AddListeningPort(o.listen, creds, &s->port_);
+  }
+  b.RegisterService(s->service_.get());
+  // Chunks are at most max_chunk_bytes; leave room for the message around them.
+  b.SetMaxReceiveMessageSize(int(std::min<int64_t>(o.limits.max_chunk_bytes + (64 << 10), INT32_MAX)));
+  s->server_ = b.BuildAndStart();
+  if (!s->server_) return Unavailable("cannot start the gRPC server on {}", o.listen.empty() ? "<in-process>" : o.listen);
+  if (!o.listen.empty() && s->port_ == 0) return Unavailable("cannot listen on {}", o.listen);
+  if (auto* h = s->server_->GetHealthCheckService()) {
+    h->SetServingStatus(true);
+    h->SetServingStatus("shardmesh.v1.Shardmesh", true);
+  }
+  const auto colon = o.listen.rfind(':');
+  s->host_ = colon == std::string::npos ? o.listen : o.listen.substr(0, colon);
+  if (!o.listen.empty())
+    spdlog::info("shardmesh-server listening on {}:{} ({}; {} worker threads{})", s->host_, s->port_,
+                 o.tls_cert.empty() ? "insecure" : (o.tls_client_ca.empty() ? "TLS" : "mutual TLS"), threads,
+                 o.state_dir.empty() ? "" : ", state dir " + o.state_dir);
+  return s;
+}
+
+std::string Server::address() const { return fmt::format("{}:{}", host_, port_); }
+
+std::shared_ptr<grpc::Channel> Server::InProcessChannel() {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(-1);
+  return server_->InProcessChannel(args);
+}
+
+void Server::Shutdown(double grace_s) {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    if (shut_) return;
+    shut_ = true;
+  }
+  if (auto* h = server_->GetHealthCheckService()) h->Shutdown();
+  service_->BeginShutdown();
+  const bool ended = service_->WaitStreamsEnded(grace_s);
+  if (!ended) spdlog::warn("shutdown: streams still open after {} s are cancelled", grace_s);
+  server_->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(int64_t(grace_s * 1000)));
+  server_->Wait();
+  spdlog::info("shardmesh-server stopped");
+}
+
+void Server::Wait() { server_->Wait(); }
+
+Server::~Server() {
+  if (server_) Shutdown();
+}
+
+}  // namespace shardmesh::server

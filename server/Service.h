@@ -1,0 +1,89 @@
+// shardmesh: the gRPC service (callback API, gRFC L67). Reactions never block: frames are
+// assembled on gRPC's threads (memcpy of chunks only) and handed to the session's Strand on
+// the server's WorkerPool; surfaces come back as messages that the stream writes one at a
+// time (OnWriteDone is the backpressure signal). A stream reads a frame only while fewer than
+// Limits::queue_depth of its frames are unfinished (read, not yet fully written back).
+#pragma once
+
+#include "proto/shardmesh.grpc.pb.h"
+#include "server/Session.h"
+#include "server/StateStore.h"
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <thread>
+
+namespace shardmesh::server {
+
+class StreamReactor;
+
+/// Counters shown by GetStats.
+struct GlobalStats {
+  std::atomic<int64_t> sessions_created{0}, sessions_expired{0}, frames{0}, bytes_in{0}, bytes_out{0}, rejected{0};
+  std::mutex mu;
+  v1::StageTimes total_times;
+};
+
+class Service final : public v1::Shardmesh::CallbackService {
+ public:
+  /// `store` may be null (no persistence). Loads persisted sessions from it.
+  Service(Limits limits, int worker_threads, std::unique_ptr<StateStore> store);
+  ~Service() override;
+
+  grpc::ServerReadReactor<v1::CreateMessage>* CreateSession(grpc::CallbackServerContext* ctx,
+                                                            v1::SessionCreated* response) override;
+  grpc::ServerBidiReactor<v1::FrameIn, v1::FrameOut>* Stream(grpc::CallbackServerContext* ctx) override;
+  grpc::ServerUnaryReactor* ListSessions(grpc::CallbackServerContext* ctx, const v1::ListSessionsRequest* req,
+                                         v1::ListSessionsResponse* resp) override;
+  grpc::ServerUnaryReactor* GetSession(grpc::CallbackServerContext* ctx, const v1::GetSessionRequest* req,
+                                       v1::SessionInfo* resp) override;
+  grpc::ServerUnaryReactor* CloseSession(grpc::CallbackServerContext* ctx, const v1::CloseSessionRequest* req,
+                                         v1::CloseSessionResponse* resp) override;
+  grpc::ServerUnaryReactor* GetStats(grpc::CallbackServerContext* ctx, const v1::GetStatsRequest* req,
+                                     v1::ServerStats* resp) override;
+
+  /// Graceful shutdown, step 1: streams stop reading, finish their in-flight frames and end
+  /// with UNAVAILABLE ("server shutting down; resume at frame K"). Then Server::Shutdown.
+  void BeginShutdown();
+  /// Waits until every stream has ended (or the timeout passes); true when all ended.
+  bool WaitStreamsEnded(double timeout_s);
+
+  // Used by the reactors.
+  const Limits& limits() const { return limits_; }
+  WorkerPool* pool() { return pool_.get(); }
+  GlobalStats& stats() { return stats_; }
+  const StateStore* store() const { return store_.get(); }
+  /// Session from the call's metadata: NOT_FOUND / UNAUTHENTICATED / INVALID_ARGUMENT.
+  StatusOr<std::shared_ptr<Session>> Authenticate(const grpc::CallbackServerContext* ctx);
+  /// Adds a built session (limits checked again). Returns its id.
+  Status Register(std::shared_ptr<Session> s);
+  /// Checks the session-count and memory limits for a session of this size.
+  Status CheckCapacity(int64_t particles, int64_t tets, int64_t bonds);
+  std::string NewId();
+  std::string NewToken();
+  void StreamStarted(StreamReactor* r);
+  void StreamEnded(StreamReactor* r);
+  bool shutting_down() const { return shutting_down_.load(); }
+  void CountRejected() { stats_.rejected++; }
+
+ private:
+  void ReaperLoop();
+  Limits limits_;
+  std::unique_ptr<WorkerPool> pool_;
+  std::unique_ptr<StateStore> store_;
+  std::mutex mu_;
+  std::map<std::string, std::shared_ptr<Session>> sessions_;
+  std::set<StreamReactor*> streams_;
+  std::condition_variable streams_cv_;
+  GlobalStats stats_;
+  std::atomic<bool> shutting_down_{false};
+  std::chrono::steady_clock::time_point started_;
+  std::mutex reaper_mu_;
+  std::condition_variable reaper_cv_;
+  bool stop_reaper_ = false;
+  std::thread reaper_;
+};
+
+}  // namespace shardmesh::server

@@ -1,0 +1,124 @@
+// shardmesh: one server session, gRPC-free apart from the generated message types: the rest
+// mesh, the Extractor (core/extract/Extractor.h), the broken bits used by break inference
+// (core/extract/BreakInference.h), the last full positions (for moved-only frames), the frame
+// counter and the statistics. Jobs run on the session's Strand (server/Workers.h), one at a
+// time, in frame order.
+#pragma once
+
+#include "core/extract/Extractor.h"
+#include "proto/shardmesh.pb.h"
+#include "server/Workers.h"
+
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+namespace shardmesh::server {
+
+/// Limits a server enforces (RESOURCE_EXHAUSTED past them).
+struct Limits {
+  int64_t max_particles = 20'000'000;   ///< per session
+  int64_t max_tets = 150'000'000;       ///< per session
+  int64_t max_sessions = 64;
+  int64_t max_memory_bytes = int64_t(32) << 30;  ///< all sessions together (estimates)
+  double idle_timeout_s = 3600;         ///< sessions idle longer (and not streaming) are closed
+  int64_t queue_depth = 4;              ///< frames read but not yet fully written back, per stream
+  int64_t max_chunk_bytes = 4 << 20;    ///< largest Chunk.data accepted
+  int64_t out_chunk_bytes = 1 << 20;    ///< chunk size of surfaces sent back
+};
+
+/// One frame as received: the arrays exactly as the client sent them.
+struct FrameJob {
+  int64_t frame = 0;
+  bool moved_only = false;
+  std::vector<float> positions;    ///< M x 3
+  std::vector<int32_t> ids;        ///< M, with moved_only
+  std::vector<int32_t> broken;     ///< K newly broken bond ids
+  int64_t bytes_in = 0;
+  double assemble_ms = 0;
+  std::chrono::steady_clock::time_point enqueued;
+};
+
+/// What a stream has already sent (the indexed form omits unchanged topology).
+struct EncodeState {
+  bool sent_topology = false;
+  uint64_t topology_version = 0;
+};
+
+/// Expands proto options into core ones; InvalidArgument naming the field.
+StatusOr<ExtractOptions> ToExtractOptions(const v1::SessionOptions& o, std::vector<float> cut_t);
+
+/// Encodes one surface as FrameOut messages (header, chunks, end) in the session's output
+/// form and selection, given what the stream already has. `header` carries the fields the
+/// caller filled (times, broken counts).
+void EncodeSurface(const Surface& s, const v1::SessionOptions& o, int64_t chunk_bytes, v1::SurfaceHeader header,
+                   EncodeState* state, std::vector<v1::FrameOut>* out);
+
+class Session {
+ public:
+  struct Spec {
+    std::string id, token;
+    std::shared_ptr<const RestMesh> mesh;
+    v1::SessionOptions options;
+    std::vector<float> cut_t;
+    std::vector<std::string> notes;
+  };
+  /// Creates the Extractor. Errors from Extractor::Create pass through.
+  static StatusOr<std::shared_ptr<Session>> Create(Spec spec, WorkerPool* pool);
+
+  const std::string& id() const { return spec_.id; }
+  const std::string& token() const { return spec_.token; }
+  const Spec& spec() const { return spec_; }
+  bool CheckToken(const std::string& t) const;  ///< constant-time compare
+  Strand& strand() { return strand_; }
+
+  /// Runs one frame (on the strand): checks the frame number, ids, counts and values, infers
+  /// breaks, feeds the extractor and encodes the surface. On error nothing changes.
+  Status RunFrame(const FrameJob& job, EncodeState* enc, int64_t out_chunk, std::vector<v1::FrameOut>* out,
+                  int64_t* bytes_out);
+
+  /// Info for GetSession/ListSessions (thread-safe).
+  v1::SessionInfo Info() const;
+  int64_t next_frame() const { return next_frame_.load(); }
+  int64_t memory_bytes() const;
+  static int64_t EstimateMemory(int64_t particles, int64_t tets, int64_t bonds);
+
+  /// One stream at a time.
+  bool TryAttach();
+  void Detach();
+  bool attached() const { return attached_.load(); }
+  void Touch();
+  double IdleSeconds() const;
+
+  /// Persistence (server/StateStore.h): the mutable part of the session.
+  struct Persisted {
+    Extractor::State extractor;
+    std::vector<uint8_t> broken;     ///< B, sticky broken bits (sent + inferred)
+    std::vector<float> last_positions;  ///< N x 3, empty before the first frame
+    int64_t next_frame = 0;
+  };
+  Persisted SaveState() const;     ///< call on the strand (or with no stream attached)
+  Status RestoreState(const Persisted& p);
+
+ private:
+  Session(Spec spec, WorkerPool* pool) : spec_(std::move(spec)), strand_(pool) {}
+  Spec spec_;
+  Strand strand_;
+  std::unique_ptr<Extractor> ex_;
+  std::vector<uint8_t> broken_;
+  int64_t broken_count_ = 0;
+  std::vector<float> last_positions_;
+  std::vector<float> scratch_;
+  std::atomic<int64_t> next_frame_{0};
+  std::atomic<bool> attached_{false};
+  std::atomic<int64_t> last_touch_ns_{0};
+  mutable std::mutex stats_mu_;
+  v1::SessionStats stats_;
+};
+
+void AddTimes(const v1::StageTimes& a, v1::StageTimes* sum);
+
+}  // namespace shardmesh::server

@@ -1,0 +1,139 @@
+#include "server/StateStore.h"
+
+#include "core/io/H5.h"
+#include "core/io/SurfaceWriter.h"
+
+#include <chrono>
+#include <filesystem>
+
+namespace shardmesh::server {
+
+namespace fs = std::filesystem;
+
+Status StateStore::SaveSpec(const Session& s) const {
+  const Session::Spec& sp = s.spec();
+  const RestMesh& m = *sp.mesh;
+  std::error_code ec;
+  fs::create_directories(fs::path(dir_) / sp.id, ec);
+  if (ec) return Unavailable("state dir {}: cannot create folder for session {}: {}", dir_, sp.id, ec.message());
+  SHARDMESH_ASSIGN_OR_RETURN(h5::File f, h5::File::CreateInMemory("spec.h5 of session " + sp.id));
+  const h5::WriteOptions raw{0, 0};
+  SHARDMESH_RETURN_IF_ERROR(f.Write<double>("/X", &m.X[0].x, {int64_t(m.X.size()), 3}, raw));
+  if (!m.tets.empty())
+    SHARDMESH_RETURN_IF_ERROR(f.Write<int32_t>("/tets", m.tets[0].data(), {int64_t(m.tets.size()), 4}, raw));
+  if (!m.bonds.empty())
+    SHARDMESH_RETURN_IF_ERROR(f.Write<int32_t>("/bonds", m.bonds[0].data(), {int64_t(m.bonds.size()), 2}, raw));
+  if (!sp.cut_t.empty())
+    SHARDMESH_RETURN_IF_ERROR(f.Write<float>("/cut_t", sp.cut_t, {int64_t(sp.cut_t.size())}, raw));
+  const std::string opts = sp.options.SerializeAsString();
+  std::vector<uint8_t> ob(opts.begin(), opts.end());
+  if (ob.empty()) ob.push_back(0);  // an all-default message serializes to nothing; 0 bytes = tag 0 guard below
+  SHARDMESH_RETURN_IF_ERROR(f.Write<uint8_t>("/options", ob, {int64_t(ob.size())}, raw));
+  SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "options_bytes", int64_t(opts.size())));
+  SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "token", sp.token));
+  SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "created", int64_t(std::chrono::duration_cast<std::chrono::seconds>(
+                                                             std::chrono::system_clock::now().time_since_epoch())
+                                                             .count())));
+  SHARDMESH_ASSIGN_OR_RETURN(std::string bytes, f.Image());
+  return WriteFileAtomically((fs::path(dir_) / sp.id / "spec.h5").string(), bytes);
+}
+
+Status StateStore::SaveState(const Session& s) const {
+  const Session::Persisted p = s.SaveState();
+  SHARDMESH_ASSIGN_OR_RETURN(h5::File f, h5::File::CreateInMemory("state.h5 of session " + s.id()));
+  const h5::WriteOptions raw{0, 0};
+  const int64_t n = s.spec().mesh->num_particles();
+  if (!p.extractor.rotations.empty())
+    SHARDMESH_RETURN_IF_ERROR(f.Write<float>("/rotations", p.extractor.rotations,
+                                             {int64_t(p.extractor.rotations.size() / 9), 9}, raw));
+  if (!p.extractor.bond_broken.empty())
+    SHARDMESH_RETURN_IF_ERROR(
+        f.Write<uint8_t>("/bond_broken", p.extractor.bond_broken, {int64_t(p.extractor.bond_broken.size())}, raw));
+  if (!p.broken.empty())
+    SHARDMESH_RETURN_IF_ERROR(f.Write<uint8_t>("/broken", p.broken, {int64_t(p.broken.size())}, raw));
+  if (!p.last_positions.empty())
+    SHARDMESH_RETURN_IF_ERROR(f.Write<float>("/positions", p.last_positions, {n, 3}, raw));
+  SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "next_frame", p.next_frame));
+  SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "extractor_frames", p.extractor.frames));
+  SHARDMESH_ASSIGN_OR_RETURN(std::string bytes, f.Image());
+  return WriteFileAtomically((fs::path(dir_) / s.id() / "state.h5").string(), bytes);
+}
+
+void StateStore::Remove(const std::string& id) const {
+  std::error_code ec;
+  fs::remove_all(fs::path(dir_) / id, ec);
+}
+
+StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, WorkerPool* pool) const {
+  const fs::path folder = fs::path(dir_) / id;
+  SHARDMESH_ASSIGN_OR_RETURN(h5::File f, h5::File::Open((folder / "spec.h5").string()));
+  SHARDMESH_ASSIGN_OR_RETURN(std::vector<double> X, f.Read<double>("/X", nullptr, 2, {3}));
+  std::vector<Vec3d> Xv(X.size() / 3);
+  for (size_t i = 0; i < Xv.size(); ++i) Xv[i] = {X[3 * i], X[3 * i + 1], X[3 * i + 2]};
+  std::vector<Tet> tets;
+  if (f.Has("/tets")) {
+    SHARDMESH_ASSIGN_OR_RETURN(std::vector<int32_t> t, f.Read<int32_t>("/tets", nullptr, 2, {4}));
+    tets.resize(t.size() / 4);
+    for (size_t k = 0; k < tets.size(); ++k) tets[k] = {t[4 * k], t[4 * k + 1], t[4 * k + 2], t[4 * k + 3]};
+  }
+  std::vector<Edge> bonds;
+  if (f.Has("/bonds")) {
+    SHARDMESH_ASSIGN_OR_RETURN(std::vector<int32_t> b, f.Read<int32_t>("/bonds", nullptr, 2, {2}));
+    bonds.resize(b.size() / 2);
+    for (size_t k = 0; k < bonds.size(); ++k) bonds[k] = {b[2 * k], b[2 * k + 1]};
+  }
+  Session::Spec spec;
+  spec.id = id;
+  SHARDMESH_ASSIGN_OR_RETURN(spec.token, f.ReadStringAttr("/", "token"));
+  SHARDMESH_ASSIGN_OR_RETURN(int64_t ob, f.ReadIntAttr("/", "options_bytes"));
+  SHARDMESH_ASSIGN_OR_RETURN(std::vector<uint8_t> opts, f.Read<uint8_t>("/options"));
+  if (ob < 0 || ob > int64_t(opts.size()) ||
+      !spec.options.ParseFromArray(opts.data(), int(ob)))
+    return InvalidArgument("{}: /options is not a SessionOptions message", (folder / "spec.h5").string());
+  if (f.Has("/cut_t")) {
+    SHARDMESH_ASSIGN_OR_RETURN(spec.cut_t, f.Read<float>("/cut_t"));
+  }
+  SHARDMESH_ASSIGN_OR_RETURN(RestMesh mesh, FinalizeRestMesh(std::move(Xv), std::move(tets), std::move(bonds)));
+  spec.mesh = std::make_shared<const RestMesh>(std::move(mesh));
+  spec.notes.push_back("restored from " + folder.string());
+  SHARDMESH_ASSIGN_OR_RETURN(std::shared_ptr<Session> s, Session::Create(std::move(spec), pool));
+  if (fs::exists(folder / "state.h5")) {
+    SHARDMESH_ASSIGN_OR_RETURN(h5::File st, h5::File::Open((folder / "state.h5").string()));
+    Session::Persisted p;
+    if (st.Has("/rotations")) {
+      SHARDMESH_ASSIGN_OR_RETURN(p.extractor.rotations, st.Read<float>("/rotations"));
+    }
+    if (st.Has("/bond_broken")) {
+      SHARDMESH_ASSIGN_OR_RETURN(p.extractor.bond_broken, st.Read<uint8_t>("/bond_broken"));
+    }
+    if (st.Has("/broken")) {
+      SHARDMESH_ASSIGN_OR_RETURN(p.broken, st.Read<uint8_t>("/broken"));
+    }
+    if (st.Has("/positions")) {
+      SHARDMESH_ASSIGN_OR_RETURN(p.last_positions, st.Read<float>("/positions"));
+    }
+    SHARDMESH_ASSIGN_OR_RETURN(p.next_frame, st.ReadIntAttr("/", "next_frame"));
+    SHARDMESH_ASSIGN_OR_RETURN(p.extractor.frames, st.ReadIntAttr("/", "extractor_frames"));
+    SHARDMESH_RETURN_IF_ERROR(s->RestoreState(p));
+  }
+  return s;
+}
+
+std::vector<std::shared_ptr<Session>> StateStore::LoadAll(WorkerPool* pool, std::vector<std::string>* errors) const {
+  std::vector<std::shared_ptr<Session>> out;
+  std::error_code ec;
+  if (!fs::is_directory(dir_, ec)) return out;
+  for (const auto& e : fs::directory_iterator(dir_, ec)) {
+    if (!e.is_directory()) continue;
+    const std::string id = e.path().filename().string();
+    if (!fs::exists(e.path() / "spec.h5")) continue;
+    auto s = Load(id, pool);
+    if (s.ok())
+      out.push_back(*std::move(s));
+    else if (errors)
+      errors->push_back(id + ": " + std::string(s.status().message()));
+  }
+  return out;
+}
+
+}  // namespace shardmesh::server
