@@ -8,7 +8,7 @@
 //   each mesh: one TRIANGLES primitive, material of the same name, indices UNSIGNED_INT
 //   both primitives share one vertex set (all V Surface vertices, ids unchanged):
 //     POSITION  VEC3 FLOAT, with min/max
-//     NORMAL    VEC3 FLOAT, unit length
+//     NORMAL    VEC3 FLOAT, written as given (glTF wants unit length; the extractor's are)
 //     _OWNER    SCALAR FLOAT, the owner particle id (glTF forbids UNSIGNED_INT for vertex
 //               attributes; a float holds ids up to 2^24 exactly, larger ones are refused)
 //     _REST     VEC3 FLOAT, rest-space position
