@@ -83,7 +83,6 @@ void EncodeSurface(const Surface& s, const v1::SessionOptions& o, int64_t chunk,
     header.set_has_topology(topo);
     EmitChunks(v1::ARRAY_VERTICES, s.positions, chunk, emit);
     EmitChunks(v1::ARRAY_NORMALS, s.normals, chunk, emit);
-    if (o.send_rest()) EmitChunks(v1::ARRAY_REST, s.rest, chunk, emit);
     int64_t tris = int64_t(s.num_triangles());
     if (sel != SurfaceSelect::Both) {
       tris = 0;
@@ -92,6 +91,7 @@ void EncodeSurface(const Surface& s, const v1::SessionOptions& o, int64_t chunk,
     header.set_num_triangles(tris);
     if (topo) {
       EmitChunks(v1::ARRAY_OWNER, s.owner, chunk, emit);
+      if (o.send_rest()) EmitChunks(v1::ARRAY_REST, s.rest, chunk, emit);
       if (sel == SurfaceSelect::Both) {
         EmitChunks(v1::ARRAY_FLAGS, s.interior, chunk, emit);
         EmitChunks(v1::ARRAY_INDICES, s.indices, chunk, emit);
