@@ -3,9 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <random>
-#include <sstream>
 
 namespace shardmesh::sim {
 namespace {
@@ -72,47 +70,6 @@ StatusOr<Shape::Kind> ParseShapeKind(const std::string& s) {
                  Shape::Kind::Vase, Shape::Kind::Mesh})
     if (s == ShapeKindName(k)) return k;
   return InvalidArgument("shape type '{}': expected sphere, box, cylinder, plate, vase or mesh", s);
-}
-
-Status ReadOff(const std::string& path, std::vector<Vec3d>* vertices,
-               std::vector<std::array<int32_t, 3>>* faces) {
-  std::ifstream in(path);
-  if (!in) return NotFound("mesh '{}': cannot open", path);
-  // Strip comments, then read whitespace-separated tokens.
-  std::stringstream body;
-  std::string line;
-  while (std::getline(in, line)) {
-    auto c = line.find('#');
-    if (c != std::string::npos) line.resize(c);
-    body << line << '\n';
-  }
-  std::string magic;
-  body >> magic;
-  if (magic != "OFF") return InvalidArgument("mesh '{}': not an OFF file (starts with '{}')", path, magic);
-  int64_t nv = -1, nf = -1, ne = -1;
-  body >> nv >> nf >> ne;
-  if (!body || nv < 3 || nf < 1) return InvalidArgument("mesh '{}': bad header counts", path);
-  vertices->resize(size_t(nv));
-  for (int64_t i = 0; i < nv; ++i) {
-    auto& p = (*vertices)[size_t(i)];
-    body >> p.x >> p.y >> p.z;
-    if (!body || !std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
-      return InvalidArgument("mesh '{}': vertex {} unreadable or not finite", path, i);
-  }
-  faces->clear();
-  for (int64_t f = 0; f < nf; ++f) {
-    int k = 0;
-    body >> k;
-    if (!body || k < 3) return InvalidArgument("mesh '{}': face {} has a bad vertex count", path, f);
-    std::vector<int32_t> ids(static_cast<size_t>(k));
-    for (auto& id : ids) {
-      body >> id;
-      if (!body || id < 0 || id >= nv)
-        return InvalidArgument("mesh '{}': face {}: vertex id out of range [0, {})", path, f, nv);
-    }
-    for (int t = 1; t + 1 < k; ++t) faces->push_back({ids[0], ids[size_t(t)], ids[size_t(t + 1)]});
-  }
-  return absl::OkStatus();
 }
 
 void ShapeBounds(const Shape& s, Vec3d* lo, Vec3d* hi) {
@@ -337,7 +294,17 @@ StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
       int64_t i = c[0] + d[0], j = c[1] + d[1], k = c[2] + d[2];
       if (i < 0 || j < 0 || k < 0 || i >= n[0] || j >= n[1] || k >= n[2]) continue;
       int32_t q = id[size_t(node(i, j, k))];
-      if (q > p) nbrs.push_back(q);
+      if (q <= p) continue;
+      // Keep the bond only when the lattice nodes nearest to the points at 1/3, 1/2 and 2/3
+      // of it are inside: no bonds across a gap of one lattice layer or more (between limbs,
+      // or between a handle and its wall). Tet edges always pass (their samples are corners).
+      bool through = true;
+      for (double t : {1.0 / 3.0, 0.5, 2.0 / 3.0}) {
+        int64_t si = int64_t(std::floor(c[0] + t * d[0] + 0.5)), sj = int64_t(std::floor(c[1] + t * d[1] + 0.5)),
+                sk = int64_t(std::floor(c[2] + t * d[2] + 0.5));
+        through = through && inside[size_t(node(si, sj, sk))] != 0;
+      }
+      if (through) nbrs.push_back(q);
     }
     std::sort(nbrs.begin(), nbrs.end());
     for (auto q : nbrs) out.bonds.push_back({p, q});

@@ -8,8 +8,10 @@
 // dropped. On an unjittered lattice this is one of the Delaunay triangulations of the
 // particles (the 8 corners of a cube are cospherical); it needs no predicates, so it stays
 // valid with jitter (|jitter| < 0.1). The bonds are all particle pairs whose lattice offset
-// is within the horizon delta (|offset| * h <= delta); tet edges have lattice offsets of
-// length 1, sqrt 2 or sqrt 3, so with delta >= sqrt(3) h every tet edge is a bond.
+// is within the horizon delta (|offset| * h <= delta) and that do not cross a gap of the
+// shape (the lattice nodes nearest to 1/3, 1/2, 2/3 of the way must be inside); tet edges
+// have lattice offsets of length 1, sqrt 2 or sqrt 3, so with delta >= sqrt(3) h every tet
+// edge is a bond (checked).
 #pragma once
 
 #include "core/common/Status.h"
@@ -40,17 +42,14 @@ struct Shape {
     double thickness = 0.06;  ///< tube diameter
   };
   std::vector<Handle> handles;
-  // Closed triangle mesh (read from an OFF file), already scaled into the body frame.
+  // Closed triangle surface (read by core/mesh/Build.h ReadClosedSurface), already scaled
+  // into the body frame.
   std::string path;
   std::vector<Vec3d> mesh_vertices;
   std::vector<std::array<int32_t, 3>> mesh_faces;
 };
 const char* ShapeKindName(Shape::Kind k);
 StatusOr<Shape::Kind> ParseShapeKind(const std::string& s);
-
-/// Reads an OFF triangle (or polygon, fanned) mesh. Errors name the file and the element.
-Status ReadOff(const std::string& path, std::vector<Vec3d>* vertices,
-               std::vector<std::array<int32_t, 3>>* faces);
 
 /// Axis-aligned bounds of the shape in its frame.
 void ShapeBounds(const Shape& s, Vec3d* lo, Vec3d* hi);

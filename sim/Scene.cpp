@@ -1,6 +1,8 @@
 // shardmesh sim: scene files (see Scene.h, docs/scenes.md).
 #include "sim/Scene.h"
 
+#include "core/mesh/Build.h"
+
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -136,8 +138,11 @@ Status ParseShape(const json& j, const std::string& ctx, const std::string& base
       SHARDMESH_RETURN_IF_ERROR(GetString(j, ctx, "path", &s->path));
       if (s->path.empty()) return InvalidArgument("{}.path: required for a mesh", ctx);
       const std::string full = ResolvePath(s->path, base_dir);
-      Status st = ReadOff(full, &s->mesh_vertices, &s->mesh_faces);
-      if (!st.ok()) return Status(st.code(), fmt::format("{}.path: {}", ctx, std::string(st.message())));
+      auto surf = ReadClosedSurface(full);
+      if (!surf.ok())
+        return Status(surf.status().code(), fmt::format("{}.path: {}", ctx, std::string(surf.status().message())));
+      s->mesh_vertices = std::move(surf->V);
+      s->mesh_faces = std::move(surf->F);
       Vec3d lo, hi;
       ShapeBounds(*s, &lo, &hi);
       const Vec3d c = 0.5 * (lo + hi);

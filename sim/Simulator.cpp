@@ -10,6 +10,9 @@ namespace shardmesh::sim {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+// Below this many particles the loops run on one thread: a parallel region costs more than
+// the work (and spinning threads hurt on a shared 2-core machine).
+constexpr int32_t kParallelMin = 1024;
 
 Mat3d QuatToMat(const double q[4]) {
   const double w = q[0], x = q[1], y = q[2], z = q[3];
@@ -304,7 +307,7 @@ void Simulator::BuildGrid() {
   const int32_t N = model_.num_particles();
   const double inv = 1.0 / cell_;
   const uint32_t mask = uint32_t(grid_start_.size() - 2);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (N >= kParallelMin)
   for (int32_t i = 0; i < N; ++i) {
     const Vec3d p = x_[size_t(i)];
     const int64_t cx = GridCoord(p.x, inv), cy = GridCoord(p.y, inv), cz = GridCoord(p.z, inv);
@@ -332,7 +335,7 @@ void Simulator::ComputeForces() {
   const Vec3d gvec = params_.gravity;
   const double damping = params_.damping;
   int64_t nbreaks = 0, nintact = 0;
-#pragma omp parallel for schedule(static) reduction(+ : nbreaks, nintact)
+#pragma omp parallel for schedule(static) reduction(+ : nbreaks, nintact) if (N >= kParallelMin)
   for (int32_t i = 0; i < N; ++i) {
     const BodyParams p = bp[body[i]];
     Vec3d f{0, 0, 0};
@@ -384,7 +387,7 @@ void Simulator::Step() {
   const double dt = dt_, half = 0.5 * dt_;
   const int32_t* body = model_.body.data();
   // Kick and drift the dynamic particles.
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (N >= kParallelMin)
   for (int32_t i = 0; i < N; ++i) {
     if (bp_[size_t(body[i])].motion != int32_t(Motion::Dynamic)) continue;
     v_[size_t(i)] = v_[size_t(i)] + (half / mass_[size_t(i)]) * f_[size_t(i)];
@@ -426,7 +429,7 @@ void Simulator::Step() {
   time_ += dt;
   PlaceKinematic(time_);
   ComputeForces();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (N >= kParallelMin)
   for (int32_t i = 0; i < N; ++i) {
     if (bp_[size_t(body[i])].motion != int32_t(Motion::Dynamic)) continue;
     v_[size_t(i)] = v_[size_t(i)] + (half / mass_[size_t(i)]) * f_[size_t(i)];
@@ -451,6 +454,18 @@ Status Simulator::StepFrame() {
       return Internal("particle {} (body '{}') is no longer finite at frame {}: the step {:.3g} s is unstable", i,
                       b.name, frame_, dt_);
     }
+  return absl::OkStatus();
+}
+
+Status Simulator::SetState(const std::vector<Vec3d>& x, const std::vector<Vec3d>& v) {
+  const size_t N = x_.size();
+  if (x.size() != N || v.size() != N)
+    return InvalidArgument("state: {} positions and {} velocities for {} particles", x.size(), v.size(), N);
+  for (size_t i = 0; i < N; ++i)
+    if (!Finite(x[i]) || !Finite(v[i])) return InvalidArgument("state: particle {} not finite", i);
+  x_ = x;
+  v_ = v;
+  ComputeForces();
   return absl::OkStatus();
 }
 

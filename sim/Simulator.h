@@ -60,6 +60,9 @@ class Simulator {
   Status StepFrame();
   /// Advances a single step of dt (tests).
   void Step();
+  /// Replaces positions and velocities (N each; restarts and tests), then re-evaluates the
+  /// forces, which breaks every bond stretched past s0 there (reported with the next frame).
+  Status SetState(const std::vector<Vec3d>& x, const std::vector<Vec3d>& v);
 
   int64_t frame() const { return frame_; }
   double time() const { return time_; }

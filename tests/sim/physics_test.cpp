@@ -1,0 +1,354 @@
+// Known behaviour of the peridynamic simulator (sim/Simulator.h): free flight, the critical
+// stretch, resting contact, determinism.
+#include "sim/Bodies.h"
+#include "sim/Simulator.h"
+
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+
+namespace shardmesh::sim {
+namespace {
+
+struct BodyDef {
+  Shape shape;
+  double spacing = 0.02;
+  Vec3d position{0, 0, 0}, velocity{0, 0, 0};
+  Motion motion = Motion::Dynamic;
+  int32_t material = 0;
+};
+
+// One Model from bodies filled on the lattice (what BuildModel does, without a scene file).
+Model MakeModel(const std::vector<BodyDef>& defs, std::vector<Material> materials) {
+  Model m;
+  m.materials = std::move(materials);
+  for (size_t b = 0; b < defs.size(); ++b) {
+    LatticeOptions o;
+    o.spacing = defs[b].spacing;
+    o.jitter = 0.02;
+    o.seed = 7 + b;
+    auto lb = FillLattice(defs[b].shape, o);
+    EXPECT_TRUE(lb.ok()) << lb.status();
+    BodyInfo info;
+    info.name = "body" + std::to_string(b);
+    info.motion = defs[b].motion;
+    info.material = defs[b].material;
+    info.first = m.num_particles();
+    info.count = int32_t(lb->X.size());
+    info.spacing = o.spacing;
+    info.horizon = o.horizon * o.spacing;
+    const int32_t off = info.first;
+    for (auto& x : lb->X) {
+      m.X.push_back(defs[b].position + x);
+      m.v0.push_back(defs[b].velocity);
+      m.body.push_back(int32_t(b));
+    }
+    for (auto t : lb->tets) m.tets.push_back({t[0] + off, t[1] + off, t[2] + off, t[3] + off});
+    for (size_t k = 0; k < lb->bonds.size(); ++k) {
+      m.bonds.push_back({lb->bonds[k][0] + off, lb->bonds[k][1] + off});
+      m.bond_edge.push_back(lb->bond_edge[k]);
+    }
+    m.bodies.push_back(info);
+  }
+  return m;
+}
+
+Material Soft(double s0 = 0.01) {
+  Material m;
+  m.name = "soft";
+  m.density = 1000;
+  m.bulk_modulus = 2e6;
+  m.critical_stretch = s0;
+  return m;
+}
+
+double Stretch(const Simulator& s, size_t b) {
+  const auto& e = s.model().bonds[b];
+  const Vec3d d = s.positions()[size_t(e[1])] - s.positions()[size_t(e[0])];
+  const double L = Norm(s.model().X[size_t(e[1])] - s.model().X[size_t(e[0])]);
+  return (Norm(d) - L) / L;
+}
+
+Vec3d Centroid(const std::vector<Vec3d>& x) {
+  Vec3d c{0, 0, 0};
+  for (auto& p : x) c = c + p;
+  return (1.0 / double(x.size())) * c;
+}
+
+TEST(SimBodies, LatticeBoxCountsAndBondsMatchABruteForceHorizon) {
+  Shape s;
+  s.kind = Shape::Kind::Box;
+  s.size = {0.1, 0.1, 0.1};
+  LatticeOptions o;
+  o.spacing = 0.025;
+  o.jitter = 0.05;
+  auto lb = FillLattice(s, o);
+  ASSERT_TRUE(lb.ok()) << lb.status();
+  // 5 x 5 x 5 nodes, 4 x 4 x 4 cubes of 6 tets.
+  ASSERT_EQ(lb->X.size(), 125u);
+  ASSERT_EQ(lb->tets.size(), 384u);
+  for (auto& t : lb->tets) EXPECT_GT(Det(lb->X[size_t(t[0])], lb->X[size_t(t[1])], lb->X[size_t(t[2])], lb->X[size_t(t[3])]), 0);
+  // Bonds: every pair whose unjittered lattice distance is within 3.015 h (a convex shape has
+  // no gaps), found here by brute force over the lattice indices.
+  std::vector<std::array<int32_t, 2>> expect;
+  auto ijk = [](int32_t p) { return std::array<int, 3>{p % 5, (p / 5) % 5, p / 25}; };
+  for (int32_t a = 0; a < 125; ++a)
+    for (int32_t b = a + 1; b < 125; ++b) {
+      auto u = ijk(a), v = ijk(b);
+      int d2 = (u[0] - v[0]) * (u[0] - v[0]) + (u[1] - v[1]) * (u[1] - v[1]) + (u[2] - v[2]) * (u[2] - v[2]);
+      if (d2 <= 9) expect.push_back({a, b});
+    }
+  EXPECT_EQ(lb->bonds, expect);
+  // Tet edges: 5x5x4 x 3 axis edges + 3 x 5x4x4 face diagonals + 4^3 body diagonals.
+  int64_t edges = 0;
+  for (auto e : lb->bond_edge) edges += e;
+  EXPECT_EQ(edges, 300 + 240 + 64);
+}
+
+TEST(SimBodies, BondsDoNotCrossAGap) {
+  // Two slabs 3 spacings apart in one box-shaped lattice would be joined by horizon bonds;
+  // a vase handle near its wall is the real case. Here: a plate with a 1-layer slot.
+  Shape s;
+  s.kind = Shape::Kind::Vase;
+  s.profile = {{0.0, 0.1}, {0.3, 0.1}};
+  s.wall = 0.03;
+  s.bottom = 0.03;
+  Shape::Handle h;
+  h.y_top = 0.25;
+  h.y_bottom = 0.05;
+  h.reach = 0.06;
+  h.thickness = 0.03;
+  s.handles.push_back(h);
+  LatticeOptions o;
+  o.spacing = 0.01;
+  auto lb = FillLattice(s, o);
+  ASSERT_TRUE(lb.ok()) << lb.status();
+  // No bond's midpoint lies in the empty space between handle and wall.
+  for (auto& b : lb->bonds) {
+    Vec3d mid = 0.5 * (lb->X[size_t(b[0])] + lb->X[size_t(b[1])]);
+    double rho = std::sqrt(mid.x * mid.x + mid.z * mid.z);
+    bool in_gap = mid.y > 0.12 && mid.y < 0.18 && rho > 0.112 && rho < 0.13 && std::abs(mid.z) < 0.005;
+    ASSERT_FALSE(in_gap) << "bond " << b[0] << "-" << b[1];
+  }
+}
+
+TEST(SimPhysics, FreeFlightKeepsShapeAndMomentum) {
+  Shape s;
+  s.kind = Shape::Kind::Sphere;
+  s.radius = 0.08;
+  BodyDef d{s, 0.02, {0, 1, 0}, {3, -1, 2}};
+  SimParams p;
+  p.fps = 100;
+  p.gravity = {0, 0, 0};
+  auto sim = Simulator::Create(MakeModel({d}, {Soft()}), p);
+  ASSERT_TRUE(sim.ok()) << sim.status();
+  const Vec3d P0 = (*sim)->Momentum();
+  const Vec3d c0 = Centroid((*sim)->positions());
+  for (int f = 0; f < 10; ++f) ASSERT_TRUE((*sim)->StepFrame().ok());
+  EXPECT_EQ((*sim)->num_broken(), 0);
+  const Vec3d P1 = (*sim)->Momentum();
+  EXPECT_LT(Norm(P1 - P0), 1e-12 * Norm(P0));
+  double smax = 0;
+  for (size_t b = 0; b < (*sim)->model().bonds.size(); ++b) smax = std::max(smax, std::abs(Stretch(**sim, b)));
+  EXPECT_LT(smax, 1e-12);
+  const Vec3d moved = Centroid((*sim)->positions()) - c0;
+  EXPECT_NEAR(moved.x, 0.3, 1e-9);
+  EXPECT_NEAR(moved.y, -0.1, 1e-9);
+  EXPECT_NEAR(moved.z, 0.2, 1e-9);
+  EXPECT_EQ((*sim)->Fragments(), 1);
+}
+
+TEST(SimPhysics, SpinningBodyConservesMomentumAndStaysWhole) {
+  Shape s;
+  s.kind = Shape::Kind::Box;
+  s.size = {0.12, 0.08, 0.08};
+  BodyDef d{s, 0.02};
+  Model m = MakeModel({d}, {Soft()});
+  const Vec3d c = Centroid(m.X), w{0, 0, 6};
+  for (size_t i = 0; i < m.X.size(); ++i) m.v0[i] = Vec3d{1, 0, 0} + Cross(w, m.X[i] - c);
+  SimParams p;
+  p.fps = 100;
+  p.gravity = {0, 0, 0};
+  auto sim = Simulator::Create(std::move(m), p);
+  ASSERT_TRUE(sim.ok()) << sim.status();
+  const Vec3d P0 = (*sim)->Momentum();
+  for (int f = 0; f < 10; ++f) ASSERT_TRUE((*sim)->StepFrame().ok());
+  EXPECT_LT(Norm((*sim)->Momentum() - P0), 1e-10 * Norm(P0));
+  EXPECT_EQ((*sim)->num_broken(), 0);
+  double smax = 0;
+  for (size_t b = 0; b < (*sim)->model().bonds.size(); ++b) smax = std::max(smax, std::abs(Stretch(**sim, b)));
+  EXPECT_LT(smax, 2e-3);  // centrifugal strain only
+}
+
+TEST(SimPhysics, UniformStretchBreaksExactlyPastTheCriticalStretch) {
+  Shape s;
+  s.kind = Shape::Kind::Box;
+  s.size = {0.2, 0.04, 0.04};
+  const double s0 = 0.01;
+  for (double factor : {1 - 1e-6, 1 + 1e-6}) {
+    Model m = MakeModel({BodyDef{s, 0.01}}, {Soft(s0)});
+    std::vector<Vec3d> x = m.X, v(m.X.size(), {0, 0, 0});
+    for (auto& p : x) p = (1 + factor * s0) * p;
+    SimParams p;
+    p.gravity = {0, 0, 0};
+    auto sim = Simulator::Create(std::move(m), p);
+    ASSERT_TRUE(sim.ok()) << sim.status();
+    ASSERT_TRUE((*sim)->SetState(x, v).ok());
+    if (factor < 1) {
+      EXPECT_EQ((*sim)->num_broken(), 0);
+    } else {
+      EXPECT_EQ((*sim)->num_broken(), (*sim)->model().num_bonds());
+      EXPECT_EQ((*sim)->Fragments(), (*sim)->model().num_particles());
+    }
+  }
+}
+
+// The two halves of a bar fly apart at +-v: the strain at the middle is about v / c with
+// c = sqrt(E / rho) the bar's wave speed. Below s0 c it holds, well above it breaks; and no
+// intact bond is ever left stretched past s0.
+TEST(SimPhysics, BarPulledApartBreaksAtTheCriticalStretchAndNotBefore) {
+  Shape s;
+  s.kind = Shape::Kind::Box;
+  s.size = {0.3, 0.04, 0.04};
+  const double s0 = 0.01;
+  const Material mat = Soft(s0);
+  const double E = 1.5 * mat.bulk_modulus, c = std::sqrt(E / mat.density);
+  for (double ratio : {0.1, 3.0}) {
+    Model m = MakeModel({BodyDef{s, 0.01}}, {mat});
+    const double v = ratio * s0 * c;
+    for (size_t i = 0; i < m.X.size(); ++i) m.v0[i] = {m.X[i].x < 0 ? -v : v, 0, 0};
+    SimParams p;
+    p.fps = 1000;
+    p.gravity = {0, 0, 0};
+    auto sim = Simulator::Create(std::move(m), p);
+    ASSERT_TRUE(sim.ok()) << sim.status();
+    // A bond breaks in the step whose positions first stretch it past s0: after every step
+    // the intact bonds are at most s0 and the bonds broken in it are past s0.
+    std::vector<uint8_t> before = (*sim)->broken();
+    for (int k = 0; k < 5 * (*sim)->substeps(); ++k) {
+      (*sim)->Step();
+      const auto& now = (*sim)->broken();
+      for (size_t b = 0; b < now.size(); ++b) {
+        if (!now[b]) {
+          ASSERT_LE(Stretch(**sim, b), s0) << "bond " << b;
+        } else if (!before[b]) {
+          ASSERT_GT(Stretch(**sim, b), s0) << "bond " << b;
+        }
+      }
+      before = now;
+    }
+    if (ratio < 1) {
+      EXPECT_EQ((*sim)->num_broken(), 0);
+      EXPECT_EQ((*sim)->Fragments(), 1);
+    } else {
+      EXPECT_GT((*sim)->num_broken(), 0);
+      EXPECT_GE((*sim)->Fragments(), 2);
+    }
+  }
+}
+
+TEST(SimPhysics, BodyRestingOnTheGroundSettlesWithoutGainingEnergy) {
+  Shape s;
+  s.kind = Shape::Kind::Box;
+  s.size = {0.1, 0.06, 0.1};
+  const double h = 0.02;
+  SimParams p;
+  p.fps = 100;
+  p.damping = 5;
+  p.contact_damping = 0.3;
+  p.colliders.push_back(Collider{});  // ground y = 0
+  // Lowest particles at y = 0.5 * 0.9 h above the ground: touching, not pressed.
+  BodyDef d{s, h, {0, 0.03 + 0.45 * h, 0}};
+  auto sim = Simulator::Create(MakeModel({d}, {Soft(0.05)}), p);
+  ASSERT_TRUE(sim.ok()) << sim.status();
+  const Energy e0 = (*sim)->ComputeEnergy();
+  double mass = 0;
+  for (int32_t i = 0; i < (*sim)->model().num_particles(); ++i) mass += 1000 * h * h * h;
+  const double scale = mass * 9.81 * h;  // lowering the body by one spacing
+  double emax = e0.total();
+  for (int f = 0; f < 40; ++f) {
+    ASSERT_TRUE((*sim)->StepFrame().ok());
+    emax = std::max(emax, (*sim)->ComputeEnergy().total());
+  }
+  EXPECT_LE(emax, e0.total() + 1e-3 * scale);
+  const Energy e1 = (*sim)->ComputeEnergy();
+  EXPECT_LT(e1.kinetic, 1e-4 * scale);
+  EXPECT_EQ((*sim)->num_broken(), 0);
+  double ymin = 1e9;
+  for (auto& x : (*sim)->positions()) ymin = std::min(ymin, x.y);
+  EXPECT_GT(ymin, 0.0);
+  EXPECT_LT(ymin, 0.45 * h);
+}
+
+// A rigid ball thrown into a brittle slab: some bonds break; two runs, one on 1 thread and
+// one on 2, give the same bits and the same fragments.
+TEST(SimPhysics, SameFragmentsOnEveryRun) {
+  Shape slab;
+  slab.kind = Shape::Kind::Box;
+  slab.size = {0.16, 0.04, 0.16};
+  Shape ball;
+  ball.kind = Shape::Kind::Sphere;
+  ball.radius = 0.03;
+  Material stone = Soft(0.003);
+  Material steel = Soft(1);
+  steel.name = "steel";
+  steel.density = 8000;
+  auto run = [&](int threads, std::vector<int32_t>* labels, std::vector<Vec3d>* x, std::vector<int32_t>* edges) {
+    omp_set_num_threads(threads);
+    BodyDef a{slab, 0.01};
+    BodyDef b{ball, 0.01, {0, 0.06, 0}, {0, -20, 0}, Motion::Rigid, 1};
+    SimParams p;
+    p.fps = 500;
+    p.gravity = {0, 0, 0};
+    auto sim = Simulator::Create(MakeModel({a, b}, {stone, steel}), p);
+    ASSERT_TRUE(sim.ok()) << sim.status();
+    for (int f = 0; f < 6; ++f) {
+      ASSERT_TRUE((*sim)->StepFrame().ok());
+      for (auto e : (*sim)->broken_edges_last_frame()) {
+        ASSERT_EQ((*sim)->break_frame()[size_t(e)], f + 1);
+        ASSERT_EQ((*sim)->model().bond_edge[size_t(e)], 1);
+        edges->push_back(e);
+      }
+    }
+    int64_t broken_edges = 0;
+    for (size_t b2 = 0; b2 < (*sim)->broken().size(); ++b2) broken_edges += (*sim)->broken()[b2] && (*sim)->model().bond_edge[b2];
+    EXPECT_EQ(broken_edges, int64_t(edges->size()));
+    EXPECT_GT((*sim)->num_broken(), 0);
+    (*sim)->Fragments(labels);
+    *x = (*sim)->positions();
+  };
+  std::vector<int32_t> l1, l2, e1, e2;
+  std::vector<Vec3d> x1, x2;
+  run(1, &l1, &x1, &e1);
+  run(2, &l2, &x2, &e2);
+  omp_set_num_threads(2);
+  EXPECT_EQ(l1, l2);
+  EXPECT_EQ(e1, e2);
+  ASSERT_EQ(x1.size(), x2.size());
+  for (size_t i = 0; i < x1.size(); ++i) {
+    ASSERT_EQ(x1[i].x, x2[i].x) << i;
+    ASSERT_EQ(x1[i].y, x2[i].y) << i;
+    ASSERT_EQ(x1[i].z, x2[i].z) << i;
+  }
+}
+
+TEST(SimPhysics, WarnsWhenTheStepIsTooLarge) {
+  Shape s;
+  s.kind = Shape::Kind::Sphere;
+  s.radius = 0.05;
+  SimParams p;
+  p.fps = 10;
+  p.substeps = 1;
+  auto sim = Simulator::Create(MakeModel({BodyDef{s, 0.02}}, {Soft()}), p);
+  ASSERT_TRUE(sim.ok());
+  ASSERT_FALSE((*sim)->notes().empty());
+  EXPECT_NE((*sim)->notes()[0].find("exceeds the stable step"), std::string::npos);
+  p.substeps = 0;
+  auto sim2 = Simulator::Create(MakeModel({BodyDef{s, 0.02}}, {Soft()}), p);
+  ASSERT_TRUE(sim2.ok());
+  EXPECT_LE((*sim2)->dt(), 0.5 * (*sim2)->stable_dt() * (1 + 1e-9));
+}
+
+}  // namespace
+}  // namespace shardmesh::sim
