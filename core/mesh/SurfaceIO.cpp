@@ -1,0 +1,92 @@
+// shardmesh: closed-surface input (OFF / OBJ / PLY through CGAL's polygon-soup readers) and
+// checks on it (see Build.h).
+#include "core/mesh/Build.h"
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/IO/polygon_soup_io.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <map>
+
+namespace shardmesh {
+
+StatusOr<ClosedSurface> ReadClosedSurface(const std::string& path) {
+  std::string ext = path.substr(path.find_last_of('.') == std::string::npos ? path.size() : path.find_last_of('.'));
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  if (ext != ".off" && ext != ".obj" && ext != ".ply")
+    return InvalidArgument("{}: unknown surface format '{}' (expected .off, .obj or .ply)", path, ext);
+  if (!std::ifstream(path).good()) return NotFound("{}: cannot open", path);
+  using Point = CGAL::Exact_predicates_inexact_constructions_kernel::Point_3;
+  std::vector<Point> pts;
+  std::vector<std::vector<std::size_t>> polys;
+  if (!CGAL::IO::read_polygon_soup(path, pts, polys, CGAL::parameters::verbose(false)))
+    return InvalidArgument("{}: not a readable {} surface", path, ext.substr(1));
+  ClosedSurface s;
+  s.V.reserve(pts.size());
+  for (const Point& p : pts) s.V.push_back({p.x(), p.y(), p.z()});
+  for (size_t k = 0; k < polys.size(); ++k) {
+    const auto& q = polys[k];
+    if (q.size() < 3) return InvalidArgument("{}: polygon {} has {} vertices", path, k, q.size());
+    for (size_t v : q)
+      if (v >= pts.size()) return InvalidArgument("{}: polygon {}: vertex {} out of range [0, {})", path, k, v, pts.size());
+    for (size_t j = 1; j + 1 < q.size(); ++j) s.F.push_back({int32_t(q[0]), int32_t(q[j]), int32_t(q[j + 1])});
+  }
+  Status st = ValidateClosedSurface(s);
+  if (!st.ok()) return InvalidArgument("{}: {}", path, std::string(st.message()));
+  // Orientation: outward when the enclosed volume is positive; flip inward-facing files.
+  if (SurfaceVolume(s) < 0)
+    for (Face& f : s.F) std::swap(f[1], f[2]);
+  return s;
+}
+
+Status ValidateClosedSurface(const ClosedSurface& s) {
+  if (s.F.empty()) return InvalidArgument("surface has no triangles");
+  for (size_t i = 0; i < s.V.size(); ++i)
+    for (int c = 0; c < 3; ++c)
+      if (!std::isfinite(s.V[i][c])) return InvalidArgument("surface vertex {}: coordinate {} is not finite", i, "xyz"[c]);
+  const int64_t nv = int64_t(s.V.size());
+  // Directed edges: each must appear once, and its reverse once (closed and consistently oriented).
+  std::vector<std::pair<std::pair<int32_t, int32_t>, int64_t>> de;
+  de.reserve(3 * s.F.size());
+  for (size_t t = 0; t < s.F.size(); ++t) {
+    const Face& f = s.F[t];
+    for (int k = 0; k < 3; ++k) {
+      if (f[size_t(k)] < 0 || f[size_t(k)] >= nv)
+        return InvalidArgument("surface triangle {}: vertex {} out of range [0, {})", t, f[size_t(k)], nv);
+    }
+    if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2])
+      return InvalidArgument("surface triangle {}: repeated vertex ({}, {}, {})", t, f[0], f[1], f[2]);
+    for (int k = 0; k < 3; ++k) de.push_back({{f[size_t(k)], f[size_t((k + 1) % 3)]}, int64_t(t)});
+  }
+  std::sort(de.begin(), de.end());
+  for (size_t i = 0; i + 1 < de.size(); ++i)
+    if (de[i].first == de[i + 1].first)
+      return InvalidArgument("surface edge ({}, {}): in more than one triangle with the same direction (triangles {}, {}): "
+                             "not a consistently oriented 2-manifold",
+                             de[i].first.first, de[i].first.second, de[i].second, de[i + 1].second);
+  for (const auto& d : de) {
+    auto it = std::lower_bound(de.begin(), de.end(), std::make_pair(std::make_pair(d.first.second, d.first.first), int64_t(-1)));
+    if (it == de.end() || it->first != std::make_pair(d.first.second, d.first.first))
+      return InvalidArgument("surface edge ({}, {}) of triangle {}: no opposite triangle (surface not closed)",
+                             d.first.first, d.first.second, d.second);
+  }
+  return absl::OkStatus();
+}
+
+double SurfaceVolume(const ClosedSurface& s) {
+  double v = 0;
+  for (const Face& f : s.F) v += Dot(s.V[size_t(f[0])], Cross(s.V[size_t(f[1])], s.V[size_t(f[2])]));
+  return v / 6.0;
+}
+
+double SurfaceArea(const ClosedSurface& s) {
+  double a = 0;
+  for (const Face& f : s.F)
+    a += 0.5 * Norm(Cross(s.V[size_t(f[1])] - s.V[size_t(f[0])], s.V[size_t(f[2])] - s.V[size_t(f[0])]));
+  return a;
+}
+
+}  // namespace shardmesh

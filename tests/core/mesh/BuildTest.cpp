@@ -1,0 +1,229 @@
+// Builders: Delaunay + carving on point sets, the jittered lattice, and the armadillo filled
+// with about 50k particles (closed, consistently oriented, volume-matching boundary).
+#include "core/mesh/Build.h"
+#include "core/mesh/Quality.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <map>
+#include <random>
+
+namespace shardmesh {
+namespace {
+
+std::string Asset(const std::string& name) {
+  const char* dir = std::getenv("SHARDMESH_ASSETS");
+  return std::string(dir ? dir : "assets") + "/" + name;
+}
+
+std::string Message(const Status& s) { return std::string(s.message()); }
+
+std::vector<Vec3d> RandomBall(int n, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<Vec3d> X;
+  while (int(X.size()) < n) {
+    Vec3d p = {u(rng), u(rng), u(rng)};
+    if (Dot(p, p) <= 1) X.push_back(p);
+  }
+  return X;
+}
+
+// Every boundary edge in exactly two boundary faces, and each directed edge of the outward
+// boundary triangles matched by exactly one reversed edge. Returns the number of faces.
+int64_t ExpectClosedOrientedBoundary(const RestMesh& m) {
+  std::map<std::pair<int32_t, int32_t>, int> directed;
+  int64_t nb = 0;
+  for (int32_t f = 0; f < m.num_faces(); ++f) {
+    if (!m.face_boundary[f]) continue;
+    ++nb;
+    const int32_t t = m.face_tets[f][0];
+    EXPECT_EQ(m.face_tets[f][1], -1);
+    const Tet& q = m.tets[t];
+    int k = 0;
+    while (m.tet_faces[t][k] != f) ++k;
+    // Face k opposite vertex k, wound so that its normal points away from vertex k.
+    std::array<int32_t, 3> tri;
+    int j = 0;
+    for (int v = 0; v < 4; ++v)
+      if (v != k) tri[j++] = q[v];
+    if (Dot(Cross(m.X[tri[1]] - m.X[tri[0]], m.X[tri[2]] - m.X[tri[0]]), m.X[q[k]] - m.X[tri[0]]) > 0)
+      std::swap(tri[1], tri[2]);
+    for (int e = 0; e < 3; ++e) ++directed[{tri[e], tri[(e + 1) % 3]}];
+  }
+  int64_t bad = 0;
+  for (const auto& [d, c] : directed) {
+    auto it = directed.find({d.second, d.first});
+    if (c != 1 || it == directed.end() || it->second != 1) ++bad;
+  }
+  EXPECT_EQ(bad, 0) << "unmatched or repeated directed boundary edges";
+  return nb;
+}
+
+void ExpectPositive(const RestMesh& m) {
+  int64_t nonpos = 0;
+  for (const Tet& t : m.tets)
+    if (!(Det(m.X[t[0]], m.X[t[1]], m.X[t[2]], m.X[t[3]]) > 0)) ++nonpos;
+  EXPECT_EQ(nonpos, 0);
+}
+
+TEST(Delaunay, BallConvexHullIsClosed) {
+  auto X = RandomBall(2000, 7);
+  MeshReport rep;
+  auto m = BuildFromParticles(X, {}, &rep);
+  ASSERT_TRUE(m.ok()) << m.status();
+  EXPECT_EQ(m->num_particles(), 2000);
+  EXPECT_EQ(rep.unreferenced_particles, 0);
+  ExpectPositive(*m);
+  ExpectClosedOrientedBoundary(*m);
+  // Euler characteristic of a ball.
+  EXPECT_EQ(int64_t(m->num_particles()) - m->num_edges() + m->num_faces() - m->num_tets(), 1);
+  // Sequential and parallel Delaunay give the same triangulation (as sets of tets).
+  auto seq = DelaunayTets(X, false), par = DelaunayTets(X, true);
+  ASSERT_TRUE(seq.ok() && par.ok());
+  auto canon = [](std::vector<Tet> v) {
+    for (Tet& t : v) std::sort(t.begin(), t.end());
+    std::sort(v.begin(), v.end());
+    return v;
+  };
+  EXPECT_EQ(canon(*seq), canon(*par));
+}
+
+TEST(Delaunay, CarveByLength) {
+  auto X = RandomBall(3000, 3);
+  CarveOptions c;
+  c.rule = CarveRule::Length;
+  c.max_edge = 0.2;
+  MeshReport rep;
+  auto m = BuildFromParticles(X, c, &rep);
+  ASSERT_TRUE(m.ok()) << m.status();
+  EXPECT_GT(rep.removed_by_carving, 0);
+  for (const Edge& e : m->edges) EXPECT_LE(Norm(m->X[e[1]] - m->X[e[0]]), 0.2);
+  ExpectPositive(*m);
+  ExpectClosedOrientedBoundary(*m);
+  EXPECT_EQ(m->num_particles(), 3000);  // indices stable even when some particle is in no tet
+}
+
+TEST(Delaunay, CarveByBonds) {
+  auto X = RandomBall(1500, 5);
+  // Bonds: all pairs closer than r (a peridynamic horizon), brute force.
+  const double r = 0.25;
+  std::vector<Edge> bonds;
+  for (int32_t i = 0; i < 1500; ++i)
+    for (int32_t j = i + 1; j < 1500; ++j)
+      if (Norm(X[j] - X[i]) < r) bonds.push_back({i, j});
+  CarveOptions c;
+  c.rule = CarveRule::Bonds;
+  c.bonds = bonds;
+  auto m = BuildFromParticles(X, c);
+  ASSERT_TRUE(m.ok()) << m.status();
+  EXPECT_EQ(m->num_bonds(), int32_t(bonds.size()));
+  for (int32_t e = 0; e < m->num_edges(); ++e) {
+    EXPECT_GE(m->edge_bond[e], 0);
+    EXPECT_EQ(m->bonds[m->edge_bond[e]], m->edges[e]);
+  }
+  ExpectClosedOrientedBoundary(*m);
+}
+
+TEST(Delaunay, BadInput) {
+  std::vector<Vec3d> X = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, std::nan("")}};
+  EXPECT_EQ(Message(BuildFromParticles(X, {}).status()), "particle 3: coordinate z is NaN");
+  std::vector<Vec3d> flat = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {2, 2, 0}};
+  EXPECT_EQ(Message(BuildFromParticles(flat, {}).status()), "particles are coplanar or fewer than 4: no tetrahedra");
+  CarveOptions c;
+  c.rule = CarveRule::Length;
+  EXPECT_EQ(Message(BuildFromParticles(RandomBall(10, 1), c).status()), "carve rule 'length' needs max_edge > 0, got 0");
+}
+
+TEST(Delaunay, CancelAndProgress) {
+  BuildControl ctl;
+  int calls = 0;
+  ctl.progress = [&](const std::string&, double f) {
+    EXPECT_GE(f, 0.0);
+    EXPECT_LE(f, 1.0);
+    ++calls;
+  };
+  ASSERT_TRUE(BuildFromParticles(RandomBall(500, 2), {}, nullptr, ctl).ok());
+  EXPECT_GT(calls, 0);
+  ctl.should_stop = [] { return true; };
+  auto s = BuildFromParticles(RandomBall(500, 2), {}, nullptr, ctl).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kCancelled);
+  EXPECT_EQ(Message(s), "mesh build cancelled during Delaunay insertion");
+}
+
+TEST(Lattice, DeterministicForASeed) {
+  auto s = ReadClosedSurface(Asset("sphere.off"));
+  ASSERT_TRUE(s.ok()) << s.status();
+  LatticeOptions o;
+  o.spacing = 0.15;
+  o.seed = 42;
+  auto a = FillSurface(*s, o), b = FillSurface(*s, o);
+  o.parallel = false;
+  auto c = FillSurface(*s, o);
+  o.seed = 43;
+  auto d = FillSurface(*s, o);
+  ASSERT_TRUE(a.ok() && b.ok() && c.ok() && d.ok());
+  ASSERT_GT(a->size(), 100u);
+  auto same = [](const std::vector<Vec3d>& x, const std::vector<Vec3d>& y) {
+    if (x.size() != y.size()) return false;
+    for (size_t i = 0; i < x.size(); ++i)
+      if (x[i].x != y[i].x || x[i].y != y[i].y || x[i].z != y[i].z) return false;
+    return true;
+  };
+  EXPECT_TRUE(same(*a, *b));
+  EXPECT_TRUE(same(*a, *c));  // thread count does not matter
+  EXPECT_FALSE(same(*a, *d));
+  LatticeOptions bad;
+  EXPECT_EQ(Message(FillSurface(*s, bad).status()), "lattice spacing must be positive, got 0");
+}
+
+TEST(Surface, OpenSurfaceRejected) {
+  ClosedSurface s;
+  s.V = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  s.F = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}};  // tetrahedron missing face (1, 2, 3)
+  EXPECT_EQ(Message(ValidateClosedSurface(s)), "surface edge (1, 3) of triangle 1: no opposite triangle (surface not closed)");
+  s.F.push_back({1, 2, 3});
+  EXPECT_TRUE(ValidateClosedSurface(s).ok());
+  EXPECT_DOUBLE_EQ(SurfaceVolume(s), 1.0 / 6.0);
+  EXPECT_EQ(ReadClosedSurface("/nonexistent/x.off").status().code(), absl::StatusCode::kNotFound);
+}
+
+// The acceptance test of the surface builder.
+TEST(BuildFromSurface, Armadillo50k) {
+  auto s = ReadClosedSurface(Asset("armadillo.off"));
+  ASSERT_TRUE(s.ok()) << s.status();
+  const double V = SurfaceVolume(*s), A = SurfaceArea(*s);
+  ASSERT_GT(V, 0);
+  LatticeOptions o;
+  o.spacing = std::cbrt(V / 50000.0);
+  o.seed = 1;
+  MeshReport rep;
+  auto t0 = std::chrono::steady_clock::now();
+  auto m = BuildFromSurface(*s, o, &rep);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(m.ok()) << m.status();
+  for (const auto& n : rep.notes) std::printf("  %s\n", n.c_str());
+  const MeshQuality q = ComputeQuality(*m);
+  std::printf("  armadillo: h %.4g, %lld particles, %lld tets, %lld boundary faces, volume %.6g (surface %.6g, "
+              "area %.6g), min dihedral %.2f deg, %lld slivers < 5 deg, %.2f s\n",
+              o.spacing, (long long)q.particles, (long long)q.tets, (long long)q.boundary_faces, q.volume, V, A,
+              q.min_dihedral_deg, (long long)q.slivers, secs);
+  EXPECT_GT(q.particles, 40000);
+  EXPECT_LT(q.particles, 60000);
+  EXPECT_EQ(q.unreferenced_particles, 0);
+  ExpectPositive(*m);
+  EXPECT_EQ(ExpectClosedOrientedBoundary(*m), q.boundary_faces);
+  // Volume: the particles sit inside the surface, on average h/2 deep at the boundary, so the
+  // tets miss a layer of about A h / 2 (centroid carving puts some of it back). The measured
+  // shortfall is below that bound, and the mesh never exceeds the surface by more than a
+  // small fraction of that layer.
+  EXPECT_LT(V - q.volume, 0.5 * A * o.spacing);
+  EXPECT_GT(V - q.volume, -0.05 * A * o.spacing);
+}
+
+}  // namespace
+}  // namespace shardmesh
