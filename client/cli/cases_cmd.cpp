@@ -40,7 +40,16 @@ int SetNumber(F3Set s) { return s == F3Set::Six ? 1 : 2; }
 constexpr double kCell = 280;     // px, one case
 constexpr double kExplode = 0.13; // fraction of the way from a rest point to its owner
 const Vec3d kTet[4] = {{0, 0, 0}, {1, 0, 0}, {0.45, 0.9, 0}, {0.5, 0.35, 0.85}};  // det > 0
-const char* const kPieceFill[4] = {"#e4572e", "#3b8ea5", "#f3a712", "#6a994e"};
+const int kPieceRgb[4][3] = {{228, 87, 46}, {59, 142, 165}, {243, 167, 18}, {106, 153, 78}};
+
+/// Piece colour, darker the more the triangle turns away from a light over the viewer's shoulder.
+std::string Shaded(int piece, Vec3d a, Vec3d b, Vec3d c, const Vec3d& light) {
+  const Vec3d n = Cross(b - a, c - a);
+  const double len = Norm(n);
+  const double k = 0.55 + 0.45 * (len > 0 ? std::abs(Dot(n, light)) / len : 0);
+  const int* rgb = kPieceRgb[piece];
+  return fmt::format("#{:02x}{:02x}{:02x}", int(rgb[0] * k), int(rgb[1] * k), int(rgb[2] * k));
+}
 
 struct View {
   Vec3d right, up, toward;  // toward: from the scene to the eye
@@ -72,6 +81,7 @@ Screen Project(const View& v, Vec3d p, double ox, double oy) {
 /// One case drawn into a cell whose top-left corner is (ox, oy).
 std::string DrawCase(CaseId c, F3Set set, double ox, double oy) {
   const View view = ObliqueView();
+  const Vec3d light = (1 / Norm(view.toward + view.up + view.right)) * (view.toward + view.up + view.right);
   const int m = CanonicalPattern(c);
   const PatternInfo& info = GetPatternInfo(m);
   LocalTri tris[4 * kMaxFaceTris + kMaxInteriorTris];
@@ -83,13 +93,15 @@ std::string DrawCase(CaseId c, F3Set set, double ox, double oy) {
   std::vector<Item> items;
   for (int t = 0; t < n; ++t) {
     Screen s[3];
+    Vec3d p[3];
     double depth = 0;
-    for (int i = 0; i < 3; ++i) depth += (s[i] = Project(view, DrawnPoint(tris[t].v[i]), ox, oy)).depth;
+    for (int i = 0; i < 3; ++i) depth += (s[i] = Project(view, p[i] = DrawnPoint(tris[t].v[i]), ox, oy)).depth;
     const bool interior = tris[t].face < 0;
     const int piece = info.piece_of[tris[t].v[0].owner];
+    const std::string fill = interior ? Shaded(piece, p[0], p[1], p[2], light) : "#c9d6e3";
     items.push_back({depth / 3, fmt::format(
         R"(<polygon points="{:.1f},{:.1f} {:.1f},{:.1f} {:.1f},{:.1f}" fill="{}" fill-opacity="{}" stroke="{}" stroke-width="0.6"/>)",
-        s[0].x, s[0].y, s[1].x, s[1].y, s[2].x, s[2].y, interior ? kPieceFill[piece] : "#c9d6e3",
+        s[0].x, s[0].y, s[1].x, s[1].y, s[2].x, s[2].y, fill,
         interior ? "0.78" : "0.28", interior ? "#333" : "#8899aa")});
   }
   std::sort(items.begin(), items.end(), [](const Item& a, const Item& b) { return a.depth < b.depth; });
@@ -153,10 +165,15 @@ std::vector<fs::path> WriteSvgs(const fs::path& dir) {
   return written;
 }
 
+/// A working rasteriser: rsvg-convert, else ImageMagick's convert; each must answer its version
+/// query (a stand-in that only pretends to be convert does not).
 std::string FindConverter() {
   for (const char* dir : {"/usr/bin/", "/usr/local/bin/"}) {
-    if (fs::exists(std::string(dir) + "rsvg-convert")) return std::string(dir) + "rsvg-convert";
-    if (fs::exists(std::string(dir) + "convert")) return std::string(dir) + "convert";
+    for (const char* name : {"rsvg-convert --version", "convert -version"}) {
+      const std::string tool = std::string(dir) + std::string(name).substr(0, std::string(name).find(' '));
+      const std::string probe = std::string(dir) + name + " >/dev/null 2>&1";
+      if (fs::exists(tool) && std::system(probe.c_str()) == 0) return tool;
+    }
   }
   return {};
 }
