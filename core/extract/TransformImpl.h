@@ -4,13 +4,12 @@
 // Per-particle rotation (paper Sect. 3.4; spec section 6): R_i maximises
 //   sum_j tr(R^T (x_j - x_i)(X_j - X_i)^T)  over the intact bonds j of i, det R = +1,
 // i.e. R_i is the rotational part of the covariance A_i = sum_j (x_j - x_i)(X_j - X_i)^T.
-// It is extracted by the warm-started iteration of
-//   M. Mueller, J. Bender, N. Chentanez, M. Macklin, "A robust method to extract the
-//   rotational part of deformations", MIG 2016,
-// starting from the particle's previous rotation. The iteration never produces a
-// reflection (it works on unit quaternions), and where A is rank deficient (one neighbour,
-// collinear neighbours) it leaves the rotation about the free axis where the previous frame
-// had it: the rotation closest to the previous one, so nothing flickers.
+// It is extracted in closed form (Horn's quaternion method, see ExtractRotation). It is
+// never a reflection, and where A is rank deficient (one neighbour, collinear neighbours) the
+// rotation about the free axis stays where the previous frame had it: of all best fits, the
+// one closest to the previous rotation (the role the warm start plays in Mueller, Bender,
+// Chentanez, Macklin, "A robust method to extract the rotational part of deformations",
+// MIG 2016), so nothing flickers.
 #pragma once
 
 #include "core/common/Device.h"
@@ -44,47 +43,78 @@ SHARDMESH_HD Mat3f QuatToMat(Quatf q) {
            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}};
 }
 
-/// Rotational part of A (row-major 3x3, float or double), warm-started from q.
-/// A is normalised first, so the result does not depend on its scale.
+/// Rotational part of A = sum_j b_j a_j^T (row-major 3x3): the rotation R maximising
+/// sum_j b_j . R a_j, by the quaternion method of B. K. P. Horn, "Closed-form solution of
+/// absolute orientation using unit quaternions", JOSA A 4(4), 1987: the unit eigenvector of
+/// the largest eigenvalue of a symmetric 4x4 matrix (Jacobi sweeps, double precision). Never
+/// a reflection. Where the largest eigenvalue is repeated (A rank deficient: one neighbour,
+/// collinear neighbours) every rotation in that eigenspace fits equally well, and the one
+/// closest to `prev` is taken (prev projected onto the eigenspace); A = 0 keeps `prev`.
 template <class T>
-SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf q, int max_iter = 64) {
-  T s = 0;
-  for (int k = 0; k < 9; ++k) s += A_in.m[k] * A_in.m[k];
-  if (!(s > T(0))) return q;
-  const T inv = T(1) / std::sqrt(s);
-  double A[9];
-  for (int k = 0; k < 9; ++k) A[k] = double(A_in.m[k] * inv);
-  double qw = q.w, qx = q.x, qy = q.y, qz = q.z;
-  for (int it = 0; it < max_iter; ++it) {
-    // R columns from q
-    const double R[9] = {1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
-                         2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
-                         2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)};
-    double ox = 0, oy = 0, oz = 0, d = 0;
-    for (int c = 0; c < 3; ++c) {
-      const double rx = R[c], ry = R[3 + c], rz = R[6 + c];
-      const double ax = A[c], ay = A[3 + c], az = A[6 + c];
-      ox += ry * az - rz * ay;
-      oy += rz * ax - rx * az;
-      oz += rx * ay - ry * ax;
-      d += rx * ax + ry * ay + rz * az;
-    }
-    const double den = (d < 0 ? -d : d) + 1e-9;
-    ox /= den; oy /= den; oz /= den;
-    const double w = std::sqrt(ox * ox + oy * oy + oz * oz);
-    if (w < 1e-9) break;
-    const double h = 0.5 * w, sh = std::sin(h) / w;
-    const double dw = std::cos(h), dx = ox * sh, dy = oy * sh, dz = oz * sh;
-    const double nw = dw * qw - dx * qx - dy * qy - dz * qz;
-    const double nx = dw * qx + dx * qw + dy * qz - dz * qy;
-    const double ny = dw * qy - dx * qz + dy * qw + dz * qx;
-    const double nz = dw * qz + dx * qy - dy * qx + dz * qw;
-    const double n = std::sqrt(nw * nw + nx * nx + ny * ny + nz * nz);
-    qw = nw / n; qx = nx / n; qy = ny / n; qz = nz / n;
+SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
+  double s = 0;
+  for (int k = 0; k < 9; ++k) s += double(A_in.m[k]) * double(A_in.m[k]);
+  if (!(s > 0.0)) return prev;
+  const double inv = 1.0 / std::sqrt(s);
+  // S = A^T (S_ab = sum a_a b_b), normalised.
+  double S[3][3];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) S[r][c] = double(A_in.m[3 * c + r]) * inv;
+  double N[4][4] = {
+      {S[0][0] + S[1][1] + S[2][2], S[1][2] - S[2][1], S[2][0] - S[0][2], S[0][1] - S[1][0]},
+      {S[1][2] - S[2][1], S[0][0] - S[1][1] - S[2][2], S[0][1] + S[1][0], S[2][0] + S[0][2]},
+      {S[2][0] - S[0][2], S[0][1] + S[1][0], -S[0][0] + S[1][1] - S[2][2], S[1][2] + S[2][1]},
+      {S[0][1] - S[1][0], S[2][0] + S[0][2], S[1][2] + S[2][1], -S[0][0] - S[1][1] + S[2][2]}};
+  double V[4][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}};
+  for (int sweep = 0; sweep < 32; ++sweep) {
+    double off = 0;
+    for (int p = 0; p < 4; ++p)
+      for (int q = p + 1; q < 4; ++q) off += N[p][q] * N[p][q];
+    if (off < 1e-30) break;
+    for (int p = 0; p < 4; ++p)
+      for (int q = p + 1; q < 4; ++q) {
+        if (N[p][q] == 0.0) continue;
+        const double theta = (N[q][q] - N[p][p]) / (2 * N[p][q]);
+        const double t = (theta >= 0 ? 1.0 : -1.0) / (std::fabs(theta) + std::sqrt(theta * theta + 1));
+        const double c = 1 / std::sqrt(t * t + 1), sn = t * c;
+        for (int k = 0; k < 4; ++k) {  // N <- N J (columns p, q)
+          const double a = N[k][p], b = N[k][q];
+          N[k][p] = c * a - sn * b;
+          N[k][q] = sn * a + c * b;
+        }
+        for (int k = 0; k < 4; ++k) {  // N <- J^T N (rows p, q)
+          const double a = N[p][k], b = N[q][k];
+          N[p][k] = c * a - sn * b;
+          N[q][k] = sn * a + c * b;
+        }
+        for (int k = 0; k < 4; ++k) {  // V <- V J
+          const double a = V[k][p], b = V[k][q];
+          V[k][p] = c * a - sn * b;
+          V[k][q] = sn * a + c * b;
+        }
+      }
   }
-  // Canonical sign (w >= 0) so that equal rotations compare equal.
-  if (qw < 0) { qw = -qw; qx = -qx; qy = -qy; qz = -qz; }
-  return {float(qw), float(qx), float(qy), float(qz)};
+  double lmax = N[0][0];
+  for (int k = 1; k < 4; ++k) lmax = N[k][k] > lmax ? N[k][k] : lmax;
+  // Eigenvalues of N lie in [-1, 1] after the normalisation; a gap below 1e-7 is a tie.
+  const double tol = 1e-7;
+  const double pv[4] = {prev.w, prev.x, prev.y, prev.z};
+  double q[4] = {0, 0, 0, 0};
+  int best = 0;
+  for (int k = 0; k < 4; ++k) {
+    if (N[k][k] > N[best][best]) best = k;
+    if (N[k][k] < lmax - tol) continue;
+    double d = 0;
+    for (int r = 0; r < 4; ++r) d += V[r][k] * pv[r];
+    for (int r = 0; r < 4; ++r) q[r] += d * V[r][k];
+  }
+  double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  if (n < 1e-6) {  // prev orthogonal to the optimal set: any member fits, take the top one
+    for (int r = 0; r < 4; ++r) q[r] = V[r][best];
+    n = 1;
+  }
+  if (q[0] < 0) n = -n;  // canonical sign, w >= 0
+  return {float(q[0] / n), float(q[1] / n), float(q[2] / n), float(q[3] / n)};
 }
 
 /// Per-particle fit of particle i over its intact bonds (CSR bond_off/bond_nbr/bond_id,

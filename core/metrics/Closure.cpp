@@ -20,17 +20,14 @@ ClosureReport CheckClosure(const std::vector<int64_t>& idx) {
     auto lo = std::lower_bound(d.begin(), d.end(), rev);
     auto hi = std::upper_bound(lo, d.end(), rev);
     const int64_t n_same = int64_t(j - i), n_rev = int64_t(hi - lo);
-    if (n_same > 1) {
-      r.duplicated += n_same - 1;
+    if (n_same > n_rev) {
+      r.unmatched += n_same - n_rev;
       if (r.first_problem.empty())
-        r.first_problem = "edge " + std::to_string(d[i].first) + "->" + std::to_string(d[i].second) + " appears " +
-                          std::to_string(n_same) + " times";
+        r.first_problem = "edge " + std::to_string(d[i].first) + "->" + std::to_string(d[i].second) + " used " +
+                          std::to_string(n_same) + " times, the opposite " + std::to_string(n_rev) + " times";
     }
-    if (n_rev == 0) {
-      r.unmatched += n_same;
-      if (r.first_problem.empty())
-        r.first_problem = "edge " + std::to_string(d[i].first) + "->" + std::to_string(d[i].second) + " unmatched";
-    }
+    if (d[i].first < d[i].second && n_same + n_rev > 2) ++r.nonmanifold;
+    if (d[i].first > d[i].second && n_rev == 0 && n_same > 2) ++r.nonmanifold;
     i = j;
   }
   return r;

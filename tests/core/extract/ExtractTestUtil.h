@@ -40,6 +40,20 @@ inline std::vector<int32_t> RandomBonds(const RestMesh& m, double p, uint32_t se
   return out;
 }
 
+/// Particles that keep >= 2 non-collinear intact bonds (their rotation is determined).
+inline std::vector<uint8_t> WellDetermined(const RestMesh& m, const std::vector<uint8_t>& bond_broken) {
+  std::vector<uint8_t> det(m.X.size(), 0);
+  for (int32_t i = 0; i < m.num_particles(); ++i) {
+    std::vector<Vec3d> d;
+    for (int32_t k = m.bond_adj_offsets[i]; k < m.bond_adj_offsets[i + 1]; ++k)
+      if (!bond_broken[m.bond_adj_id[k]]) d.push_back(m.X[m.bond_adj[k]] - m.X[i]);
+    for (size_t a = 0; a < d.size() && !det[i]; ++a)
+      for (size_t b = a + 1; b < d.size(); ++b)
+        if (Norm(Cross(d[a], d[b])) > 1e-3 * Norm(d[a]) * Norm(d[b])) det[i] = 1;
+  }
+  return det;
+}
+
 inline double Dist(const float* a, const Vec3d& b) {
   const double dx = a[0] - b.x, dy = a[1] - b.y, dz = a[2] - b.z;
   return std::sqrt(dx * dx + dy * dy + dz * dz);

@@ -42,8 +42,8 @@ TEST_P(GlobalClosure, UnionOfInteriorAndBoundaryIsClosed) {
     ASSERT_TRUE(CheckClosure(topo.triangles()).closed()) << "intact block";
     topo.BreakEdges(EdgesOfBonds(*m, RandomBonds(*m, p, seed)));
     const ClosureReport r = CheckClosure(topo.triangles());
-    EXPECT_TRUE(r.closed()) << "seed " << seed << ": " << r.first_problem << " (" << r.unmatched << " unmatched, "
-                            << r.duplicated << " duplicated of " << r.directed_edges << ")";
+    EXPECT_TRUE(r.closed()) << "seed " << seed << ": " << r.first_problem << " (" << r.unmatched << " unmatched of "
+                            << r.directed_edges << ")";
     EXPECT_GT(topo.num_triangles(), 0);
   }
 }
@@ -119,16 +119,7 @@ TEST(Transform, RigidSeparation) {
         const Vec3d w = motion[comp[i]].Apply(m->X[i]);
         for (int k = 0; k < 3; ++k) x[3 * i + k] = float(w[k]);
       }
-      // Owners with >= 2 non-collinear intact bonds.
-      std::vector<uint8_t> determined(m->X.size(), 0);
-      for (int32_t i = 0; i < m->num_particles(); ++i) {
-        std::vector<Vec3d> d;
-        for (int32_t k = m->bond_adj_offsets[i]; k < m->bond_adj_offsets[i + 1]; ++k)
-          if (!flags[m->bond_adj_id[k]]) d.push_back(m->X[m->bond_adj[k]] - m->X[i]);
-        for (size_t a = 0; a < d.size() && !determined[i]; ++a)
-          for (size_t b = a + 1; b < d.size(); ++b)
-            if (Norm(Cross(d[a], d[b])) > 1e-3 * Norm(d[a]) * Norm(d[b])) determined[i] = 1;
-      }
+      const auto determined = WellDetermined(*m, flags);
       for (TransformMethod method : {TransformMethod::PerParticle, TransformMethod::PerComponent}) {
         auto ex = MakeExtractor(m, method, set);
         const auto rest = RestPositions(*m);

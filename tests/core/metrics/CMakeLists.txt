@@ -1,0 +1,1 @@
+shardmesh_test(metrics_test SOURCES closure_test.cpp LIBS shardmesh_metrics)
