@@ -1,5 +1,8 @@
 #include "core/extract/Topology.h"
 
+#include "core/cases/TableImpl.h"
+#include "core/extract/EmitImpl.h"
+
 #include <algorithm>
 #include <numeric>
 
@@ -17,12 +20,25 @@ void BuildCsr(int64_t n, const std::vector<std::pair<int32_t, int32_t>>& kv, std
   for (auto& p : kv) val[pos[p.first]++] = p.second;
 }
 
-// The tet and local face of a boundary face.
-void BoundaryTetOf(const RestMesh& m, int32_t f, int32_t& tet, int& local) {
-  tet = m.face_tets[f][0] >= 0 ? m.face_tets[f][0] : m.face_tets[f][1];
-  local = 0;
-  for (int k = 0; k < 4; ++k)
-    if (m.tet_faces[tet][k] == f) local = k;
+// Raw views of the topology state for the shared emission body (EmitImpl.h).
+EmitMesh MakeEmitMesh(const RestMesh& m, const KeySpace& ks, const std::vector<int32_t>& boundary_faces,
+                      const std::vector<uint8_t>& edge_broken, const std::vector<uint8_t>& tet_pattern,
+                      F3Set set) {
+  EmitMesh e;
+  e.ks = ks;
+  e.num_boundary_faces = int32_t(boundary_faces.size());
+  e.boundary_faces = boundary_faces.data();
+  e.face_tets = m.face_tets.empty() ? nullptr : &m.face_tets[0][0];
+  e.tets = &m.tets[0][0];
+  e.tet_edges = &m.tet_edges[0][0];
+  e.tet_faces = &m.tet_faces[0][0];
+  e.edges = &m.edges[0][0];
+  e.faces = m.faces.empty() ? nullptr : &m.faces[0][0];
+  e.edge_broken = edge_broken.data();
+  e.tet_pattern = tet_pattern.data();
+  e.set = set;
+  e.table = &GetPackedTable();
+  return e;
 }
 
 }  // namespace
@@ -40,10 +56,11 @@ Topology::Topology(const RestMesh& mesh, F3Set set, std::vector<float> cut_t)
   for (int32_t t = 0; t < mesh.num_tets(); ++t)
     for (int k = 0; k < 6; ++k) et.push_back({mesh.tet_edges[t][k], t});
   BuildCsr(mesh.num_edges(), et, edge_tet_off_, edge_tet_);
+  const EmitMesh view = MakeEmitMesh(mesh, ks_, boundary_faces_, edge_broken_, tet_pattern_, set_);
   for (size_t k = 0; k < boundary_faces_.size(); ++k) {
     int32_t tet;
     int local;
-    BoundaryTetOf(mesh, boundary_faces_[k], tet, local);
+    BoundaryFaceTet(view, boundary_faces_[k], tet, local);
     for (int i = 0; i < 3; ++i) ef.push_back({mesh.tet_edges[tet][FaceEdgeToTetEdge(local, i)], int32_t(k)});
   }
   BuildCsr(mesh.num_edges(), ef, edge_bf_off_, edge_bf_);
@@ -62,82 +79,22 @@ int64_t Topology::num_active_tets() const {
 }
 
 Vec3d Topology::KeyRestPoint(int64_t key) const {
-  const auto& X = mesh_.X;
-  if (key < ks_.N) return X[key];
-  key -= ks_.N;
-  if (key < 2 * ks_.E) {
-    const auto& e = mesh_.edges[key / 2];
-    const double t = cut_t_.empty() ? 0.5 : double(cut_t_[key / 2]);
-    return X[e[0]] + t * (X[e[1]] - X[e[0]]);
-  }
-  key -= 2 * ks_.E;
-  if (key < 3 * ks_.F) {
-    const auto& f = mesh_.faces[key / 3];
-    return (1.0 / 3.0) * (X[f[0]] + X[f[1]] + X[f[2]]);
-  }
-  key -= 3 * ks_.F;
-  const auto& t = mesh_.tets[key / 4];
-  double b[4];
-  InteriorPointBary(0, b);
-  Vec3d p{0, 0, 0};
-  for (int k = 0; k < 4; ++k) p = p + b[k] * X[t[k]];
-  return p;
+  double bary[4];
+  InteriorPointBary(0, bary);
+  return KeyRestPointOf(ks_, key, &mesh_.X[0].x, &mesh_.tets[0][0], &mesh_.edges[0][0],
+                        mesh_.faces.empty() ? nullptr : &mesh_.faces[0][0],
+                        cut_t_.empty() ? nullptr : cut_t_.data(), bary);
 }
 
 int32_t Topology::KeyOwner(int64_t key) const {
-  if (key < ks_.N) return int32_t(key);
-  key -= ks_.N;
-  if (key < 2 * ks_.E) return mesh_.edges[key / 2][key % 2];
-  key -= 2 * ks_.E;
-  if (key < 3 * ks_.F) return mesh_.faces[key / 3][key % 3];
-  key -= 3 * ks_.F;
-  return mesh_.tets[key / 4][key % 4];
+  return KeyOwnerOf(ks_, key, &mesh_.tets[0][0], &mesh_.edges[0][0],
+                    mesh_.faces.empty() ? nullptr : &mesh_.faces[0][0]);
 }
 
 void Topology::EmitInto(int32_t emitter, Emitted& out) const {
-  const int32_t nbf = int32_t(boundary_faces_.size());
-  const int32_t* tets = &mesh_.tets[0][0];
-  const int32_t* tet_edges = &mesh_.tet_edges[0][0];
-  const int32_t* tet_faces = &mesh_.tet_faces[0][0];
-  const int32_t* edges = &mesh_.edges[0][0];
-  const int32_t* faces = mesh_.faces.empty() ? nullptr : &mesh_.faces[0][0];
   out.emitter = emitter;
-  if (emitter < nbf) {
-    const int32_t f = boundary_faces_[emitter];
-    int32_t t;
-    int local;
-    BoundaryTetOf(mesh_, f, t, local);
-    int broken = 0;
-    int64_t gid[3];
-    for (int i = 0; i < 3; ++i) {
-      gid[i] = mesh_.tets[t][kFaceCorners[local][i]];
-      if (edge_broken_[mesh_.tet_edges[t][FaceEdgeToTetEdge(local, i)]]) broken |= 1 << i;
-    }
-    FaceTri ft[kMaxFaceTris];
-    out.count = FaceTriangles(broken, gid, set_, ft);
-    for (int k = 0; k < out.count; ++k) {
-      for (int c = 0; c < 3; ++c) {
-        const FacePoint fp = ft[k].v[c];
-        LocalPoint lp;
-        lp.kind = fp.kind;
-        lp.owner = uint8_t(kFaceCorners[local][fp.owner]);
-        lp.index = fp.kind == PointKind::Vertex     ? uint8_t(kFaceCorners[local][fp.index])
-                   : fp.kind == PointKind::EdgeCut ? uint8_t(FaceEdgeToTetEdge(local, fp.index))
-                                                   : uint8_t(local);
-        out.keys[3 * k + c] = LocalPointKey(ks_, t, lp, tets, tet_edges, tet_faces, edges, faces);
-      }
-      out.interior[k] = 0;
-    }
-  } else {
-    const int32_t t = emitter - nbf;
-    LocalTri lt[kMaxInteriorTris];
-    out.count = InteriorTriangles(tet_pattern_[t], set_, lt);
-    for (int k = 0; k < out.count; ++k) {
-      for (int c = 0; c < 3; ++c)
-        out.keys[3 * k + c] = LocalPointKey(ks_, t, lt[k].v[c], tets, tet_edges, tet_faces, edges, faces);
-      out.interior[k] = 1;
-    }
-  }
+  out.count = EmitEmitter(MakeEmitMesh(mesh_, ks_, boundary_faces_, edge_broken_, tet_pattern_, set_), emitter,
+                          out.keys, out.interior);
 }
 
 int64_t Topology::BreakEdges(const std::vector<int32_t>& edges) {
@@ -173,33 +130,16 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
   for (int64_t c = 0; c < nch; ++c) {
     const int32_t em = changed[c];
     if (em < nbf) continue;
-    const int32_t t = em - nbf;
-    int p = 0;
-    for (int k = 0; k < 6; ++k)
-      if (edge_broken_[mesh_.tet_edges[t][k]]) p |= 1 << k;
-    tet_pattern_[t] = uint8_t(p);
+    tet_pattern_[em - nbf] = TetPatternOf(em - nbf, &mesh_.tet_edges[0][0], edge_broken_.data());
   }
 
   // 2. emit the changed emitters' triangles as keys (in chunks, to bound temp memory)
   std::vector<int64_t> ch_off(nch + 1, 0);
   {
     std::vector<int32_t> cnt(nch);
+    const EmitMesh em = MakeEmitMesh(mesh_, ks_, boundary_faces_, edge_broken_, tet_pattern_, set_);
 #pragma omp parallel for schedule(static)
-    for (int64_t c = 0; c < nch; ++c) {
-      const int32_t em = changed[c];
-      if (em < nbf) {
-        int32_t t;
-        int local;
-        BoundaryTetOf(mesh_, boundary_faces_[em], t, local);
-        int broken = 0;
-        for (int i = 0; i < 3; ++i)
-          if (edge_broken_[mesh_.tet_edges[t][FaceEdgeToTetEdge(local, i)]]) broken |= 1 << i;
-        const int64_t gid[3] = {0, 1, 2};
-        cnt[c] = FaceTriangles(broken, gid, set_, nullptr);
-      } else {
-        cnt[c] = InteriorTriangles(tet_pattern_[em - nbf], set_, nullptr);
-      }
-    }
+    for (int64_t c = 0; c < nch; ++c) cnt[c] = EmitterCount(em, changed[c]);
     for (int64_t c = 0; c < nch; ++c) ch_off[c + 1] = ch_off[c] + cnt[c];
   }
   std::vector<int64_t> ch_keys(size_t(3 * ch_off[nch]));

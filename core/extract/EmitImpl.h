@@ -1,0 +1,148 @@
+// shardmesh: the one body of the topology step's emission (paper Sect. 3.2-3.3), shared by the
+// CPU Topology (Topology.cpp, OpenMP loops) and the CUDA topology step (CudaSession.cu).
+//
+// An *emitter* is a boundary face (emitters 0 .. NBF-1, in ascending face id) or a tet
+// (emitters NBF .. NBF+T-1, in ascending tet id); docs/design.md "Triangle order". For one
+// emitter these functions count its triangles and write them as vertex keys (TopologyImpl.h),
+// reading only raw arrays and the packed case table (core/cases/TableImpl.h), so the same
+// code runs in host loops and in kernels. Also here: the owner and rest point of a key.
+//
+// Shapes (N particles, T tets, E edges, F faces, NBF boundary faces), all flattened row-major:
+//   boundary_faces NBF (ascending face ids), face_tets F x 2 (-1 = none), tets T x 4,
+//   tet_edges T x 6, tet_faces T x 4, edges E x 2, faces F x 3, edge_broken E (0/1),
+//   tet_pattern T (6-bit masks, see TetPatternOf), X N x 3 (double), cut_t E or null (1/2).
+#pragma once
+
+#include "core/cases/TableImpl.h"
+#include "core/common/Device.h"
+#include "core/common/Vec.h"
+#include "core/extract/TopologyImpl.h"
+
+#include <cstdint>
+
+namespace shardmesh {
+
+/// Raw views the emission reads. Host pointers on the CPU, device pointers in kernels.
+struct EmitMesh {
+  KeySpace ks;
+  int32_t num_boundary_faces;
+  const int32_t* boundary_faces;
+  const int32_t* face_tets;
+  const int32_t* tets;
+  const int32_t* tet_edges;
+  const int32_t* tet_faces;
+  const int32_t* edges;
+  const int32_t* faces;
+  const uint8_t* edge_broken;
+  const uint8_t* tet_pattern;
+  F3Set set;
+  const PackedTable* table;
+};
+
+/// Pattern of tet t: bit k = local edge k broken.
+SHARDMESH_HD uint8_t TetPatternOf(int32_t t, const int32_t* tet_edges, const uint8_t* edge_broken) {
+  int p = 0;
+  for (int k = 0; k < 6; ++k)
+    if (edge_broken[tet_edges[6 * t + k]]) p |= 1 << k;
+  return uint8_t(p);
+}
+
+/// The only tet of boundary face f and the local face index (face opposite local vertex k).
+SHARDMESH_HD void BoundaryFaceTet(const EmitMesh& m, int32_t f, int32_t& tet, int& local) {
+  tet = m.face_tets[2 * f] >= 0 ? m.face_tets[2 * f] : m.face_tets[2 * f + 1];
+  local = 0;
+  for (int k = 0; k < 4; ++k)
+    if (m.tet_faces[4 * tet + k] == f) local = k;
+}
+
+/// Broken mask of local face `local` of tet t, for FaceTrianglesImpl (bit i = face-edge i).
+SHARDMESH_HD int BoundaryFaceBroken(const EmitMesh& m, int32_t t, int local) {
+  int broken = 0;
+  for (int i = 0; i < 3; ++i)
+    if (m.edge_broken[m.tet_edges[6 * t + m.table->face_edge[local][i]]]) broken |= 1 << i;
+  return broken;
+}
+
+/// Number of triangles of `emitter` (tets read tet_pattern, which must be up to date).
+SHARDMESH_HD int EmitterCount(const EmitMesh& m, int32_t emitter) {
+  if (emitter < m.num_boundary_faces) {
+    int32_t t;
+    int local;
+    BoundaryFaceTet(m, m.boundary_faces[emitter], t, local);
+    const int64_t gid[3] = {0, 1, 2};  // the count does not depend on the F2 diagonal
+    return FaceTrianglesImpl(BoundaryFaceBroken(m, t, local), gid, m.set, nullptr);
+  }
+  return PackedInteriorCount(*m.table, m.set, m.tet_pattern[emitter - m.num_boundary_faces]);
+}
+
+/// Writes the triangles of `emitter`: keys (count x 3 vertex keys) and interior (count flags,
+/// 1 = fracture triangle). Returns the count (at most kMaxInteriorTris).
+SHARDMESH_HD int EmitEmitter(const EmitMesh& m, int32_t emitter, int64_t* keys, uint8_t* interior) {
+  const PackedTable& tab = *m.table;
+  if (emitter < m.num_boundary_faces) {
+    int32_t t;
+    int local;
+    BoundaryFaceTet(m, m.boundary_faces[emitter], t, local);
+    int64_t gid[3];
+    for (int i = 0; i < 3; ++i) gid[i] = m.tets[4 * t + tab.face_corner[local][i]];
+    FaceTri ft[kMaxFaceTris];
+    const int n = FaceTrianglesImpl(BoundaryFaceBroken(m, t, local), gid, m.set, ft);
+    for (int k = 0; k < n; ++k) {
+      for (int c = 0; c < 3; ++c)
+        keys[3 * k + c] = LocalPointKey(m.ks, t, PackedFacePointToLocal(tab, local, ft[k].v[c]), m.tets,
+                                        m.tet_edges, m.tet_faces, m.edges, m.faces);
+      interior[k] = 0;
+    }
+    return n;
+  }
+  const int32_t t = emitter - m.num_boundary_faces;
+  const int pattern = m.tet_pattern[t];
+  const int n = PackedInteriorCount(tab, m.set, pattern);
+  for (int k = 0; k < n; ++k) {
+    const LocalTri lt = PackedInteriorTri(tab, m.set, pattern, k);
+    for (int c = 0; c < 3; ++c)
+      keys[3 * k + c] = LocalPointKey(m.ks, t, lt.v[c], m.tets, m.tet_edges, m.tet_faces, m.edges, m.faces);
+    interior[k] = 1;
+  }
+  return n;
+}
+
+/// Owner particle of a key.
+SHARDMESH_HD int32_t KeyOwnerOf(const KeySpace& ks, int64_t key, const int32_t* tets, const int32_t* edges,
+                                const int32_t* faces) {
+  if (key < ks.N) return int32_t(key);
+  key -= ks.N;
+  if (key < 2 * ks.E) return edges[2 * (key / 2) + key % 2];
+  key -= 2 * ks.E;
+  if (key < 3 * ks.F) return faces[3 * (key / 3) + key % 3];
+  key -= 3 * ks.F;
+  return tets[4 * (key / 4) + key % 4];
+}
+
+/// Rest point of a key (double). interior_bary: barycentric weights of the tet-interior point
+/// (InteriorPointBary(0, ...), CaseTable.h), passed in so that this body keeps no copy of it.
+SHARDMESH_HD Vec3d KeyRestPointOf(const KeySpace& ks, int64_t key, const double* X, const int32_t* tets,
+                                  const int32_t* edges, const int32_t* faces, const float* cut_t,
+                                  const double interior_bary[4]) {
+  auto P = [X](int32_t i) { return Vec3d{X[3 * i], X[3 * i + 1], X[3 * i + 2]}; };
+  if (key < ks.N) return P(int32_t(key));
+  key -= ks.N;
+  if (key < 2 * ks.E) {
+    const int64_t e = key / 2;
+    const double t = cut_t ? double(cut_t[e]) : 0.5;
+    const Vec3d a = P(edges[2 * e]), b = P(edges[2 * e + 1]);
+    return a + t * (b - a);
+  }
+  key -= 2 * ks.E;
+  if (key < 3 * ks.F) {
+    const int64_t f = key / 3;
+    return (1.0 / 3.0) * (P(faces[3 * f]) + P(faces[3 * f + 1]) + P(faces[3 * f + 2]));
+  }
+  key -= 3 * ks.F;
+  const int64_t t = key / 4;
+  Vec3d p{0, 0, 0};
+  for (int k = 0; k < 4; ++k) p = p + interior_bary[k] * P(tets[4 * t + k]);
+  return p;
+}
+
+}  // namespace shardmesh
