@@ -3,6 +3,7 @@
 #include "ExtractTestUtil.h"
 #include "core/extract/Topology.h"
 #include "core/extract/Transform.h"
+#include "core/mesh/Build.h"
 #include "core/metrics/Closure.h"
 
 #include <algorithm>
@@ -45,6 +46,27 @@ TEST_P(GlobalClosure, UnionOfInteriorAndBoundaryIsClosed) {
     EXPECT_TRUE(r.closed()) << "seed " << seed << ": " << r.first_problem << " (" << r.unmatched << " unmatched of "
                             << r.directed_edges << ")";
     EXPECT_GT(topo.num_triangles(), 0);
+  }
+}
+
+// The same on Delaunay meshes of random points (slivers and all), carved by an edge bound.
+TEST_P(GlobalClosure, DelaunayOfRandomPoints) {
+  const auto [set, p] = GetParam();
+  for (uint32_t seed : {5u, 6u}) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::vector<Vec3d> X(600);
+    for (auto& x : X) x = {u(rng), u(rng), u(rng)};
+    CarveOptions carve;
+    carve.rule = CarveRule::Length;
+    carve.max_edge = 0.25;
+    auto m = BuildFromParticles(X, carve);
+    ASSERT_TRUE(m.ok()) << m.status();
+    Topology topo(*m, set, {});
+    topo.BreakEdges(EdgesOfBonds(*m, RandomBonds(*m, p, seed)));
+    const ClosureReport r = CheckClosure(topo.triangles());
+    EXPECT_TRUE(r.closed()) << "seed " << seed << ": " << r.first_problem;
+    EXPECT_GT(m->num_tets(), 1000);
   }
 }
 
