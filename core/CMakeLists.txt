@@ -9,6 +9,7 @@ add_subdirectory(extract)
 add_subdirectory(io)
 add_subdirectory(scenes)
 add_subdirectory(metrics)
+add_subdirectory(skin)
 
 add_library(shardmesh_core INTERFACE)
 target_link_libraries(shardmesh_core INTERFACE shardmesh_mesh shardmesh_cases shardmesh_extract shardmesh_io shardmesh_scenes shardmesh_metrics)
