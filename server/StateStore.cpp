@@ -49,6 +49,9 @@ Status StateStore::SaveState(const Session& s) const {
   if (!p.extractor.bond_broken.empty())
     SHARDMESH_RETURN_IF_ERROR(
         f.Write<uint8_t>("/bond_broken", p.extractor.bond_broken, {int64_t(p.extractor.bond_broken.size())}, raw));
+  if (!p.extractor.vertex_keys.empty())
+    SHARDMESH_RETURN_IF_ERROR(f.Write<int64_t>("/vertex_keys", p.extractor.vertex_keys,
+                                               {int64_t(p.extractor.vertex_keys.size())}, raw));
   if (!p.broken.empty())
     SHARDMESH_RETURN_IF_ERROR(f.Write<uint8_t>("/broken", p.broken, {int64_t(p.broken.size())}, raw));
   if (!p.last_positions.empty())
@@ -105,6 +108,9 @@ StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, Worke
     }
     if (st.Has("/bond_broken")) {
       SHARDMESH_ASSIGN_OR_RETURN(p.extractor.bond_broken, st.Read<uint8_t>("/bond_broken"));
+    }
+    if (st.Has("/vertex_keys")) {
+      SHARDMESH_ASSIGN_OR_RETURN(p.extractor.vertex_keys, st.Read<int64_t>("/vertex_keys"));
     }
     if (st.Has("/broken")) {
       SHARDMESH_ASSIGN_OR_RETURN(p.broken, st.Read<uint8_t>("/broken"));

@@ -6,7 +6,8 @@
 //             optional), /options (the SessionOptions message, serialized bytes as uint8);
 //             root attributes token, created (unix seconds)
 //   state.h5  rewritten after every frame through state.h5.tmp + rename (never half written):
-//             /rotations (N x 9 float32), /bond_broken (B uint8: the extractor's bits),
+//             /rotations (N x 9 float32), /bond_broken (B uint8: the extractor's bits), /vertex_keys
+//             (int64, the extractor's vertex identities in id order),
 //             /broken (B uint8: sent + inferred, the inference's bits), /positions (N x 3
 //             float32, the last full positions; absent before the first frame); root
 //             attributes next_frame, extractor_frames

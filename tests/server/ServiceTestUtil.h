@@ -1,0 +1,88 @@
+// Helpers shared by the service tests: a small fractured scene, its reference output from the
+// library directly, an in-process server, and exact surface comparison.
+#pragma once
+
+#include "client/lib/Client.h"
+#include "core/extract/Extractor.h"
+#include "core/scenes/Synthetic.h"
+#include "server/Server.h"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace shardmesh::testing {
+
+struct Frames {
+  std::vector<std::vector<float>> x;
+  std::vector<std::vector<int32_t>> broken;
+};
+
+inline const SyntheticScene& SmallScene() {
+  static const SyntheticScene s = [] {
+    auto sc = FragmentedBlock(5, 4, 6, 7, 2);
+    EXPECT_TRUE(sc.ok()) << sc.status();
+    return *std::move(sc);
+  }();
+  return s;
+}
+
+inline Frames SceneFrames(const SyntheticScene& s) {
+  Frames f;
+  for (int k = 0; k < s.num_frames; ++k) {
+    f.x.emplace_back();
+    f.broken.emplace_back();
+    s.frame(k, f.x.back(), f.broken.back());
+  }
+  return f;
+}
+
+/// The library's own output for every frame (CPU).
+inline std::vector<Surface> Reference(const SyntheticScene& s, const Frames& f, TransformMethod m = TransformMethod::PerParticle) {
+  ExtractOptions o;
+  o.method = m;
+  o.backend = BackendChoice::Cpu;
+  auto ex = Extractor::Create(s.mesh, o);
+  EXPECT_TRUE(ex.ok()) << ex.status();
+  std::vector<Surface> out;
+  for (size_t k = 0; k < f.x.size(); ++k) {
+    auto st = (*ex)->Feed(f.x[k].data(), f.x[k].size(), f.broken[k]);
+    EXPECT_TRUE(st.ok()) << st;
+    out.push_back((*ex)->surface());
+  }
+  return out;
+}
+
+inline client::SessionSpec SpecOf(const RestMesh& m) {
+  client::SessionSpec spec;
+  spec.X = m.X;
+  spec.tets = m.tets;
+  spec.bonds = m.bonds;
+  return spec;
+}
+
+inline std::unique_ptr<server::Server> InProcessServer(server::Limits limits = {}, const std::string& state_dir = "") {
+  server::ServerOptions o;
+  o.listen = "";
+  o.limits = limits;
+  o.worker_threads = 2;
+  o.state_dir = state_dir;
+  auto s = server::Server::Start(o);
+  EXPECT_TRUE(s.ok()) << s.status();
+  return *std::move(s);
+}
+
+/// Exact equality of the arrays a client receives (rest only when both have it).
+inline void ExpectSameSurface(const Surface& want, const Surface& got, const std::string& what) {
+  ASSERT_EQ(want.num_vertices(), got.num_vertices()) << what;
+  ASSERT_EQ(want.num_triangles(), got.num_triangles()) << what;
+  EXPECT_EQ(want.positions, got.positions) << what;
+  EXPECT_EQ(want.normals, got.normals) << what;
+  EXPECT_EQ(want.owner, got.owner) << what;
+  EXPECT_EQ(want.indices, got.indices) << what;
+  EXPECT_EQ(want.interior, got.interior) << what;
+}
+
+}  // namespace shardmesh::testing

@@ -1,0 +1,125 @@
+// The server as a separate process on 127.0.0.1 (port 0: the server picks a free one and
+// prints it): a replay over TCP compared with the library, health service, and a graceful
+// shutdown by SIGTERM.
+#include "ServiceTestUtil.h"
+
+#include <grpcpp/generic/generic_stub.h>
+
+#include <csignal>
+#include <cstdio>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace shardmesh::testing {
+namespace {
+
+struct ServerProcess {
+  pid_t pid = -1;
+  int port = 0;
+  explicit ServerProcess(const std::vector<std::string>& extra = {}) {
+    int fds[2];
+    if (pipe(fds) != 0) return;
+    pid = fork();
+    if (pid == 0) {
+      dup2(fds[1], 1);
+      close(fds[0]);
+      std::vector<std::string> args = {SHARDMESH_SERVER_BIN, "--listen", "127.0.0.1:0", "--threads", "2",
+                                       "--log-level", "warn"};
+      args.insert(args.end(), extra.begin(), extra.end());
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+    close(fds[1]);
+    FILE* f = fdopen(fds[0], "r");
+    if (f && std::fscanf(f, "listening %d", &port) != 1) port = 0;
+    if (f) std::fclose(f);
+  }
+  int Stop() {
+    if (pid <= 0) return -1;
+    kill(pid, SIGTERM);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    pid = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  ~ServerProcess() {
+    if (pid > 0) Stop();
+  }
+};
+
+TEST(ServiceProcess, LoopbackReplayMatchesLibraryAndShutsDownGracefully) {
+  const SyntheticScene& sc = SmallScene();
+  const Frames f = SceneFrames(sc);
+  const std::vector<Surface> ref = Reference(sc, f);
+  ServerProcess p;
+  ASSERT_GT(p.port, 0);
+  client::ConnectOptions co;
+  co.target = "127.0.0.1:" + std::to_string(p.port);
+  auto c = client::Client::Connect(co);
+  ASSERT_TRUE(c.ok());
+  auto s = (*c)->CreateSession(SpecOf(*sc.mesh));
+  ASSERT_TRUE(s.ok()) << s.status();
+  ASSERT_TRUE((*s)->OpenStream().ok());
+  for (size_t k = 0; k < f.x.size(); ++k) {
+    ASSERT_TRUE((*s)->SendFrame(int64_t(k), f.x[k].data(), f.x[k].size(), f.broken[k]).ok());
+    Surface got;
+    Status st = (*s)->ReceiveSurface(&got);
+    ASSERT_TRUE(st.ok()) << st;
+    ExpectSameSurface(ref[k], got, "frame " + std::to_string(k));
+  }
+  // Health service (grpc.health.v1) answers SERVING for the service name.
+  {
+    auto ch = grpc::CreateChannel("127.0.0.1:" + std::to_string(p.port), grpc::InsecureChannelCredentials());
+    grpc::ClientContext ctx;
+    grpc::ByteBuffer req_buf, resp_buf;
+    // HealthCheckRequest{service = "shardmesh.v1.Shardmesh"} encoded by hand: field 1, length 22.
+    const std::string svc = "shardmesh.v1.Shardmesh";
+    std::string req = std::string(1, '\x0a') + std::string(1, char(svc.size())) + svc;
+    grpc::Slice slice(req);
+    req_buf = grpc::ByteBuffer(&slice, 1);
+    grpc::GenericStub stub(ch);
+    grpc::Status hs;
+    std::mutex mu;
+    std::condition_variable cv;
+    bool done = false;
+    stub.UnaryCall(&ctx, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &req_buf, &resp_buf,
+                   [&](grpc::Status st) {
+                     std::lock_guard<std::mutex> l(mu);
+                     hs = st;
+                     done = true;
+                     cv.notify_all();
+                   });
+    std::unique_lock<std::mutex> l(mu);
+    cv.wait(l, [&] { return done; });
+    ASSERT_TRUE(hs.ok()) << hs.error_message();
+    std::vector<grpc::Slice> out;
+    ASSERT_TRUE(resp_buf.Dump(&out).ok());
+    std::string resp;
+    for (auto& sl : out) resp.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
+    EXPECT_EQ(resp, std::string("\x08\x01", 2));  // status = SERVING
+  }
+  // SIGTERM while the stream is open: the stream ends UNAVAILABLE naming the resume frame.
+  EXPECT_EQ(p.Stop(), 0);
+  Surface got;
+  Status end = (*s)->ReceiveSurface(&got);
+  EXPECT_EQ(end.code(), absl::StatusCode::kUnavailable) << end;
+  EXPECT_NE(std::string(end.message()).find("resumes at frame 6"), std::string::npos) << end;
+}
+
+TEST(ServiceProcess, RefusesNonLoopbackWithoutFlag) {
+  const int pid = fork();
+  if (pid == 0) {
+    execl(SHARDMESH_SERVER_BIN, SHARDMESH_SERVER_BIN, "--listen", "0.0.0.0:0", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+}
+
+}  // namespace
+}  // namespace shardmesh::testing
