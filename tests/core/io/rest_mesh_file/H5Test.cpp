@@ -1,0 +1,104 @@
+// The H5 helper: datasets whole and by rows, attributes, images, errors naming the dataset.
+#include "core/io/H5.h"
+
+#include <gtest/gtest.h>
+
+namespace shardmesh::h5 {
+namespace {
+
+std::string Message(const Status& s) { return std::string(s.message()); }
+
+TEST(H5, WriteReadConvertAndShapes) {
+  auto f = File::CreateInMemory("mem.h5");
+  ASSERT_TRUE(f.ok()) << f.status();
+  std::vector<double> x = {1, 2, 3, 4, 5, 6};
+  ASSERT_TRUE(f->Write<double>("/g/sub/x", x, {2, 3}, {/*deflate=*/6, /*chunk_rows=*/1}).ok());
+  EXPECT_TRUE(f->Has("/g"));
+  EXPECT_TRUE(f->Has("/g/sub/x"));
+  EXPECT_FALSE(f->Has("/g/nope/x"));
+  std::vector<int64_t> dims;
+  auto y = f->Read<float>("/g/sub/x", &dims, 2, {3});
+  ASSERT_TRUE(y.ok()) << y.status();
+  EXPECT_EQ(dims, (std::vector<int64_t>{2, 3}));
+  EXPECT_EQ(*y, (std::vector<float>{1, 2, 3, 4, 5, 6}));
+  EXPECT_EQ(Message(f->Read<float>("/g/sub/x", nullptr, 3).status()),
+            "mem.h5: dataset /g/sub/x: expected 3 dimensions, found 2 (2 x 3)");
+  EXPECT_EQ(Message(f->Write<double>("/g/sub/x", x, {2, 3})), "mem.h5: dataset /g/sub/x already exists");
+  EXPECT_EQ(Message(f->Read<double>("/nope").status()), "mem.h5: dataset /nope missing");
+  auto info = f->Info("/g/sub/x");
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->cls, DatasetInfo::Class::Float);
+  EXPECT_EQ(info->element_size, 8);
+  // Empty datasets are fine.
+  ASSERT_TRUE(f->Write<int32_t>("/empty", nullptr, {0, 4}).ok());
+  auto e = f->Read<int32_t>("/empty", &dims, 2, {4});
+  ASSERT_TRUE(e.ok()) << e.status();
+  EXPECT_TRUE(e->empty());
+  EXPECT_EQ(dims, (std::vector<int64_t>{0, 4}));
+}
+
+TEST(H5, AppendAndReadRows) {
+  auto f = File::CreateInMemory("rows.h5");
+  ASSERT_TRUE(f.ok());
+  for (int k = 0; k < 5; ++k) {
+    std::vector<uint8_t> row = {uint8_t(k), uint8_t(10 + k), uint8_t(20 + k)};
+    auto first = f->AppendRows<uint8_t>("/frames/flags", row.data(), 1, {3});
+    ASSERT_TRUE(first.ok()) << first.status();
+    EXPECT_EQ(*first, k);
+  }
+  std::vector<int64_t> dims;
+  auto r = f->ReadRows<uint8_t>("/frames/flags", 2, 2, &dims);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(dims, (std::vector<int64_t>{2, 3}));
+  EXPECT_EQ(*r, (std::vector<uint8_t>{2, 12, 22, 3, 13, 23}));
+  EXPECT_EQ(Message(f->ReadRows<uint8_t>("/frames/flags", 4, 2).status()),
+            "rows.h5: dataset /frames/flags: rows [4, 6) outside [0, 5)");
+  uint8_t two[2] = {1, 2};
+  EXPECT_EQ(Message(f->AppendRows<uint8_t>("/frames/flags", two, 1, {2}).status()),
+            "rows.h5: dataset /frames/flags: rows of shape 2 do not match the stored rows");
+}
+
+TEST(H5, AttributesAndImages) {
+  auto f = File::CreateInMemory("attr.h5");
+  ASSERT_TRUE(f.ok());
+  ASSERT_TRUE(f->WriteAttr("/", "name", "first").ok());
+  ASSERT_TRUE(f->WriteAttr("/", "name", "second, longer").ok());  // replaces
+  ASSERT_TRUE(f->WriteAttr("/", "empty", "").ok());
+  ASSERT_TRUE(f->WriteAttr("/", "h", 0.125).ok());
+  ASSERT_TRUE(f->WriteAttr("/", "n", int64_t(-7)).ok());
+  EXPECT_EQ(Message(f->WriteAttr("/missing", "a", 1.0)).rfind("attr.h5: object /missing missing (writing attribute a)", 0), 0u);
+  auto img = f->Image();
+  ASSERT_TRUE(img.ok()) << img.status();
+  auto g = File::OpenImage(img->data(), img->size(), "copy");
+  ASSERT_TRUE(g.ok()) << g.status();
+  EXPECT_EQ(*g->ReadStringAttr("/", "name"), "second, longer");
+  EXPECT_EQ(*g->ReadStringAttr("/", "empty"), "");
+  EXPECT_EQ(*g->ReadDoubleAttr("/", "h"), 0.125);
+  EXPECT_EQ(*g->ReadIntAttr("/", "n"), -7);
+  EXPECT_EQ(*g->ReadDoubleAttr("/", "n"), -7.0);  // numbers convert
+  EXPECT_EQ(Message(g->ReadIntAttr("/", "name").status()), "copy: attribute name of /: not a number");
+  EXPECT_EQ(Message(g->ReadStringAttr("/", "h").status()), "copy: attribute h of /: not a string");
+  EXPECT_EQ(Message(g->ReadStringAttr("/", "zzz").status()), "copy: attribute zzz of / missing");
+  EXPECT_FALSE(g->HasAttr("/", "zzz"));
+  EXPECT_TRUE(g->HasAttr("/", "h"));
+}
+
+TEST(H5, FilesOnDisk) {
+  const std::string p = testing::TempDir() + "/shardmesh_h5_disk.h5";
+  {
+    auto f = File::Create(p);
+    ASSERT_TRUE(f.ok()) << f.status();
+    ASSERT_TRUE(f->Write<int64_t>("/v", std::vector<int64_t>{1, 2, 3}, {3}).ok());
+  }
+  auto f = File::Open(p);
+  ASSERT_TRUE(f.ok()) << f.status();
+  EXPECT_EQ(*f->Read<int64_t>("/v"), (std::vector<int64_t>{1, 2, 3}));
+  auto img = f->Image();  // a disk file has an image too
+  ASSERT_TRUE(img.ok());
+  EXPECT_EQ(*File::OpenImage(img->data(), img->size())->Read<int32_t>("/v"), (std::vector<int32_t>{1, 2, 3}));
+  EXPECT_EQ(Message(File::Open(p + ".nothere").status()), p + ".nothere: cannot open (no such file or not readable)");
+  EXPECT_EQ(Message(File::Create("/nonexistent-dir/x.h5").status()).rfind("/nonexistent-dir/x.h5: cannot create HDF5 file", 0), 0u);
+}
+
+}  // namespace
+}  // namespace shardmesh::h5
