@@ -1,9 +1,7 @@
 #include "core/extract/Backend.h"
 
 #ifdef SHARDMESH_HAVE_CUDA
-namespace shardmesh::cuda {
-int DeviceCount();  // core/extract/BackendCUDA.cu
-}
+#include "core/extract/CudaSession.h"  // cuda::DeviceCount, in BackendCUDA.cu
 #endif
 
 namespace shardmesh {

@@ -1,6 +1,7 @@
 #include "core/extract/Extractor.h"
 
 #include "core/extract/Backend.h"
+#include "core/extract/ExtractorCUDA.h"
 #include "core/extract/Topology.h"
 #include "core/extract/Transform.h"
 
@@ -183,12 +184,8 @@ StatusOr<std::unique_ptr<Extractor>> Extractor::Create(std::shared_ptr<const Res
   if (options.f3 != F3Set::Six && options.f3 != F3Set::Three) return InvalidArgument("f3: unknown set");
   std::string reason;
   SHARDMESH_ASSIGN_OR_RETURN(Device d, ChooseDevice(options.backend, &reason));
-  if (d == Device::Cuda) {
-    // The CUDA extractor is created in ExtractorCUDA (when built); until then the CPU serves.
-    spdlog::warn("{}; the CUDA extractor is not available in this build, using cpu", reason);
-  } else {
-    spdlog::debug("{}", reason);
-  }
+  spdlog::info("extractor backend: {}", reason);
+  if (d == Device::Cuda) return CreateCudaExtractor(std::move(mesh), std::move(options));
   return std::unique_ptr<Extractor>(new CpuExtractor(std::move(mesh), std::move(options)));
 }
 

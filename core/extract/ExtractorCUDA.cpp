@@ -1,0 +1,297 @@
+#include "core/extract/ExtractorCUDA.h"
+
+#ifdef SHARDMESH_HAVE_CUDA
+#include "core/cases/TableImpl.h"
+#include "core/extract/CudaSession.h"
+#include "core/extract/Transform.h"
+
+#include <chrono>
+#include <cmath>
+#endif
+
+namespace shardmesh {
+
+#ifndef SHARDMESH_HAVE_CUDA
+
+StatusOr<std::unique_ptr<Extractor>> CreateCudaExtractor(std::shared_ptr<const RestMesh>, ExtractOptions, size_t) {
+  return FailedPrecondition("cuda backend requested, but this build has no CUDA");
+}
+size_t CudaDeviceBytes(const Extractor&) { return 0; }
+
+#else
+
+namespace {
+
+Status FromCuda(int code, const std::string& err) {
+  if (code == cuda::kOk) return absl::OkStatus();
+  if (code == cuda::kResourceExhausted) return ResourceExhausted("{}", err);
+  return Internal("{}", err);
+}
+
+class CudaExtractor final : public Extractor {
+ public:
+  CudaExtractor(std::shared_ptr<const RestMesh> mesh, ExtractOptions opt)
+      : mesh_(std::move(mesh)), opt_(std::move(opt)), bond_broken_(mesh_->num_bonds(), 0),
+        edge_broken_(mesh_->num_edges(), 0) {}
+
+  Status Init(size_t max_bytes) {
+    const RestMesh& m = *mesh_;
+    for (int32_t f = 0; f < m.num_faces(); ++f)
+      if (m.face_boundary[f]) bfaces_.push_back(f);
+    // edge -> emitters (boundary-face emitters, then tet emitters NBF + t), CSR
+    const int32_t nbf = int32_t(bfaces_.size());
+    edge_em_off_.assign(size_t(m.num_edges()) + 1, 0);
+    std::vector<std::pair<int32_t, int32_t>> kv;
+    kv.reserve(6 * size_t(m.num_tets()) + 3 * bfaces_.size());
+    for (int32_t k = 0; k < nbf; ++k) {
+      const int32_t f = bfaces_[k];
+      const int32_t t = m.face_tets[f][0] >= 0 ? m.face_tets[f][0] : m.face_tets[f][1];
+      for (int j = 0; j < 6; ++j) {  // the three tet edges whose both ends lie on the face
+        const int32_t e = m.tet_edges[t][j];
+        const auto& fc = m.faces[f];
+        auto on = [&](int32_t p) { return p == fc[0] || p == fc[1] || p == fc[2]; };
+        if (on(m.edges[e][0]) && on(m.edges[e][1])) kv.push_back({e, k});
+      }
+    }
+    for (int32_t t = 0; t < m.num_tets(); ++t)
+      for (int j = 0; j < 6; ++j) kv.push_back({m.tet_edges[t][j], nbf + t});
+    for (auto& p : kv) ++edge_em_off_[size_t(p.first) + 1];
+    for (size_t e = 0; e < size_t(m.num_edges()); ++e) edge_em_off_[e + 1] += edge_em_off_[e];
+    edge_em_.resize(kv.size());
+    std::vector<int32_t> pos(edge_em_off_.begin(), edge_em_off_.end() - 1);
+    for (auto& p : kv) edge_em_[size_t(pos[p.first]++)] = p.second;
+
+    cuda::MeshArrays a;
+    a.N = m.num_particles();
+    a.T = m.num_tets();
+    a.E = m.num_edges();
+    a.F = m.num_faces();
+    a.B = m.num_bonds();
+    a.NBF = nbf;
+    a.X = &m.X[0].x;
+    a.tets = &m.tets[0][0];
+    a.tet_edges = &m.tet_edges[0][0];
+    a.tet_faces = &m.tet_faces[0][0];
+    a.edges = &m.edges[0][0];
+    a.faces = &m.faces[0][0];
+    a.face_tets = &m.face_tets[0][0];
+    a.boundary_faces = bfaces_.data();
+    a.bond_off = m.bond_adj_offsets.data();
+    a.bond_nbr = m.bond_adj.data();
+    a.bond_id = m.bond_adj_id.data();
+    a.edge_em_off = edge_em_off_.data();
+    a.edge_em = edge_em_.data();
+    a.cut_t = opt_.cut_t.empty() ? nullptr : opt_.cut_t.data();
+    InteriorPointBary(0, a.interior_bary);
+    a.f3set = int(opt_.f3);
+    a.table = &GetPackedTable();
+    int code = 0;
+    std::string err;
+    sess_.reset(cuda::Session::Create(a, max_bytes, &code, &err));
+    if (!sess_) return FromCuda(code, err);
+    if (opt_.method == TransformMethod::PerComponent) xf_ = std::make_unique<Transformer>(m, opt_.method);
+    return CopyTopology();
+  }
+
+  Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken) override {
+    SHARDMESH_RETURN_IF_ERROR(sticky_);
+    const int32_t N = mesh_->num_particles(), B = mesh_->num_bonds();
+    if (n != 3 * size_t(N))
+      return InvalidArgument("positions: expected 3 x {} = {} floats, got {}", N, 3 * size_t(N), n);
+    if (n && !x) return InvalidArgument("positions: null buffer");
+    for (size_t k = 0; k < n; ++k)
+      if (!std::isfinite(x[k]))
+        return InvalidArgument("positions: particle {} has a non-finite coordinate {} = {}", k / 3, "xyz"[k % 3], x[k]);
+    for (size_t k = 0; k < broken.size(); ++k)
+      if (broken[k] < 0 || broken[k] >= B)
+        return InvalidArgument("broken bonds: id {} (entry {}) out of range [0, {})", broken[k], k, B);
+    stats_ = FeedStats{};
+    std::vector<int32_t> new_bonds, new_edges;
+    for (int32_t b : broken) {
+      if (bond_broken_[b]) continue;
+      bond_broken_[b] = 1;
+      new_bonds.push_back(b);
+      const int32_t e = mesh_->bond_edge[b];
+      if (e >= 0 && !edge_broken_[e]) {
+        edge_broken_[e] = 1;
+        new_edges.push_back(e);
+      }
+    }
+    Status s = Step(x, new_bonds, new_edges);
+    if (!s.ok()) sticky_ = s;
+    return s;
+  }
+
+  const Surface& surface() const override { return surface_; }
+  const FeedStats& last_stats() const override { return stats_; }
+  Device device() const override { return Device::Cuda; }
+  const RestMesh& mesh() const override { return *mesh_; }
+  const ExtractOptions& options() const override { return opt_; }
+  size_t DeviceBytes() const { return sess_->DeviceBytes(); }
+
+  State SaveState() const override {
+    State s;
+    s.bond_broken = bond_broken_;
+    s.frames = frames_;
+    s.vertex_keys.resize(size_t(sess_->num_vertices()));
+    std::vector<Quatf> q(size_t(mesh_->num_particles()));
+    sess_->DownloadTopology(nullptr, nullptr, nullptr, nullptr, s.vertex_keys.data());
+    sess_->DownloadRotations(q.data());
+    s.rotations.resize(9 * q.size());
+    for (size_t i = 0; i < q.size(); ++i) {
+      const Mat3f R = QuatToMat(q[i]);
+      std::copy(R.m, R.m + 9, s.rotations.begin() + 9 * i);
+    }
+    return s;
+  }
+
+  Status RestoreState(const State& s) override {
+    SHARDMESH_RETURN_IF_ERROR(sticky_);
+    const int32_t N = mesh_->num_particles(), B = mesh_->num_bonds();
+    if (s.bond_broken.size() != size_t(B))
+      return InvalidArgument("state: {} bond flags for {} bonds", s.bond_broken.size(), B);
+    if (s.rotations.size() != 9 * size_t(N))
+      return InvalidArgument("state: {} rotation floats for {} particles", s.rotations.size(), N);
+    std::vector<Quatf> q(N);
+    for (int32_t i = 0; i < N; ++i) {
+      Mat3d R;
+      for (int k = 0; k < 9; ++k) {
+        R.m[k] = s.rotations[9 * size_t(i) + k];
+        if (!std::isfinite(R.m[k])) return InvalidArgument("state: rotation of particle {} is not finite", i);
+      }
+      if (std::abs(Determinant(R) - 1.0) > 1e-3)
+        return InvalidArgument("state: rotation of particle {} is not a rotation (det {})", i, Determinant(R));
+      q[i] = ExtractRotation(R, Quatf{1, 0, 0, 0});
+    }
+    for (int32_t b = 0; b < B; ++b)
+      if (bond_broken_[b] && !s.bond_broken[b])
+        return FailedPrecondition("state: bond {} is broken in this session but intact in the state (breaks never heal)", b);
+    std::vector<int64_t> cur(size_t(sess_->num_vertices()));
+    sess_->DownloadTopology(nullptr, nullptr, nullptr, nullptr, cur.data());
+    if (s.vertex_keys.size() < cur.size() || !std::equal(cur.begin(), cur.end(), s.vertex_keys.begin()))
+      return FailedPrecondition("vertex numbering: the saved ids do not extend this session's");
+    const KeySpace ks{mesh_->num_particles(), mesh_->num_edges(), mesh_->num_faces(), mesh_->num_tets()};
+    std::vector<int64_t> fresh(s.vertex_keys.begin() + int64_t(cur.size()), s.vertex_keys.end());
+    std::vector<int64_t> all(s.vertex_keys);
+    std::sort(all.begin(), all.end());
+    for (int64_t k : fresh)
+      if (k < 0 || k >= ks.size() || std::binary_search(cur.begin(), cur.end(), k))
+        return InvalidArgument("vertex numbering: key {} is out of range or repeated", k);
+    if (std::adjacent_find(all.begin(), all.end()) != all.end())
+      return InvalidArgument("vertex numbering: key {} is out of range or repeated", *std::adjacent_find(all.begin(), all.end()));
+    Status st = FromCuda(sess_->AppendKeys(fresh.data(), int64_t(fresh.size())), sess_->error());
+    std::vector<int32_t> edges;
+    for (int32_t b = 0; b < B && st.ok(); ++b)
+      if (s.bond_broken[b] && !bond_broken_[b]) {
+        bond_broken_[b] = 1;
+        const int32_t e = mesh_->bond_edge[b];
+        if (e >= 0 && !edge_broken_[e]) {
+          edge_broken_[e] = 1;
+          edges.push_back(e);
+        }
+      }
+    int64_t rd = 0;
+    if (st.ok()) st = FromCuda(sess_->BreakEdges(edges.data(), int64_t(edges.size()), &rd), sess_->error());
+    // bond flags on the device: uploaded with rest positions as a stand-in frame
+    std::vector<int32_t> bonds;
+    for (int32_t b = 0; b < B; ++b)
+      if (s.bond_broken[b]) bonds.push_back(b);
+    std::vector<float> xr(3 * size_t(N));
+    for (int32_t i = 0; i < N; ++i)
+      for (int k = 0; k < 3; ++k) xr[3 * size_t(i) + k] = float(mesh_->X[i][k]);
+    if (st.ok()) st = FromCuda(sess_->Upload(xr.data(), bonds.data(), int64_t(bonds.size())), sess_->error());
+    if (st.ok()) st = FromCuda(sess_->SetTransforms(q.data(), xr.data()), sess_->error());
+    if (st.ok() && xf_) {
+      xf_->BondsChanged(bond_broken_);
+      xf_->mutable_rotations() = q;
+    }
+    if (st.ok()) st = CopyTopology();
+    if (!st.ok()) sticky_ = st;
+    frames_ = s.frames;
+    return st;
+  }
+
+ private:
+  Status Step(const float* x, const std::vector<int32_t>& new_bonds, const std::vector<int32_t>& new_edges) {
+    using Clock = std::chrono::steady_clock;
+    const auto t0 = Clock::now();
+    SHARDMESH_RETURN_IF_ERROR(FromCuda(sess_->Upload(x, new_bonds.data(), int64_t(new_bonds.size())), sess_->error()));
+    int64_t rd = 0;
+    SHARDMESH_RETURN_IF_ERROR(
+        FromCuda(sess_->BreakEdges(new_edges.data(), int64_t(new_edges.size()), &rd), sess_->error()));
+    stats_.tets_rederived = rd;
+    const auto t1 = Clock::now();
+    if (opt_.method == TransformMethod::PerComponent) {
+      if (!new_bonds.empty()) xf_->BondsChanged(bond_broken_);
+      xf_->Fit(x, bond_broken_);
+      SHARDMESH_RETURN_IF_ERROR(
+          FromCuda(sess_->SetTransforms(xf_->rotations().data(), xf_->anchors().data()), sess_->error()));
+    } else {
+      SHARDMESH_RETURN_IF_ERROR(
+          FromCuda(sess_->FitRotations(opt_.method == TransformMethod::PerParticle ? 0 : 2), sess_->error()));
+    }
+    SHARDMESH_RETURN_IF_ERROR(FromCuda(sess_->TransformVertices(), sess_->error()));
+    const auto t2 = Clock::now();
+    if (sess_->version() != surface_.topology_version) {
+      SHARDMESH_RETURN_IF_ERROR(CopyTopology());
+      stats_.topology_changed = true;
+    }
+    const size_t V = size_t(sess_->num_vertices());
+    surface_.positions.resize(3 * V);
+    surface_.normals.resize(3 * V);
+    SHARDMESH_RETURN_IF_ERROR(FromCuda(sess_->DownloadFrame(surface_.positions.data(), surface_.normals.data()), sess_->error()));
+    surface_.frame = frames_++;
+    const auto t3 = Clock::now();
+    const cuda::StepTimes& tm = sess_->times();
+    stats_.upload_ms = tm.upload_ms;
+    stats_.topology_ms = new_edges.empty() ? 0.0 : tm.topology_ms;
+    stats_.rotations_ms = tm.rotations_ms;
+    stats_.positions_ms = tm.positions_ms;
+    stats_.download_ms = std::chrono::duration<double, std::milli>(t3 - t2).count();
+    (void)t0;
+    (void)t1;
+    return absl::OkStatus();
+  }
+
+  Status CopyTopology() {
+    const size_t V = size_t(sess_->num_vertices()), T = size_t(sess_->num_triangles());
+    surface_.topology_version = sess_->version();
+    surface_.owner.resize(V);
+    surface_.rest.resize(3 * V);
+    surface_.indices.resize(3 * T);
+    surface_.interior.resize(T);
+    return FromCuda(sess_->DownloadTopology(surface_.indices.data(), surface_.interior.data(), surface_.owner.data(),
+                                            surface_.rest.data(), nullptr),
+                    sess_->error());
+  }
+
+  std::shared_ptr<const RestMesh> mesh_;
+  ExtractOptions opt_;
+  std::vector<uint8_t> bond_broken_, edge_broken_;
+  std::vector<int32_t> bfaces_, edge_em_off_, edge_em_;
+  std::unique_ptr<cuda::Session> sess_;
+  std::unique_ptr<Transformer> xf_;
+  Surface surface_;
+  FeedStats stats_;
+  Status sticky_;
+  int64_t frames_ = 0;
+};
+
+}  // namespace
+
+StatusOr<std::unique_ptr<Extractor>> CreateCudaExtractor(std::shared_ptr<const RestMesh> mesh, ExtractOptions options,
+                                                        size_t max_device_bytes) {
+  if (cuda::DeviceCount() == 0) return FailedPrecondition("cuda backend requested, but no CUDA device is present");
+  auto ex = std::make_unique<CudaExtractor>(std::move(mesh), std::move(options));
+  SHARDMESH_RETURN_IF_ERROR(ex->Init(max_device_bytes));
+  return std::unique_ptr<Extractor>(std::move(ex));
+}
+
+size_t CudaDeviceBytes(const Extractor& ex) {
+  const auto* c = dynamic_cast<const CudaExtractor*>(&ex);
+  return c ? c->DeviceBytes() : 0;
+}
+
+#endif
+
+}  // namespace shardmesh

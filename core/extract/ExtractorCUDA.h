@@ -1,0 +1,32 @@
+// shardmesh: the CUDA Extractor (issue 4): the same extraction as the CPU backend, with the
+// session state resident on the GPU (core/extract/CudaSession.h says what lives there and how
+// the topology step runs). Same triangles over the same vertex ids as the CPU; positions equal
+// to float rounding.
+//
+// Where each step runs:
+//   topology step       device (EmitImpl.h bodies, CUB scans / radix sort / unique)
+//   per-particle fit    device (FitParticleRotation, TransformImpl.h)
+//   per-component fit   host: the CPU Transformer (union-find components on break frames and
+//                       the serial Kabsch sums), its rotations and anchors uploaded (28 B a particle)
+//   translation only    device
+//   vertex positions    device (TransformVertex)
+// A CUDA error in the middle of a Feed (e.g. the device running out of memory) leaves the
+// session unusable: later calls return the same error.
+#pragma once
+
+#include "core/extract/Extractor.h"
+
+#include <memory>
+
+namespace shardmesh {
+
+/// Creates a CUDA extractor. Fails with FailedPrecondition in a build without CUDA or on a
+/// machine without a GPU; with ResourceExhausted when device memory (or `max_device_bytes`,
+/// 0 = no bound beyond the card) does not suffice. Options are validated by Extractor::Create.
+StatusOr<std::unique_ptr<Extractor>> CreateCudaExtractor(std::shared_ptr<const RestMesh> mesh,
+                                                        ExtractOptions options, size_t max_device_bytes = 0);
+
+/// Device memory held by a CUDA extractor's session, in bytes (0 for other extractors).
+size_t CudaDeviceBytes(const Extractor& ex);
+
+}  // namespace shardmesh
