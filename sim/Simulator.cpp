@@ -282,6 +282,7 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
   s->PlaceKinematic(0);
   s->ComputeForces();
   s->broken_edges_last_.clear();
+  s->broken_last_.clear();
   return s;
 }
 
@@ -362,6 +363,7 @@ void Simulator::ComputeForces() {
       broken_[size_t(b)] = 1;
       break_frame_[size_t(b)] = int32_t(frame_ + 1);
       ++num_broken_;
+      broken_last_.push_back(int32_t(b));
       if (model_.bond_edge[size_t(b)]) {
         ++num_broken_edges_;
         broken_edges_last_.push_back(int32_t(b));
@@ -445,6 +447,7 @@ void Simulator::Step() {
 
 Status Simulator::StepFrame() {
   broken_edges_last_.clear();
+  broken_last_.clear();
   for (int32_t s = 0; s < substeps_; ++s) Step();
   ++frame_;
   const int32_t N = model_.num_particles();

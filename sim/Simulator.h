@@ -85,6 +85,8 @@ class Simulator {
   const std::vector<int32_t>& break_frame() const { return break_frame_; }
   /// The mesh-edge bonds that broke during the last StepFrame, ascending ids.
   const std::vector<int32_t>& broken_edges_last_frame() const { return broken_edges_last_; }
+  /// Every bond (mesh edge or not) that broke during the last StepFrame, ascending ids.
+  const std::vector<int32_t>& broken_bonds_last_frame() const { return broken_last_; }
   int64_t num_broken() const { return num_broken_; }
   int64_t num_broken_edges() const { return num_broken_edges_; }
   /// Bond updates done so far (an intact bond evaluated once per step, both ends).
@@ -114,7 +116,7 @@ class Simulator {
   std::vector<Vec3d> x_, v_, f_;
   std::vector<double> mass_;
   std::vector<uint8_t> broken_, broken_new_;
-  std::vector<int32_t> break_frame_, broken_edges_last_, breaks_, intact_;
+  std::vector<int32_t> break_frame_, broken_edges_last_, broken_last_, breaks_, intact_;
   // Grid.
   double cell_ = 0;
   std::vector<int32_t> grid_start_, grid_items_;

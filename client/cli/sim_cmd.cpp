@@ -1,0 +1,109 @@
+// shardmesh sim SCENE: run the built-in peridynamic simulator on a scene file and stream every
+// frame to the mesher (in-process for now), writing surfaces and optionally a cache.
+#include "client/cli/Command.h"
+#include "core/io/SurfaceWriter.h"
+#include "sim/Scene.h"
+#include "sim/Stream.h"
+
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <memory>
+
+namespace shardmesh::cli {
+namespace {
+
+struct SimArgs {
+  std::string scene, variant, out, format = "ply", cache, server, set, method = "particle";
+  int64_t frames = 0;
+  bool in_process = false, quiet = false;
+};
+
+template <class T>
+T OrDie(StatusOr<T> v) {
+  if (!v.ok()) throw CliError(std::string(v.status().message()));
+  return std::move(v).value();
+}
+void OrDie(const Status& s) {
+  if (!s.ok()) throw CliError(std::string(s.message()));
+}
+
+void Run(const SimArgs& a) {
+  if (!a.server.empty())
+    throw CliError("--server: streaming to a shardmesh server needs the client library (client/lib), not built into "
+                   "`sim` yet; use --in-process",
+                   2);
+  std::string overrides = a.set;
+  if (a.frames > 0) {
+    if (!overrides.empty()) throw CliError("--frames and --set together: put \"frames\" into --set", 2);
+    overrides = fmt::format(R"({{"frames": {}}})", a.frames);
+  }
+  sim::Scene scene = OrDie(sim::LoadScene(a.scene, a.variant, overrides));
+  std::fprintf(stderr, "scene %s%s%s: %s\n", scene.name.c_str(), a.variant.empty() ? "" : ":", a.variant.c_str(),
+               scene.description.c_str());
+  sim::Model model = OrDie(sim::BuildModel(scene));
+  for (const auto& b : model.bodies)
+    std::fprintf(stderr, "  body %-10s %-9s %7d particles, spacing %.4g m\n", b.name.c_str(), sim::MotionName(b.motion),
+                 b.count, b.spacing);
+  MeshReport report;
+  auto mesh = OrDie(sim::MakeRestMesh(model, &report));
+  auto simulator = OrDie(sim::Simulator::Create(std::move(model), scene.sim));
+  for (const auto& n : simulator->notes()) std::fprintf(stderr, "  %s\n", n.c_str());
+
+  std::unique_ptr<FrameSequenceWriter> writer;
+  if (!a.out.empty()) writer = OrDie(FrameSequenceWriter::Create(a.out, OrDie(ParseSurfaceFormat(a.format))));
+  ExtractOptions eo;
+  eo.method = OrDie(ParseTransformMethod(a.method));
+  sim::ExtractorSink extractor(eo, [&](const Surface& s) { return writer ? writer->Write(s) : absl::OkStatus(); });
+  std::unique_ptr<sim::CacheSink> cache;
+  std::vector<sim::FrameSink*> sinks{&extractor};
+  if (!a.cache.empty()) {
+    cache = std::make_unique<sim::CacheSink>(a.cache);
+    sinks.push_back(cache.get());
+  }
+  sim::TeeSink tee(sinks);
+  auto progress = [&](const sim::StreamProgress& p) {
+    if (a.quiet) return;
+    std::fprintf(stderr, "\r  frame %lld/%lld  broken bonds %lld (mesh edges %lld)  %.0f ms   ", (long long)p.frame,
+                 (long long)p.frames - 1, (long long)p.broken_bonds, (long long)p.broken_edges, p.sim_ms);
+    std::fflush(stderr);
+  };
+  auto sum = OrDie(sim::RunStream(*simulator, mesh, tee, scene.frames, progress));
+  if (writer) OrDie(writer->Finish());
+  if (!a.quiet) std::fprintf(stderr, "\n");
+  const double steps = double(sum.frames - 1) * sum.substeps;
+  std::printf("particles %lld, tets %lld, bonds %lld (mesh edges %lld)\n", (long long)sum.particles,
+              (long long)sum.tets, (long long)sum.bonds, (long long)sum.mesh_edges);
+  std::printf("frames %lld, %d substeps of %.3g s; broken bonds %lld (mesh edges %lld); fragments %lld (%lld of 8+ "
+              "particles)\n",
+              (long long)sum.frames, sum.substeps, sum.dt, (long long)sum.broken_bonds, (long long)sum.broken_edges,
+              (long long)sum.fragments, (long long)sum.fragments_8);
+  std::printf("ms per frame: simulating %.1f, meshing %.1f (extract %.1f, write %.1f; overlapped); wall %.1f s; "
+              "%.3g bond updates/s\n",
+              sum.sim_ms / std::max<int64_t>(1, sum.frames - 1), sum.sink_ms / double(sum.frames),
+              extractor.mesh_ms() / double(sum.frames), extractor.output_ms() / double(sum.frames), sum.wall_ms / 1000,
+              steps > 0 ? double(sum.bond_updates) / (sum.sim_ms / 1000) : 0.0);
+  if (writer) std::printf("surfaces: %s (%s)\n", a.out.c_str(), a.format.c_str());
+  if (!a.cache.empty()) std::printf("cache: %s\n", a.cache.c_str());
+}
+
+void Setup(CLI::App& app) {
+  auto args = std::make_shared<SimArgs>();
+  auto* c = app.add_subcommand("sim", "Simulate a scene (peridynamic brittle fracture) and mesh every frame");
+  c->add_option("scene", args->scene, "Scene file (scenes/*.json, format in docs/scenes.md)")->required();
+  c->add_option("--variant", args->variant, "Scene variant, e.g. large (the GPU-machine size)");
+  c->add_flag("--in-process", args->in_process, "Mesh in this process (the default until --server exists)");
+  c->add_option("--server", args->server, "HOST:PORT of a shardmesh server (not available yet)");
+  c->add_option("--out", args->out, "Folder for one surface file per frame");
+  c->add_option("--format", args->format, "ply | obj | glb | vtp")->check(CLI::IsMember({"ply", "obj", "glb", "vtp"}));
+  c->add_option("--frames", args->frames, "Override the scene's frame count")->check(CLI::PositiveNumber);
+  c->add_option("--set", args->set, "JSON merge patch applied to the scene, e.g. '{\"fps\": 120}'");
+  c->add_option("--cache", args->cache, "Also write an HDF5 cache of the run (docs/cache-format.md)");
+  c->add_option("--method", args->method, "Transform: particle | component | translation");
+  c->add_flag("-q,--quiet", args->quiet, "No progress line");
+  c->callback([args] { Run(*args); });
+}
+
+}  // namespace
+SHARDMESH_CLI_COMMAND(Setup);
+}  // namespace shardmesh::cli
