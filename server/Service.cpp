@@ -1,6 +1,7 @@
 #include "server/Service.h"
 
 #include "core/io/Cache.h"
+#include "core/io/RestMeshFile.h"
 #include "server/StatusMap.h"
 #include "server/Wire.h"
 
@@ -68,10 +69,13 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
     if (h.num_particles() < 0 || h.num_tets() < 0 || h.num_bonds() < 0 || h.mesh_file_bytes() < 0 || h.num_cut_t() < 0)
       return InvalidArgument("CreateHeader: negative count (particles {}, tets {}, bonds {}, mesh_file_bytes {}, cut_t {})",
                              h.num_particles(), h.num_tets(), h.num_bonds(), h.mesh_file_bytes(), h.num_cut_t());
-    if (h.mesh_file_bytes() > 0)
-      return absl::UnimplementedError("CreateHeader.mesh_file_bytes: sessions from a rest-mesh file are not supported "
-                                      "by this server yet; send the particles and tets");
-    if (h.num_particles() == 0) return InvalidArgument("CreateHeader.num_particles: a session needs particles");
+    if (h.mesh_file_bytes() > 0 && (h.num_particles() > 0 || h.num_tets() > 0 || h.num_bonds() > 0))
+      return InvalidArgument("CreateHeader: give either a rest-mesh file (mesh_file_bytes) or particles, not both");
+    if (h.mesh_file_bytes() > L.max_memory_bytes / 4)
+      return ResourceExhausted("CreateHeader.mesh_file_bytes: {} bytes exceed the server's limit of {}",
+                               h.mesh_file_bytes(), L.max_memory_bytes / 4);
+    if (h.num_particles() == 0 && h.mesh_file_bytes() == 0)
+      return InvalidArgument("CreateHeader.num_particles: a session needs particles or a rest-mesh file");
     if (h.num_particles() > L.max_particles)
       return ResourceExhausted("CreateHeader.num_particles: {} particles exceed the server's limit of {}",
                                h.num_particles(), L.max_particles);
@@ -90,6 +94,8 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
     SHARDMESH_RETURN_IF_ERROR(ToExtractOptions(h.options(), {}).status());
     const int64_t est_tets = h.num_tets() > 0 ? h.num_tets() : 7 * h.num_particles();
     SHARDMESH_RETURN_IF_ERROR(svc_->CheckCapacity(h.num_particles(), est_tets, h.num_bonds()));
+    file_.resize(size_t(h.mesh_file_bytes()));
+    asm_.Expect(v1::ARRAY_MESH_FILE, file_.data(), int64_t(file_.size()));
     X_.resize(size_t(h.num_particles()));
     tets_.resize(size_t(h.num_tets()));
     bonds_.resize(size_t(h.num_bonds()));
@@ -124,7 +130,17 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
                                  rest.X.size());
     MeshReport report;
     double used_max_edge = 0;
-    SHARDMESH_ASSIGN_OR_RETURN(RestMesh mesh, BuildRestMesh(rest, &report, &used_max_edge));
+    RestMesh mesh;
+    if (!file_.empty()) {
+      SHARDMESH_ASSIGN_OR_RETURN(mesh, RestMeshFromBytes(file_.data(), file_.size(), &report, nullptr, "ARRAY_MESH_FILE"));
+      file_.clear();
+      if (mesh.num_particles() > svc_->limits().max_particles)
+        return ResourceExhausted("rest mesh: {} particles exceed the server's limit of {}", mesh.num_particles(),
+                                 svc_->limits().max_particles);
+      SHARDMESH_RETURN_IF_ERROR(svc_->CheckCapacity(mesh.num_particles(), mesh.num_tets(), mesh.num_bonds()));
+    } else {
+      SHARDMESH_ASSIGN_OR_RETURN(mesh, BuildRestMesh(rest, &report, &used_max_edge));
+    }
     if (mesh.num_tets() == 0) return InvalidArgument("rest mesh: no tets (all {} particles were carved away)", mesh.num_particles());
     if (mesh.num_tets() > svc_->limits().max_tets)
       return ResourceExhausted("rest mesh: {} tets exceed the server's limit of {}", mesh.num_tets(),
@@ -165,6 +181,7 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
   std::vector<Tet> tets_;
   std::vector<Edge> bonds_;
   std::vector<float> cut_t_;
+  std::string file_;
 };
 }  // namespace
 

@@ -57,6 +57,7 @@ StatusOr<std::unique_ptr<Session>> Client::CreateSession(const SessionSpec& spec
   h->set_num_bonds(int64_t(spec.bonds.size()));
   h->set_num_cut_t(int64_t(spec.cut_t.size()));
   h->set_max_edge(spec.max_edge);
+  h->set_mesh_file_bytes(int64_t(spec.mesh_file.size()));
   bool ok = w->Write(m);
   auto emit = [&](v1::Chunk&& c) {
     if (!ok) return;
@@ -68,6 +69,7 @@ StatusOr<std::unique_ptr<Session>> Client::CreateSession(const SessionSpec& spec
   EmitChunks(v1::ARRAY_TETS, spec.tets.data(), int64_t(spec.tets.size() * sizeof(Tet)), chunk_bytes_, emit);
   EmitChunks(v1::ARRAY_BONDS, spec.bonds.data(), int64_t(spec.bonds.size() * sizeof(Edge)), chunk_bytes_, emit);
   EmitChunks(v1::ARRAY_CUT_T, spec.cut_t, chunk_bytes_, emit);
+  EmitChunks(v1::ARRAY_MESH_FILE, spec.mesh_file.data(), int64_t(spec.mesh_file.size()), chunk_bytes_, emit);
   if (ok) {
     v1::CreateMessage e;
     e.mutable_end();

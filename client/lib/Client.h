@@ -44,6 +44,7 @@ struct SessionSpec {
   std::vector<Edge> bonds;    ///< B x 2, empty = the mesh edges
   std::vector<float> cut_t;   ///< E per-edge cut parameters (with tets only), empty = 1/2
   double max_edge = 0;        ///< Delaunay carving bound (0 = server default)
+  std::string mesh_file;      ///< instead of X/tets/bonds: a rest-mesh file's bytes (core/io/RestMeshFile.h)
   v1::SessionOptions options;
 };
 
