@@ -3,7 +3,10 @@
 #ifdef SHARDMESH_HAVE_CUDA
 #include "core/cases/TableImpl.h"
 #include "core/extract/CudaSession.h"
+#include "core/extract/TopologyImpl.h"
 #include "core/extract/Transform.h"
+
+#include <algorithm>
 
 #include <chrono>
 #include <cmath>
@@ -172,10 +175,12 @@ class CudaExtractor final : public Extractor {
       return FailedPrecondition("vertex numbering: the saved ids do not extend this session's");
     const KeySpace ks{mesh_->num_particles(), mesh_->num_edges(), mesh_->num_faces(), mesh_->num_tets()};
     std::vector<int64_t> fresh(s.vertex_keys.begin() + int64_t(cur.size()), s.vertex_keys.end());
+    std::vector<int64_t> cur_sorted(cur);
+    std::sort(cur_sorted.begin(), cur_sorted.end());
     std::vector<int64_t> all(s.vertex_keys);
     std::sort(all.begin(), all.end());
     for (int64_t k : fresh)
-      if (k < 0 || k >= ks.size() || std::binary_search(cur.begin(), cur.end(), k))
+      if (k < 0 || k >= ks.size() || std::binary_search(cur_sorted.begin(), cur_sorted.end(), k))
         return InvalidArgument("vertex numbering: key {} is out of range or repeated", k);
     if (std::adjacent_find(all.begin(), all.end()) != all.end())
       return InvalidArgument("vertex numbering: key {} is out of range or repeated", *std::adjacent_find(all.begin(), all.end()));
