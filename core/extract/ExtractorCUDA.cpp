@@ -20,6 +20,7 @@ StatusOr<std::unique_ptr<Extractor>> CreateCudaExtractor(std::shared_ptr<const R
   return FailedPrecondition("cuda backend requested, but this build has no CUDA");
 }
 size_t CudaDeviceBytes(const Extractor&) { return 0; }
+cuda::Session* CudaSessionOf(Extractor&) { return nullptr; }
 
 #else
 
@@ -131,6 +132,7 @@ class CudaExtractor final : public Extractor {
   const RestMesh& mesh() const override { return *mesh_; }
   const ExtractOptions& options() const override { return opt_; }
   size_t DeviceBytes() const { return sess_->DeviceBytes(); }
+  cuda::Session* session() { return sess_.get(); }
 
   State SaveState() const override {
     State s;
@@ -295,6 +297,11 @@ StatusOr<std::unique_ptr<Extractor>> CreateCudaExtractor(std::shared_ptr<const R
 size_t CudaDeviceBytes(const Extractor& ex) {
   const auto* c = dynamic_cast<const CudaExtractor*>(&ex);
   return c ? c->DeviceBytes() : 0;
+}
+
+cuda::Session* CudaSessionOf(Extractor& ex) {
+  auto* c = dynamic_cast<CudaExtractor*>(&ex);
+  return c ? c->session() : nullptr;
 }
 
 #endif

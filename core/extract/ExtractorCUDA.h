@@ -29,4 +29,11 @@ StatusOr<std::unique_ptr<Extractor>> CreateCudaExtractor(std::shared_ptr<const R
 /// Device memory held by a CUDA extractor's session, in bytes (0 for other extractors).
 size_t CudaDeviceBytes(const Extractor& ex);
 
+namespace cuda {
+class Session;
+}
+/// The device session of a CUDA extractor (null for others), for benchmarks that time single
+/// steps (cuda::Session::RederiveAll, BreakEdges, FitRotations, TransformVertices).
+cuda::Session* CudaSessionOf(Extractor& ex);
+
 }  // namespace shardmesh
