@@ -14,7 +14,7 @@ namespace {
 
 std::string SourceDir() {
   const char* s = std::getenv("SHARDMESH_SOURCE_DIR");
-  return s ? s : ".";
+  return s ? s : SHARDMESH_TEST_SOURCE_DIR;
 }
 
 std::vector<std::string> SceneFiles() {
