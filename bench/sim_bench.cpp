@@ -52,8 +52,8 @@ void BM_SimStep(benchmark::State& state, int n) {
   state.counters["bonds"] = double(sim->model().num_bonds());
   state.counters["bond_updates_per_s"] = benchmark::Counter(double(updates), benchmark::Counter::kIsRate);
 }
-BENCHMARK_CAPTURE(BM_SimStep, CPU_cube16, 16)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_SimStep, CPU_cube32, 32)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SimStep, CPU_cube16, 16)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_SimStep, CPU_cube32, 32)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace shardmesh::sim
