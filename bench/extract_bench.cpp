@@ -68,6 +68,7 @@ std::unique_ptr<Extractor> Make(std::shared_ptr<RestMesh> m, Dev d, TransformMet
 
 void BM_Roofline(benchmark::State& st) {
   if (!NeedGpu(st, kCuda)) return;
+#ifdef SHARDMESH_HAVE_CUDA
   double a = 0, b = 0;
   for (auto _ : st) {
     std::string err;
@@ -79,6 +80,7 @@ void BM_Roofline(benchmark::State& st) {
   st.counters["memcpy_GBs"] = a;
   st.counters["kernel_GBs"] = b;
   st.SetLabel(cuda::DeviceName());
+#endif
 }
 BENCHMARK(BM_Roofline)->Iterations(1)->Unit(benchmark::kMillisecond);
 
@@ -101,6 +103,7 @@ void BM_FullTopology(benchmark::State& st, Dev d) {
     for (auto _ : st) topo.RederiveAll();
     tris = topo.num_triangles();
   } else {
+#ifdef SHARDMESH_HAVE_CUDA
     auto ex = Make(m, d);
     std::vector<float> x = Rest(*m);
     (void)ex->Feed(x.data(), x.size(), BondsOf(*m, edges));
@@ -114,6 +117,7 @@ void BM_FullTopology(benchmark::State& st, Dev d) {
     tris = s->num_triangles();
     st.counters["device_ms"] = ms / double(st.iterations());
     st.counters["device_bytes"] = double(s->DeviceBytes());
+#endif
   }
   st.counters["tets"] = m->num_tets();
   st.counters["Gtets_per_s"] = benchmark::Counter(double(m->num_tets()) * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
@@ -142,6 +146,7 @@ void BM_IncrTopology(benchmark::State& st, Dev d) {
       topo.BreakEdges(take());
     }
   } else {
+#ifdef SHARDMESH_HAVE_CUDA
     auto ex = Make(m, d);
     cuda::Session* s = CudaSessionOf(*ex);
     double ms = 0;
@@ -153,6 +158,7 @@ void BM_IncrTopology(benchmark::State& st, Dev d) {
       ms += s->times().topology_ms;
     }
     st.counters["device_ms"] = ms / double(std::max<int64_t>(1, st.iterations()));
+#endif
   }
   st.counters["edges_per_frame"] = double(batch);
   st.counters["tets"] = m->num_tets();
