@@ -1,0 +1,94 @@
+// shardmesh: methods side by side on the same frames (issue 7, "Speed against accuracy").
+//
+// One run feeds every frame of a scene to every method: shardmesh's three transforms
+// (per particle, per component, translation only; core/extract/Extractor.h), the OpenVDB
+// skinning peer at chosen voxel sizes (core/skin/Skin.h) and, where the scene has a ground
+// truth, the truth itself (the shardmesh surface moved by the pieces' true rigid motions,
+// as a reference for the counts that are not zero even there, e.g. self-intersections of
+// pieces that really overlap). Each method gives one FrameRow per frame; Totals() sums them.
+//
+// Units: lengths are in mean rest edge lengths h (RestMesh::MeanEdgeLength), times in ms.
+// Metrics a method cannot have are NaN (vertex error, popping, volumes, normals and stretch
+// for the skinned surface, which has no vertex identity and no rest space) or -1 (counts).
+#pragma once
+
+#include "core/cases/CaseTable.h"
+#include "core/common/Status.h"
+#include "core/extract/Extractor.h"
+#include "core/scenes/Synthetic.h"
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace shardmesh {
+
+struct EvalMethod {
+  enum class Kind { Shardmesh, Skin, Truth };
+  Kind kind = Kind::Shardmesh;
+  TransformMethod transform = TransformMethod::PerParticle;  ///< Shardmesh
+  F3Set f3 = F3Set::Six;                                     ///< Shardmesh and Truth
+  double voxel_h = 0.5, radius_h = 1.0;                      ///< Skin: voxel and radius in h
+  std::string label;                                         ///< e.g. "particle", "vdb-h/2"
+};
+
+/// particle | component | translation | truth | vdb:VOXEL:RADIUS (both in h, e.g.
+/// "vdb:0.5:1.0"); a "+three" suffix on a shardmesh method selects F3 set 2.
+StatusOr<EvalMethod> ParseEvalMethod(const std::string& s);
+/// per-particle, per-component, translation-only and the peer at voxel h/2 (radius 1.0h),
+/// h/3 (0.8h) and h/4 (0.6h): the three settings of the issue's measurements.
+std::vector<EvalMethod> DefaultEvalMethods();
+
+struct EvalOptions {
+  int first_frame = 0, num_frames = -1;  ///< -1: to the scene's end
+  bool self_intersections = true;        ///< the costliest metric
+  bool distances = true;                 ///< surface distances both ways (needs ground truth)
+  bool cracks = true;                    ///< crack test (segments the skin's level set)
+  double noise_h = 0;                    ///< Gaussian position noise added to every particle, in h
+  uint32_t noise_seed = 1;
+};
+
+struct FrameRow {
+  std::string scene, method;
+  int frame = 0;
+  double ms = 0;  ///< the method's work for this frame (extractor Feed; skin rasterize+mesh)
+  int64_t triangles = 0, vertices = 0;
+  double vertex_rms = NAN, vertex_max = NAN;  ///< against the ground truth, in h
+  double closure = NAN;                       ///< share of directed edges matched
+  int64_t self_intersections = -1;
+  double volume_ratio_min = NAN, volume_ratio_max = NAN;  ///< pieces' volume / rest volume
+  int64_t pieces = -1;
+  double jump_ratio = NAN;       ///< largest vertex jump / largest particle jump since last frame
+  double max_vertex_jump = NAN;  ///< in h
+  int64_t flipped_normals = -1;
+  double stretch = NAN;          ///< largest |l / L - 1| over triangle edges
+  double rotation_error_deg = NAN;  ///< mean angle between fitted and true rotations
+  double to_truth_mean = NAN, to_truth_max = NAN;      ///< surface samples -> ground truth, in h
+  double from_truth_mean = NAN, from_truth_max = NAN;  ///< ground-truth samples -> surface, in h
+  int64_t cracks = -1, cracks_open = -1;
+  int64_t dropped_particles = -1;  ///< skin: particles OpenVDB ignored
+  int64_t active_tets = 0, total_tets = 0;  ///< tets with a broken edge or a boundary face
+  int64_t tets_rederived = -1;
+};
+
+/// Called after each row (for printing while the run goes on); may be empty.
+using RowCallback = std::function<void(const FrameRow&)>;
+
+/// Runs every method over the frames. `scene.motion` and `scene.piece` give the ground truth
+/// where piece >= 0; a scene without (a cache) gets NaN for the ground-truth metrics and no
+/// Truth rows. Errors name the method and frame.
+StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std::vector<EvalMethod>& methods,
+                                         const EvalOptions& options, const RowCallback& on_row = {});
+
+/// One row per method (frame = -1): mean ms, largest errors, jump ratio, stretch and volume
+/// deviation, smallest closure, summed self-intersections and open cracks.
+std::vector<FrameRow> Totals(const std::vector<FrameRow>& rows);
+
+/// A cache (core/io/Cache.h) as a scene without ground truth (piece = -1 everywhere). Its
+/// `frame` must be called in ascending order (break inference from stretch is sticky).
+StatusOr<SyntheticScene> SceneFromCache(const std::string& path);
+
+std::string CsvHeader();
+std::string CsvLine(const FrameRow& r);
+
+}  // namespace shardmesh

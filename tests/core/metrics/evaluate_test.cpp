@@ -1,0 +1,69 @@
+// Methods side by side on a small ground-truth scene (issue 7).
+#include "core/metrics/Evaluate.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+namespace shardmesh {
+namespace {
+
+TEST(Evaluate, ParsesMethods) {
+  auto m = ParseEvalMethod("vdb:0.5:1.0");
+  ASSERT_TRUE(m.ok());
+  EXPECT_EQ(m->kind, EvalMethod::Kind::Skin);
+  EXPECT_DOUBLE_EQ(m->voxel_h, 0.5);
+  EXPECT_DOUBLE_EQ(m->radius_h, 1.0);
+  m = ParseEvalMethod("component+three");
+  ASSERT_TRUE(m.ok());
+  EXPECT_EQ(m->transform, TransformMethod::PerComponent);
+  EXPECT_EQ(m->f3, F3Set::Three);
+  EXPECT_FALSE(ParseEvalMethod("vdb:0.5").ok());
+  EXPECT_FALSE(ParseEvalMethod("vdb:x:1").ok());
+  EXPECT_FALSE(ParseEvalMethod("bogus").ok());
+  EXPECT_EQ(DefaultEvalMethods().size(), 6u);
+}
+
+TEST(Evaluate, FragmentsPerParticleIsExactAndOpenTranslationIsNot) {
+  auto scene = FragmentedBlock(5, 3, 4, 3);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  std::vector<EvalMethod> ms;
+  for (const char* s : {"particle", "translation", "truth", "vdb:0.5:1.0"}) ms.push_back(*ParseEvalMethod(s));
+  EvalOptions o;
+  auto rows = Evaluate(*scene, ms, o);
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  ASSERT_EQ(rows->size(), 4u * 4u);
+  for (const FrameRow& r : *rows) {
+    SCOPED_TRACE(r.method + " frame " + std::to_string(r.frame));
+    EXPECT_EQ(r.total_tets, scene->mesh->num_tets());
+    if (r.method == "vdb:0.5:1.0") {
+      EXPECT_TRUE(std::isnan(r.vertex_rms));
+      EXPECT_EQ(r.dropped_particles, 0);
+      EXPECT_GT(r.from_truth_mean, 0.0);
+      continue;
+    }
+    EXPECT_DOUBLE_EQ(r.closure, 1.0);
+    if (r.method == "particle" || r.method == "truth") {
+      EXPECT_LT(r.vertex_rms, 1e-4);
+      EXPECT_LT(r.to_truth_max, 1e-3);
+    }
+    if (r.frame >= 1) {
+      EXPECT_EQ(r.pieces, 3);
+      EXPECT_EQ(r.cracks_open, r.cracks);
+      EXPECT_GT(r.cracks, 0);
+    }
+    if (r.method == "translation" && r.frame >= 2) {
+      EXPECT_GT(r.vertex_rms, 0.01);
+    }
+  }
+  const auto totals = Totals(*rows);
+  ASSERT_EQ(totals.size(), 4u);
+  EXPECT_EQ(totals[0].frame, -1);
+  const std::string line = CsvLine(totals[0]);
+  EXPECT_EQ(line.rfind(totals[0].scene + ",particle,-1,", 0), 0u) << line;
+  const std::string header = CsvHeader();
+  EXPECT_EQ(std::count(line.begin(), line.end(), ','), std::count(header.begin(), header.end(), ','));
+}
+
+}  // namespace
+}  // namespace shardmesh
