@@ -1,0 +1,237 @@
+// accuracy_bench: the numbers behind the speed-against-accuracy charts (issue 7). Prints CSV
+// on stdout; bench/charts/make-all runs every mode and plots the results.
+//
+//   accuracy_bench speed      totals per method and scene resolution (fragments, hinge)
+//   accuracy_bench frames     per-frame rows of the fragments scene (active set, popping)
+//   accuracy_bench noise      rotation and vertex error against position noise
+//   accuracy_bench split      vertex jumps around a component split (hinge bridge breaks)
+//   accuracy_bench ductile    self-intersections and stretch against non-rigid twist
+//   accuracy_bench particles  crack-geometry error and time against particle count
+//   accuracy_bench f3         triangles and enclosed volume, F3 set 1 against set 2
+//
+// Timings are wall clock on whatever machine runs it (see docs/results.md for which), with
+// SHARDMESH_BENCH_THREADS threads (default 1) for both OpenMP (shardmesh) and TBB (OpenVDB):
+// on a shared 2-core machine a second thread mostly measures the neighbours' load.
+#include "core/extract/Extractor.h"
+#include "core/metrics/Evaluate.h"
+#include "core/metrics/Metrics.h"
+#include "core/scenes/Synthetic.h"
+
+#include <fmt/format.h>
+#include <omp.h>
+#include <tbb/global_control.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+using namespace shardmesh;
+
+namespace {
+
+template <class T>
+T OrDie(StatusOr<T> v) {
+  if (!v.ok()) {
+    fmt::print(stderr, "accuracy_bench: {}\n", std::string(v.status().message()));
+    std::exit(1);
+  }
+  return std::move(v).value();
+}
+
+std::vector<EvalMethod> Methods(std::initializer_list<const char*> names) {
+  std::vector<EvalMethod> v;
+  for (const char* n : names) v.push_back(OrDie(ParseEvalMethod(n)));
+  return v;
+}
+
+void PrintTotals(const std::string& prefix, const std::vector<FrameRow>& rows) {
+  for (const FrameRow& t : Totals(rows)) fmt::print("{},{}\n", prefix, CsvLine(t));
+}
+
+void Speed() {
+  fmt::print("n,particles,{}\n", CsvHeader());
+  const auto all = DefaultEvalMethods();
+  for (int n : {8, 12, 16, 20}) {
+    auto s = OrDie(FragmentedBlock(n, 8, 10, 7));
+    EvalOptions o;
+    o.first_frame = 2;  // after the break, pieces moving
+    PrintTotals(fmt::format("{},{}", n, s.mesh->num_particles()), OrDie(Evaluate(s, all, o)));
+    std::fflush(stdout);
+  }
+  for (int n : {6, 10}) {
+    auto s = OrDie(HingedScene(n, 10, 1.2));
+    EvalOptions o;
+    o.first_frame = 2;
+    o.cracks = false;  // the hinge has no crack
+    PrintTotals(fmt::format("{},{}", n, s.mesh->num_particles()), OrDie(Evaluate(s, all, o)));
+    std::fflush(stdout);
+  }
+}
+
+void Frames() {
+  fmt::print("{}\n", CsvHeader());
+  auto s = OrDie(FragmentedBlock(16, 8, 16, 7, 4));
+  EvalOptions o;
+  o.self_intersections = false;
+  o.distances = false;
+  for (const auto& r : OrDie(Evaluate(s, Methods({"particle", "component"}), o))) fmt::print("{}\n", CsvLine(r));
+}
+
+void Noise() {
+  fmt::print("noise_h,{}\n", CsvHeader());
+  auto s = OrDie(FragmentedBlock(10, 6, 6, 7));
+  for (double sigma : {0.0, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2}) {
+    EvalOptions o;
+    o.first_frame = 2;
+    o.noise_h = sigma;
+    o.self_intersections = false;
+    o.distances = false;
+    o.cracks = false;
+    PrintTotals(fmt::format("{}", sigma), OrDie(Evaluate(s, Methods({"particle", "component", "translation"}), o)));
+  }
+}
+
+// The hinge whose bridge breaks off block 1 at frame `split`: one component becomes two.
+SyntheticScene HingeSplit(int n, int frames, int split) {
+  auto s = OrDie(HingedScene(n, frames, 1.2));
+  const RestMesh* m = s.mesh.get();
+  std::vector<int32_t> cut;
+  for (int32_t b = 0; b < m->num_bonds(); ++b) {
+    const int32_t pa = s.piece[m->bonds[b][0]], pb = s.piece[m->bonds[b][1]];
+    if ((pa == 1) != (pb == 1)) cut.push_back(b);
+  }
+  auto base = s.frame;
+  s.frame = [=](int k, std::vector<float>& x, std::vector<int32_t>& broken) {
+    base(k, x, broken);
+    if (k == split) broken.insert(broken.end(), cut.begin(), cut.end());
+  };
+  s.name = "hinge-split";
+  return s;
+}
+
+void Split() {
+  fmt::print("{}\n", CsvHeader());
+  auto s = HingeSplit(8, 16, 8);
+  EvalOptions o;
+  o.self_intersections = false;
+  o.distances = false;
+  o.cracks = false;
+  for (const auto& r : OrDie(Evaluate(s, Methods({"particle", "component", "translation"}), o))) fmt::print("{}\n", CsvLine(r));
+}
+
+void Ductile() {
+  fmt::print("twist_rad,{}\n", CsvHeader());
+  for (double a : {0.0, 0.1, 0.2, 0.4, 0.8, 1.6}) {
+    auto s = OrDie(FragmentedBlock(10, 6, 3, 7));
+    auto base = s.frame;
+    // Twist about the block's vertical axis by a * (z - 1/2): non-rigid, the same for all pieces.
+    s.frame = [=](int k, std::vector<float>& x, std::vector<int32_t>& broken) {
+      base(k, x, broken);
+      if (k == 0) return;
+      for (size_t i = 0; i < x.size(); i += 3) {
+        const double ang = a * (x[i + 2] - 0.5), c = std::cos(ang), si = std::sin(ang);
+        const double px = x[i] - 0.5, py = x[i + 1] - 0.5;
+        x[i] = float(0.5 + c * px - si * py);
+        x[i + 1] = float(0.5 + si * px + c * py);
+      }
+    };
+    s.piece.assign(s.piece.size(), -1);  // no rigid truth any more
+    EvalOptions o;
+    o.first_frame = 2;
+    PrintTotals(fmt::format("{}", a), OrDie(Evaluate(s, Methods({"particle", "component", "translation"}), o)));
+  }
+}
+
+void Particles() {
+  fmt::print("n,particles,tets,ms_per_frame,crack_rms,crack_max,triangles\n");
+  // A block cut by the plane n.X = d into two pieces that part rigidly: the true crack is the
+  // plane, so the rest-space distance of the fracture vertices to it is the model's error.
+  const Vec3d nrm{0.3, 0.2, 0.933};
+  const double nn = Norm(nrm), d = 0.5 * (nrm.x + nrm.y + nrm.z) / nn;
+  for (int n : {4, 6, 8, 12, 16, 24}) {
+    auto mesh = std::make_shared<RestMesh>(OrDie(BlockLattice(n, n, n, 1.0 / n, 0.25, 3)));
+    std::vector<int32_t> piece(mesh->X.size());
+    for (size_t i = 0; i < mesh->X.size(); ++i) piece[i] = Dot(mesh->X[i], nrm) / nn > d ? 1 : 0;
+    std::vector<int32_t> cut;
+    for (int32_t b = 0; b < mesh->num_bonds(); ++b)
+      if (piece[mesh->bonds[b][0]] != piece[mesh->bonds[b][1]]) cut.push_back(b);
+    ExtractOptions eo;
+    eo.backend = BackendChoice::Cpu;
+    auto ex = OrDie(Extractor::Create(mesh, eo));
+    const int frames = 8;
+    double ms = 0;
+    std::vector<float> x(3 * mesh->X.size());
+    for (int k = 0; k < frames; ++k) {
+      const Rigid R = RigidAbout({0.5, 0.5, 0.5}, {1, 0, 0}, 0.05 * k, {0, 0, 0.05 * k});
+      for (size_t i = 0; i < mesh->X.size(); ++i) {
+        const Vec3d w = piece[i] ? R.Apply(mesh->X[i]) : mesh->X[i];
+        x[3 * i] = float(w.x), x[3 * i + 1] = float(w.y), x[3 * i + 2] = float(w.z);
+      }
+      const auto t0 = std::chrono::steady_clock::now();
+      if (!ex->Feed(x.data(), x.size(), k == 0 ? cut : std::vector<int32_t>{}).ok()) std::exit(1);
+      if (k > 0) ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    }
+    const Surface& s = ex->surface();
+    double sum = 0, mx = 0;
+    int64_t cnt = 0;
+    // Fracture vertices: those of interior triangles.
+    std::vector<uint8_t> frac(s.num_vertices(), 0);
+    for (size_t t = 0; t < s.num_triangles(); ++t)
+      if (s.interior[t])
+        for (int k = 0; k < 3; ++k) frac[s.indices[3 * t + k]] = 1;
+    for (size_t v = 0; v < s.num_vertices(); ++v) {
+      if (!frac[v]) continue;
+      const double e = std::abs(Dot(Vec3d{s.rest[3 * v], s.rest[3 * v + 1], s.rest[3 * v + 2]}, nrm) / nn - d);
+      sum += e * e, mx = std::max(mx, e), ++cnt;
+    }
+    fmt::print("{},{},{},{:.4f},{:.6g},{:.6g},{}\n", n, mesh->num_particles(), mesh->num_tets(), ms / (frames - 1),
+               cnt ? std::sqrt(sum / cnt) : 0.0, mx, s.num_triangles());
+    std::fflush(stdout);
+  }
+}
+
+void F3() {
+  fmt::print("f3,frame,triangles,interior,enclosed_rest_volume,mesh_volume\n");
+  for (F3Set set : {F3Set::Six, F3Set::Three}) {
+    auto s = OrDie(FragmentedBlock(12, 40, 4, 7));
+    ExtractOptions eo;
+    eo.backend = BackendChoice::Cpu;
+    eo.f3 = set;
+    auto ex = OrDie(Extractor::Create(s.mesh, eo));
+    std::vector<float> x;
+    std::vector<int32_t> broken;
+    for (int k = 0; k < s.num_frames; ++k) {
+      s.frame(k, x, broken);
+      if (!ex->Feed(x.data(), x.size(), broken).ok()) std::exit(1);
+      const Surface& f = ex->surface();
+      int64_t interior = 0;
+      for (uint8_t i : f.interior) interior += i;
+      fmt::print("{},{},{},{},{:.6g},{:.6g}\n", set == F3Set::Six ? "set1" : "set2", k, f.num_triangles(), interior,
+                 SignedVolume(f.rest, f.indices), s.mesh->Volume());
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string mode = argc > 1 ? argv[1] : "speed";
+  const char* th = std::getenv("SHARDMESH_BENCH_THREADS");
+  const int threads = th ? std::max(1, std::atoi(th)) : 1;
+  omp_set_num_threads(threads);
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+  if (mode == "speed") Speed();
+  else if (mode == "frames") Frames();
+  else if (mode == "noise") Noise();
+  else if (mode == "split") Split();
+  else if (mode == "ductile") Ductile();
+  else if (mode == "particles") Particles();
+  else if (mode == "f3") F3();
+  else {
+    fmt::print(stderr, "accuracy_bench: unknown mode '{}' (speed|frames|noise|split|ductile|particles|f3)\n", mode);
+    return 2;
+  }
+  return 0;
+}

@@ -1,0 +1,151 @@
+#!/usr/bin/python3
+"""Plots bench/results/*.csv (from accuracy_bench) into PNGs next to them. Debian matplotlib."""
+import csv
+import sys
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+out = sys.argv[1] if len(sys.argv) > 1 else "bench/results"
+
+
+def rows(name):
+    with open(f"{out}/{name}.csv") as f:
+        return [r for r in csv.DictReader(f)]
+
+
+def num(r, k):
+    v = r.get(k, "")
+    return float(v) if v not in ("", None) else float("nan")
+
+
+STYLE = {"particle": ("tab:blue", "o"), "component": ("tab:orange", "s"), "translation": ("tab:green", "^"),
+         "truth": ("black", "x")}
+
+
+def style(m):
+    return STYLE.get(m, ("tab:red", "D"))
+
+
+# 1. Speed against accuracy.
+fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+for ax, scene in zip(axes, ["fragmented-block", "hinged"]):
+    rs = [r for r in rows("speed") if r["scene"] == scene and r["method"] != "truth"]
+    by = defaultdict(list)
+    for r in rs:
+        by[r["method"]].append(r)
+    for m, lst in by.items():
+        c, mk = style(m)
+        xs = [num(r, "ms") for r in lst]
+        ys = [0.5 * (num(r, "to_truth_mean_h") + num(r, "from_truth_mean_h")) for r in lst]
+        ax.plot(xs, ys, marker=mk, color=c, label=m, linestyle="-" if m.startswith("vdb") else ":")
+        for r, x, y in zip(lst, xs, ys):
+            lab = f"{r['particles']}p"
+            if r["cracks"]:
+                lab += f" {r['cracks_open']}/{r['cracks']}"
+            ax.annotate(lab, (x, y), fontsize=6, xytext=(2, 2), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("symlog", linthresh=1e-4)
+    ax.set_xlabel("ms per frame (CPU)")
+    ax.set_ylabel("mean distance to ground truth, both ways [h]")
+    ax.set_title(f"{scene}: speed against accuracy (labels: particles, cracks open/total)")
+    ax.legend(fontsize=7)
+fig.tight_layout()
+fig.savefig(f"{out}/speed_accuracy.png", dpi=110)
+
+# 2a. Rotation error against position noise.
+fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+by = defaultdict(list)
+for r in rows("noise"):
+    by[r["method"]].append(r)
+for m, lst in by.items():
+    c, mk = style(m)
+    axes[0].plot([num(r, "noise_h") for r in lst], [num(r, "rotation_error_deg") for r in lst], marker=mk, color=c, label=m)
+    axes[1].plot([num(r, "noise_h") for r in lst], [num(r, "vertex_rms_h") for r in lst], marker=mk, color=c, label=m)
+axes[0].set_ylabel("mean rotation error [deg] (worst frame)")
+axes[1].set_ylabel("vertex error RMS [h] (worst frame)")
+for ax in axes:
+    ax.set_xlabel("position noise sigma [h]")
+    ax.legend()
+fig.suptitle("Stability: rotation jitter and vertex error against position noise (fragments)")
+fig.tight_layout()
+fig.savefig(f"{out}/noise.png", dpi=110)
+
+# 2b. Vertex jump around a component split.
+fig, ax = plt.subplots(figsize=(7, 4.5))
+by = defaultdict(list)
+for r in rows("split"):
+    by[r["method"]].append(r)
+for m, lst in by.items():
+    c, mk = style(m)
+    ax.plot([int(r["frame"]) for r in lst], [num(r, "jump_ratio") for r in lst], marker=mk, color=c, label=m)
+ax.axvline(8, color="grey", linestyle="--", label="bridge breaks")
+ax.set_xlabel("frame")
+ax.set_ylabel("largest vertex jump / largest particle jump")
+ax.set_title("Popping around a component split (hinge, bridge breaks at frame 8)")
+ax.legend()
+fig.tight_layout()
+fig.savefig(f"{out}/split.png", dpi=110)
+
+# 2c. Self-intersections and stretch against non-rigid twist.
+fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+by = defaultdict(list)
+for r in rows("ductile"):
+    by[r["method"]].append(r)
+for m, lst in by.items():
+    c, mk = style(m)
+    axes[0].plot([num(r, "twist_rad") for r in lst], [num(r, "self_intersections") for r in lst], marker=mk, color=c, label=m)
+    axes[1].plot([num(r, "twist_rad") for r in lst], [num(r, "stretch") for r in lst], marker=mk, color=c, label=m)
+axes[0].set_ylabel("self-intersecting triangle pairs (summed over frames)")
+axes[1].set_ylabel("largest edge stretch |l/L - 1|")
+for ax in axes:
+    ax.set_xlabel("twist over the block's height [rad]")
+    ax.legend()
+fig.suptitle("Non-rigid (ductile) motion: what the rigid-piece model costs")
+fig.tight_layout()
+fig.savefig(f"{out}/ductile.png", dpi=110)
+
+# 3a. Particles against error and time.
+rs = rows("particles")
+fig, ax = plt.subplots(figsize=(7, 4.5))
+ps = [num(r, "particles") for r in rs]
+ax.plot(ps, [num(r, "crack_rms") for r in rs], "o-", label="crack position error RMS (block = 1)")
+ax.plot(ps, [num(r, "crack_max") for r in rs], "s--", label="crack position error max")
+ax.set_xscale("log")
+ax.set_yscale("log")
+ax.set_xlabel("particles")
+ax.set_ylabel("rest-space distance of fracture vertices to the true plane")
+ax2 = ax.twinx()
+ax2.plot(ps, [num(r, "ms_per_frame") for r in rs], "^-", color="tab:red", label="ms per frame")
+ax2.set_yscale("log")
+ax2.set_ylabel("ms per frame", color="tab:red")
+ax.legend(loc="lower left", fontsize=8)
+ax.set_title("Model no more than a scene needs: particles against error and time")
+fig.tight_layout()
+fig.savefig(f"{out}/particles.png", dpi=110)
+
+# 3b. F3 set 1 against set 2; 3c. active set against all tets.
+fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+by = defaultdict(list)
+for r in rows("f3"):
+    by[r["f3"]].append(r)
+for s, lst in by.items():
+    axes[0].plot([int(r["frame"]) for r in lst], [int(r["triangles"]) for r in lst], marker="o", label=f"{s} triangles")
+axes[0].set_xlabel("frame")
+axes[0].set_ylabel("triangles")
+axes[0].set_title("F3 set 1 against set 2 (block in 40 fragments)")
+axes[0].legend()
+fr = [r for r in rows("frames") if r["method"] == "particle"]
+axes[1].plot([int(r["frame"]) for r in fr], [int(r["active_tets"]) for r in fr], "o-", label="active tets (broken edge or boundary face)")
+axes[1].plot([int(r["frame"]) for r in fr], [int(r["total_tets"]) for r in fr], "k--", label="all tets")
+axes[1].plot([int(r["frame"]) for r in fr], [int(r["tets_rederived"] or 0) for r in fr], "s-", label="tets re-derived this frame")
+axes[1].set_yscale("symlog", linthresh=10)
+axes[1].set_xlabel("frame")
+axes[1].set_title("Per-frame work: active set against all tets (fragments, break at 4)")
+axes[1].legend(fontsize=8)
+fig.tight_layout()
+fig.savefig(f"{out}/model.png", dpi=110)
+print("charts in", out)
