@@ -97,7 +97,8 @@ void Server::Shutdown(double grace_s) {
   service_->BeginShutdown();
   const bool ended = service_->WaitStreamsEnded(grace_s);
   if (!ended) spdlog::warn("shutdown: streams still open after {} s are cancelled", grace_s);
-  server_->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(int64_t(grace_s * 1000)));
+  // Streams have ended (their pending reads are all that is left); unary calls are short.
+  server_->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(ended ? 300 : 0));
   server_->Wait();
   spdlog::info("shardmesh-server stopped");
 }

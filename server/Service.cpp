@@ -230,7 +230,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
       if (error_.ok() && !client_done_ && !draining_) MaybeReadLocked();
       finish = DecideFinishLocked(&fs);
     }
-    if (finish) Finish(fs);
+    if (finish) DoFinish(fs);
   }
 
   void OnWriteDone(bool ok) override {
@@ -253,7 +253,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
       }
       finish = DecideFinishLocked(&fs);
     }
-    if (finish) Finish(fs);
+    if (finish) DoFinish(fs);
   }
 
   void OnCancel() override {
@@ -266,14 +266,11 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
       out_.clear();
       finish = DecideFinishLocked(&fs);
     }
-    if (finish) Finish(fs);
+    if (finish) DoFinish(fs);
   }
 
   void OnDone() override {
-    if (registered_) {
-      session_->Detach();
-      svc_->StreamEnded(this);
-    }
+    if (registered_) svc_->StreamEnded(this);
     { std::lock_guard<std::recursive_mutex> l(mu_); }
     delete this;
   }
@@ -287,7 +284,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
       draining_ = true;
       finish = DecideFinishLocked(&fs);
     }
-    if (finish) Finish(fs);
+    if (finish) DoFinish(fs);
   }
 
   bool failed() {
@@ -296,6 +293,16 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
   }
 
  private:
+  // The session is free for a new stream before the client sees this stream's status, so a
+  // client that reconnects right after never finds it still attached.
+  void DoFinish(const grpc::Status& fs) {
+    if (registered_) {
+      session_->Detach();
+      svc_->StreamFinished();
+    }
+    Finish(fs);
+  }
+
   // Parses one FrameIn into the frame being assembled. Cheap checks only (counts, order).
   Status Consume() {
     const Limits& L = svc_->limits();
@@ -391,7 +398,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
       }
       finish = DecideFinishLocked(&fs);
     }
-    if (finish) Finish(fs);
+    if (finish) DoFinish(fs);
   }
 
   void WriteNextLocked() {
@@ -551,13 +558,21 @@ StatusOr<std::shared_ptr<Session>> Service::Authenticate(const grpc::CallbackSer
 }
 
 void Service::StreamStarted(StreamReactor* r) {
-  std::lock_guard<std::mutex> l(mu_);
-  streams_.insert(r);
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    streams_.insert(r);
+  }
+  std::lock_guard<std::mutex> l(active_mu_);
+  ++active_streams_;
+}
+void Service::StreamFinished() {
+  std::lock_guard<std::mutex> l(active_mu_);
+  --active_streams_;
+  streams_cv_.notify_all();
 }
 void Service::StreamEnded(StreamReactor* r) {
   std::lock_guard<std::mutex> l(mu_);
   streams_.erase(r);
-  streams_cv_.notify_all();
 }
 
 void Service::BeginShutdown() {
@@ -567,8 +582,8 @@ void Service::BeginShutdown() {
 }
 
 bool Service::WaitStreamsEnded(double timeout_s) {
-  std::unique_lock<std::mutex> l(mu_);
-  return streams_cv_.wait_for(l, std::chrono::duration<double>(timeout_s), [&] { return streams_.empty(); });
+  std::unique_lock<std::mutex> l(active_mu_);
+  return streams_cv_.wait_for(l, std::chrono::duration<double>(timeout_s), [&] { return active_streams_ == 0; });
 }
 
 grpc::ServerReadReactor<v1::CreateMessage>* Service::CreateSession(grpc::CallbackServerContext* ctx,

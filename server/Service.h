@@ -64,7 +64,8 @@ class Service final : public v1::Shardmesh::CallbackService {
   std::string NewId();
   std::string NewToken();
   void StreamStarted(StreamReactor* r);
-  void StreamEnded(StreamReactor* r);
+  void StreamEnded(StreamReactor* r);  ///< OnDone: the reactor is about to be deleted
+  void StreamFinished();                ///< its status is decided (shutdown waits for these)
   bool shutting_down() const { return shutting_down_.load(); }
   void CountRejected() { stats_.rejected++; }
 
@@ -76,6 +77,8 @@ class Service final : public v1::Shardmesh::CallbackService {
   std::mutex mu_;
   std::map<std::string, std::shared_ptr<Session>> sessions_;
   std::set<StreamReactor*> streams_;
+  std::mutex active_mu_;
+  int64_t active_streams_ = 0;
   std::condition_variable streams_cv_;
   GlobalStats stats_;
   std::atomic<bool> shutting_down_{false};

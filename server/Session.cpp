@@ -221,7 +221,7 @@ Status Session::RunFrame(const FrameJob& job, EncodeState* enc, int64_t out_chun
   v1::SurfaceHeader h;
   h.set_frame(job.frame);
   h.set_newly_broken(int64_t(newly.size()));
-  h.set_broken_total(broken_count_);
+  h.set_broken_total(broken_count_.load());
   v1::StageTimes* t = h.mutable_times();
   t->set_assemble_ms(job.assemble_ms);
   t->set_queue_ms(std::chrono::duration<double, std::milli>(t0 - job.enqueued).count());
@@ -259,6 +259,7 @@ v1::SessionInfo Session::Info() const {
   i.set_num_bonds(m.num_bonds());
   i.set_num_edges(m.num_edges());
   i.set_next_frame(next_frame_.load());
+  i.set_broken_bonds(broken_count_.load());
   i.set_streaming(attached_.load());
   i.set_idle_seconds(IdleSeconds());
   i.set_memory_bytes(memory_bytes());
@@ -288,8 +289,9 @@ Status Session::RestoreState(const Persisted& p) {
                            p.last_positions.size(), 3 * int64_t(m.num_particles()));
   SHARDMESH_RETURN_IF_ERROR(ex_->RestoreState(p.extractor));
   broken_ = p.broken;
-  broken_count_ = 0;
-  for (uint8_t b : broken_) broken_count_ += b != 0;
+  int64_t count = 0;
+  for (uint8_t b : broken_) count += b != 0;
+  broken_count_.store(count);
   last_positions_ = p.last_positions;
   next_frame_.store(p.next_frame);
   return absl::OkStatus();

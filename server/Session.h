@@ -109,7 +109,7 @@ class Session {
   Strand strand_;
   std::unique_ptr<Extractor> ex_;
   std::vector<uint8_t> broken_;
-  int64_t broken_count_ = 0;
+  std::atomic<int64_t> broken_count_{0};
   std::vector<float> last_positions_;
   std::vector<float> scratch_;
   std::atomic<int64_t> next_frame_{0};

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <numeric>
 #include <sstream>
+#include <thread>
 
 namespace shardmesh::client {
 
@@ -131,8 +132,14 @@ Status Session::Close() {
 }
 
 StatusOr<int64_t> Session::OpenStream() {
-  if (stream_) CancelStream();
+  const bool had_stream = stream_ != nullptr;
+  if (had_stream) CancelStream();
   SHARDMESH_ASSIGN_OR_RETURN(v1::SessionInfo info, Info());
+  // After dropping our own stream the server frees the session asynchronously; wait for it.
+  for (int tries = 0; had_stream && info.streaming() && tries < 400; ++tries) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    SHARDMESH_ASSIGN_OR_RETURN(info, Info());
+  }
   ctx_ = std::make_unique<grpc::ClientContext>();
   Auth(ctx_.get(), id_, token_);
   stream_ = client_->stub().Stream(ctx_.get());

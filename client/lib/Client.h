@@ -88,7 +88,8 @@ class Session {
   /// CloseSession: frees the session on the server.
   Status Close();
 
-  /// Opens the frame stream; the server continues at SessionInfo::next_frame (returned).
+  /// Opens the frame stream; the server continues at SessionInfo::next_frame (returned). An
+  /// open stream of this object is cancelled first (and the server given up to 2 s to notice).
   StatusOr<int64_t> OpenStream();
   /// Sends frame `frame`: all N positions (N x 3 float32) and the newly broken bond ids.
   Status SendFrame(int64_t frame, const float* positions, size_t num_floats, const std::vector<int32_t>& broken);
