@@ -3,6 +3,10 @@
 #include "core/cases/TableImpl.h"
 #include "core/extract/EmitImpl.h"
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 #include <algorithm>
 #include <numeric>
 
@@ -158,8 +162,15 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
   // 3. new vertex identities, appended in ascending key order
   {
     std::vector<int64_t> fresh;
-    for (int64_t k : ch_keys)
-      if (key_to_vid_[k] < 0) fresh.push_back(k);
+#pragma omp parallel
+    {
+      std::vector<int64_t> mine;
+#pragma omp for schedule(static) nowait
+      for (int64_t i = 0; i < int64_t(ch_keys.size()); ++i)
+        if (key_to_vid_[ch_keys[i]] < 0) mine.push_back(ch_keys[i]);
+#pragma omp critical
+      fresh.insert(fresh.end(), mine.begin(), mine.end());
+    }
     std::sort(fresh.begin(), fresh.end());
     fresh.erase(std::unique(fresh.begin(), fresh.end()), fresh.end());
     AppendVertices(fresh);
@@ -241,19 +252,40 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
 }
 
 void Topology::RecomputeRestNormals() {
-  std::fill(vnormal_.begin(), vnormal_.end(), 0.f);
+  // Area-weighted sums in double, one buffer a thread over a static split of the triangles,
+  // added in thread order: deterministic for a given thread count, and the double sums make
+  // the float normals independent of it in practice.
   const int64_t nt = num_triangles();
-  std::vector<double> acc(vnormal_.size(), 0.0);
-  for (int64_t t = 0; t < nt; ++t) {
-    const uint32_t a = tri_[3 * t], b = tri_[3 * t + 1], c = tri_[3 * t + 2];
-    const Vec3d pa = vrest_d_[a];
-    const Vec3d n = Cross(vrest_d_[b] - pa, vrest_d_[c] - pa);  // area-weighted
-    for (uint32_t v : {a, b, c})
-      for (int k = 0; k < 3; ++k) acc[3 * v + k] += n[k];
+  const int64_t nv = int64_t(vowner_.size());
+  int nthreads = 1;
+#ifdef _OPENMP
+  nthreads = omp_get_max_threads();
+#endif
+  std::vector<std::vector<double>> acc(static_cast<size_t>(nthreads));
+#pragma omp parallel num_threads(nthreads)
+  {
+    int tid = 0;
+#ifdef _OPENMP
+    tid = omp_get_thread_num();
+#endif
+    std::vector<double>& a = acc[size_t(tid)];
+    a.assign(3 * size_t(nv), 0.0);
+    const int64_t t0 = nt * tid / nthreads, t1 = nt * (tid + 1) / nthreads;
+    for (int64_t t = t0; t < t1; ++t) {
+      const uint32_t va = tri_[3 * t], vb = tri_[3 * t + 1], vc = tri_[3 * t + 2];
+      const Vec3d pa = vrest_d_[va];
+      const Vec3d n = Cross(vrest_d_[vb] - pa, vrest_d_[vc] - pa);
+      for (uint32_t v : {va, vb, vc}) {
+        a[3 * v] += n.x;
+        a[3 * v + 1] += n.y;
+        a[3 * v + 2] += n.z;
+      }
+    }
   }
 #pragma omp parallel for schedule(static)
-  for (int64_t v = 0; v < int64_t(vowner_.size()); ++v) {
-    const Vec3d n{acc[3 * v], acc[3 * v + 1], acc[3 * v + 2]};
+  for (int64_t v = 0; v < nv; ++v) {
+    Vec3d n{0, 0, 0};
+    for (int t = 0; t < nthreads; ++t) n = n + Vec3d{acc[t][3 * v], acc[t][3 * v + 1], acc[t][3 * v + 2]};
     const double l = Norm(n);
     for (int k = 0; k < 3; ++k) vnormal_[3 * v + k] = l > 0 ? float(n[k] / l) : 0.f;
   }

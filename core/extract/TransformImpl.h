@@ -4,7 +4,8 @@
 // Per-particle rotation (paper Sect. 3.4; spec section 6): R_i maximises
 //   sum_j tr(R^T (x_j - x_i)(X_j - X_i)^T)  over the intact bonds j of i, det R = +1,
 // i.e. R_i is the rotational part of the covariance A_i = sum_j (x_j - x_i)(X_j - X_i)^T.
-// It is extracted in closed form (Horn's quaternion method, see ExtractRotation). It is
+// It is extracted warm-started from the previous rotation, with Horn's closed form as the
+// arbiter (see ExtractRotation). It is
 // never a reflection, and where A is rank deficient (one neighbour, collinear neighbours) the
 // rotation about the free axis stays where the previous frame had it: of all best fits, the
 // one closest to the previous rotation (the role the warm start plays in Mueller, Bender,
@@ -51,7 +52,7 @@ SHARDMESH_HD Mat3f QuatToMat(Quatf q) {
 /// collinear neighbours) every rotation in that eigenspace fits equally well, and the one
 /// closest to `prev` is taken (prev projected onto the eigenspace); A = 0 keeps `prev`.
 template <class T>
-SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
+SHARDMESH_HD Quatf HornRotation(const Mat3T<T>& A_in, Quatf prev) {
   double s = 0;
   for (int k = 0; k < 9; ++k) s += double(A_in.m[k]) * double(A_in.m[k]);
   if (!(s > 0.0)) return prev;
@@ -115,6 +116,84 @@ SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
   }
   if (q[0] < 0) n = -n;  // canonical sign, w >= 0
   return {float(q[0] / n), float(q[1] / n), float(q[2] / n), float(q[3] / n)};
+}
+
+/// Largest eigenvalue of a symmetric 3x3 matrix (trigonometric closed form).
+SHARDMESH_HD double SymEigMax3(const double M[9]) {
+  const double p1 = M[1] * M[1] + M[2] * M[2] + M[5] * M[5];
+  const double q = (M[0] + M[4] + M[8]) / 3;
+  const double a = M[0] - q, b = M[4] - q, c = M[8] - q;
+  const double p2 = a * a + b * b + c * c + 2 * p1;
+  if (p2 < 1e-300) return q;
+  const double p = std::sqrt(p2 / 6);
+  const double B[9] = {a / p, M[1] / p, M[2] / p, M[3] / p, b / p, M[5] / p, M[6] / p, M[7] / p, c / p};
+  double r = (B[0] * (B[4] * B[8] - B[5] * B[7]) - B[1] * (B[3] * B[8] - B[5] * B[6]) +
+              B[2] * (B[3] * B[7] - B[4] * B[6])) / 2;
+  r = r < -1 ? -1 : (r > 1 ? 1 : r);
+  return q + 2 * p * std::cos(std::acos(r) / 3);
+}
+
+/// Rotational part of A = sum_j b_j a_j^T, warm-started from `prev`: a few iterations of
+/// Mueller, Bender, Chentanez, Macklin, "A robust method to extract the rotational part of
+/// deformations" (MIG 2016), which converge in one or two steps when the rotation changed
+/// little since the last frame; the result is accepted only if it is the global optimum
+/// (R^T A symmetric with lambda_2 + lambda_3 >= 0, so no half-turn improves it). Otherwise, and
+/// for large changes, the closed form HornRotation decides. Both keep the free rotation of a
+/// rank-deficient A where `prev` had it.
+template <class T>
+SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
+  double s = 0;
+  for (int k = 0; k < 9; ++k) s += double(A_in.m[k]) * double(A_in.m[k]);
+  if (!(s > 0.0)) return prev;
+  const double inv = 1.0 / std::sqrt(s);
+  double A[9];
+  for (int k = 0; k < 9; ++k) A[k] = double(A_in.m[k]) * inv;
+  double qw = prev.w, qx = prev.x, qy = prev.y, qz = prev.z;
+  {
+    const double n = std::sqrt(qw * qw + qx * qx + qy * qy + qz * qz);
+    qw /= n; qx /= n; qy /= n; qz /= n;
+  }
+  bool converged = false;
+  double R[9];
+  for (int it = 0; it < 6; ++it) {
+    R[0] = 1 - 2 * (qy * qy + qz * qz); R[1] = 2 * (qx * qy - qw * qz); R[2] = 2 * (qx * qz + qw * qy);
+    R[3] = 2 * (qx * qy + qw * qz); R[4] = 1 - 2 * (qx * qx + qz * qz); R[5] = 2 * (qy * qz - qw * qx);
+    R[6] = 2 * (qx * qz - qw * qy); R[7] = 2 * (qy * qz + qw * qx); R[8] = 1 - 2 * (qx * qx + qy * qy);
+    double ox = 0, oy = 0, oz = 0, d = 0;
+    for (int c = 0; c < 3; ++c) {
+      const double rx = R[c], ry = R[3 + c], rz = R[6 + c];
+      const double ax = A[c], ay = A[3 + c], az = A[6 + c];
+      ox += ry * az - rz * ay;
+      oy += rz * ax - rx * az;
+      oz += rx * ay - ry * ax;
+      d += rx * ax + ry * ay + rz * az;
+    }
+    if (!(d > 1e-3)) break;  // far from the optimum: leave it to the closed form
+    ox /= d; oy /= d; oz /= d;
+    const double w = std::sqrt(ox * ox + oy * oy + oz * oz);
+    if (w < 1e-9) { converged = true; break; }
+    const double h = 0.5 * w, sh = std::sin(h) / w, ch = std::cos(h);
+    const double dx = ox * sh, dy = oy * sh, dz = oz * sh;
+    const double nw = ch * qw - dx * qx - dy * qy - dz * qz;
+    const double nx = ch * qx + dx * qw + dy * qz - dz * qy;
+    const double ny = ch * qy - dx * qz + dy * qw + dz * qx;
+    const double nz = ch * qz + dx * qy - dy * qx + dz * qw;
+    const double n = std::sqrt(nw * nw + nx * nx + ny * ny + nz * nz);
+    qw = nw / n; qx = nx / n; qy = ny / n; qz = nz / n;
+  }
+  if (converged) {
+    // M = R^T A; optimal iff lambda_2 + lambda_3 = tr M - lambda_max(M) >= 0.
+    double M[9];
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) M[3 * r + c] = R[r] * A[c] + R[3 + r] * A[3 + c] + R[6 + r] * A[6 + c];
+    const double Ms[9] = {M[0], 0.5 * (M[1] + M[3]), 0.5 * (M[2] + M[6]), 0.5 * (M[1] + M[3]), M[4],
+                          0.5 * (M[5] + M[7]), 0.5 * (M[2] + M[6]), 0.5 * (M[5] + M[7]), M[8]};
+    if (Ms[0] + Ms[4] + Ms[8] - SymEigMax3(Ms) >= -1e-9) {
+      if (qw < 0) { qw = -qw; qx = -qx; qy = -qy; qz = -qz; }
+      return {float(qw), float(qx), float(qy), float(qz)};
+    }
+  }
+  return HornRotation(A_in, prev);
 }
 
 /// Per-particle fit of particle i over its intact bonds (CSR bond_off/bond_nbr/bond_id,
