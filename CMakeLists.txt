@@ -97,9 +97,9 @@ include(cmake/ShardmeshHelpers.cmake)
 
 add_subdirectory(proto)
 add_subdirectory(core)
+add_subdirectory(sim)
 add_subdirectory(server)
 add_subdirectory(client)
-add_subdirectory(sim)
 
 if(SHARDMESH_TESTS)
   enable_testing()

@@ -10,7 +10,11 @@ function(shardmesh_test name)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 600)
   endif()
+  # Where tests find the source tree and the sample meshes (also overridable from the
+  # environment: SHARDMESH_ASSETS, SHARDMESH_SOURCE_DIR).
+  target_compile_definitions(${name} PRIVATE SHARDMESH_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             SHARDMESH_TEST_ASSETS_DIR="${SHARDMESH_ASSETS_DIR}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
     PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}"
-               ENVIRONMENT "SHARDMESH_ASSETS=${SHARDMESH_ASSETS_DIR};SHARDMESH_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+               ENVIRONMENT "SHARDMESH_ASSETS=${SHARDMESH_ASSETS_DIR}")
 endfunction()
