@@ -45,6 +45,7 @@ const state = {
   playing: false,
   fps: Math.min(120, Math.max(1, Number(q.get('fps')) || 12)),
   renders: 0,            // frames drawn so far (grows after every change)
+  pending: false,        // a draw is queued (the canvas is about to change)
 };
 window.shardmeshViewer = state;
 
@@ -80,11 +81,11 @@ scene.add(boundaryMesh, interiorMesh, points);
 let renderQueued = false;
 function requestRender() {
   if (renderQueued) return;
-  renderQueued = true;
+  renderQueued = state.pending = true;
   requestAnimationFrame(() => {
-    renderQueued = false;
     renderer.render(scene, camera);
     state.renders += 1;
+    renderQueued = state.pending = false;
   });
 }
 window.addEventListener('resize', () => {

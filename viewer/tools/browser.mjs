@@ -117,10 +117,9 @@ export async function waitReady(page, timeout = 60000) {
   return s;
 }
 
-/** Resolves after the page has drawn at least once more (and a frame later). */
+/** Resolves once no draw is queued in the page and the browser has shown a frame since. */
 export async function waitDrawn(page) {
-  const r0 = await page.evaluate(() => window.shardmeshViewer.renders);
-  await page.waitForFunction((r) => window.shardmeshViewer.renders > r, r0, { timeout: 30000 }).catch(() => {});
+  await page.waitForFunction(() => !window.shardmeshViewer.pending, null, { timeout: 30000 });
   await page.evaluate(() => new Promise((res) => requestAnimationFrame(() => requestAnimationFrame(res))));
 }
 
