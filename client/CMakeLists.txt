@@ -11,3 +11,12 @@ endif()
 file(GLOB CLISRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(shardmesh ${CLISRC})
 target_link_libraries(shardmesh PRIVATE ${CLI_LIBS} shardmesh_warnings)
+
+# bench/service_bench.cpp needs the service; bench/ is added after this folder, so link it at
+# the end of the top-level directory.
+function(_shardmesh_link_service_bench)
+  if(TARGET service_bench AND TARGET shardmesh_client)
+    target_link_libraries(service_bench PRIVATE shardmesh_client shardmesh_server shardmesh_scenes)
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL _shardmesh_link_service_bench)
