@@ -53,17 +53,19 @@ void PrintTotals(const std::string& prefix, const std::vector<FrameRow>& rows) {
 void Speed() {
   fmt::print("n,particles,{}\n", CsvHeader());
   const auto all = DefaultEvalMethods();
-  for (int n : {8, 12, 16, 20}) {
-    auto s = OrDie(FragmentedBlock(n, 8, 10, 7));
+  for (int n : {8, 12, 16}) {
+    auto s = OrDie(FragmentedBlock(n, 8, 6, 7));
     EvalOptions o;
-    o.first_frame = 2;  // after the break, pieces moving
+    o.first_frame = 2;             // after the break, pieces moving
+    o.self_intersections = false;  // the ductile mode counts them; here they cost minutes
     PrintTotals(fmt::format("{},{}", n, s.mesh->num_particles()), OrDie(Evaluate(s, all, o)));
     std::fflush(stdout);
   }
-  for (int n : {6, 10}) {
-    auto s = OrDie(HingedScene(n, 10, 1.2));
+  for (int n : {6, 8}) {
+    auto s = OrDie(HingedScene(n, 6, 1.2));
     EvalOptions o;
     o.first_frame = 2;
+    o.self_intersections = false;
     o.cracks = false;  // the hinge has no crack
     PrintTotals(fmt::format("{},{}", n, s.mesh->num_particles()), OrDie(Evaluate(s, all, o)));
     std::fflush(stdout);
@@ -124,7 +126,7 @@ void Split() {
 void Ductile() {
   fmt::print("twist_rad,{}\n", CsvHeader());
   for (double a : {0.0, 0.1, 0.2, 0.4, 0.8, 1.6}) {
-    auto s = OrDie(FragmentedBlock(10, 6, 3, 7));
+    auto s = OrDie(FragmentedBlock(8, 6, 3, 7));
     auto base = s.frame;
     // Twist about the block's vertical axis by a * (z - 1/2): non-rigid, the same for all pieces.
     s.frame = [=](int k, std::vector<float>& x, std::vector<int32_t>& broken) {

@@ -82,6 +82,20 @@ double AngleDeg(const float* A, const double* B) {
   return std::acos(c) * 180.0 / M_PI;
 }
 
+// At most kMaxSamples points, evenly strided: distance queries are the slowest metric.
+constexpr size_t kMaxSamples = 20000;
+std::vector<float> Strided(std::vector<float> p) {
+  const size_t n = p.size() / 3;
+  if (n <= kMaxSamples) return p;
+  std::vector<float> q;
+  q.reserve(3 * kMaxSamples);
+  for (size_t i = 0; i < kMaxSamples; ++i) {
+    const size_t j = i * n / kMaxSamples;
+    q.insert(q.end(), p.begin() + 3 * j, p.begin() + 3 * j + 3);
+  }
+  return q;
+}
+
 struct Runner {
   EvalMethod spec;
   std::unique_ptr<Extractor> ex;
@@ -205,7 +219,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
       if (opt.distances && !gt.indices.empty()) {
         SHARDMESH_ASSIGN_OR_RETURN(DistanceField f, DistanceField::Build(gt.positions, gt.indices));
         gt_field = std::make_unique<DistanceField>(std::move(f));
-        gt_samples = SurfaceSamples(gt.positions, gt.indices);
+        gt_samples = Strided(SurfaceSamples(gt.positions, gt.indices));
       }
     }
     // Regions of shardmesh's solid: components of the intact mesh edges.
@@ -318,7 +332,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
         row.self_intersections = si.pairs;
       }
       if (gt_field && !surf_idx.empty()) {
-        const DistanceStats to = gt_field->Query(SurfaceSamples(surf_pos, surf_idx), h);
+        const DistanceStats to = gt_field->Query(Strided(SurfaceSamples(surf_pos, surf_idx)), h);
         row.to_truth_mean = to.mean, row.to_truth_max = to.max;
         auto f = DistanceField::Build(surf_pos, surf_idx);
         if (f.ok()) {

@@ -42,7 +42,9 @@ std::vector<EvalMethod> DefaultEvalMethods();
 struct EvalOptions {
   int first_frame = 0, num_frames = -1;  ///< -1: to the scene's end
   bool self_intersections = true;        ///< the costliest metric
-  bool distances = true;                 ///< surface distances both ways (needs ground truth)
+  /// Surface distances both ways (needs ground truth), from each surface's vertices and
+  /// triangle centroids, at most 20000 of them (evenly strided).
+  bool distances = true;
   bool cracks = true;                    ///< crack test (segments the skin's level set)
   double noise_h = 0;                    ///< Gaussian position noise added to every particle, in h
   uint32_t noise_seed = 1;
