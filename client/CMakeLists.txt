@@ -20,3 +20,15 @@ function(_shardmesh_link_service_bench)
   endif()
 endfunction()
 cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL _shardmesh_link_service_bench)
+
+# Python client stubs (client/python/stream_frames.py imports them from build/python).
+find_program(GRPC_PYTHON_PLUGIN grpc_python_plugin)
+if(GRPC_PYTHON_PLUGIN)
+  set(PYGEN ${CMAKE_BINARY_DIR}/python)
+  add_custom_command(OUTPUT ${PYGEN}/proto/shardmesh_pb2.py ${PYGEN}/proto/shardmesh_pb2_grpc.py
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${PYGEN}
+    COMMAND protobuf::protoc --proto_path=${PROJECT_SOURCE_DIR} --python_out=${PYGEN} --grpc_out=${PYGEN}
+            --plugin=protoc-gen-grpc=${GRPC_PYTHON_PLUGIN} ${PROJECT_SOURCE_DIR}/proto/shardmesh.proto
+    DEPENDS ${PROJECT_SOURCE_DIR}/proto/shardmesh.proto VERBATIM)
+  add_custom_target(shardmesh_python ALL DEPENDS ${PYGEN}/proto/shardmesh_pb2.py ${PYGEN}/proto/shardmesh_pb2_grpc.py)
+endif()
