@@ -118,12 +118,16 @@ class Inside {
 // Removes kept tets that make a boundary edge non-manifold: around such an edge the kept tets
 // fall into several face-connected runs; all but the largest run are removed. Repeats until
 // every boundary edge is in exactly two boundary faces. Returns the number removed.
-StatusOr<int64_t> MakeEdgeManifold(const std::vector<Vec3d>& X, std::vector<Tet>& tets, const BuildControl& control) {
+// `finalized` receives the mesh of the kept tets (edges as bonds), so that callers need not
+// finalize again.
+StatusOr<int64_t> MakeEdgeManifold(const std::vector<Vec3d>& X, std::vector<Tet>& tets, const BuildControl& control,
+                                   RestMesh* finalized, MeshReport* finalized_report) {
   int64_t removed = 0;
   for (int iter = 0;; ++iter) {
     if (control.Stop()) return StopStatus("boundary clean-up");
     if (tets.empty()) return removed;
-    SHARDMESH_ASSIGN_OR_RETURN(RestMesh m, FinalizeRestMesh(X, tets));
+    MeshReport rep;
+    SHARDMESH_ASSIGN_OR_RETURN(RestMesh m, FinalizeRestMesh(X, tets, {}, &rep));
     const int64_t E = m.num_edges(), F = m.num_faces(), T = m.num_tets();
     // Boundary faces per edge.
     std::vector<int32_t> count(size_t(E), 0);
@@ -140,7 +144,11 @@ StatusOr<int64_t> MakeEdgeManifold(const std::vector<Vec3d>& X, std::vector<Tet>
         int32_t e = m.tet_edges[size_t(t)][size_t(k)];
         if (count[size_t(e)] > 2) around.push_back({e, int32_t(t)});
       }
-    if (around.empty()) return removed;
+    if (around.empty()) {
+      *finalized = std::move(m);
+      *finalized_report = std::move(rep);
+      return removed;
+    }
     std::sort(around.begin(), around.end());
     std::vector<uint8_t> drop(size_t(T), 0);
     for (size_t a = 0; a < around.size();) {
@@ -186,8 +194,11 @@ StatusOr<int64_t> MakeEdgeManifold(const std::vector<Vec3d>& X, std::vector<Tet>
 }
 
 // Delaunay, carve, clean-up: the tets of BuildFromParticles, before finalizing.
+// When the clean-up ran, `finalized` and `finalized_report` hold FinalizeRestMesh of the
+// returned tets (edges as bonds); otherwise `finalized` is left empty.
 StatusOr<std::vector<Tet>> CarvedTets(const std::vector<Vec3d>& X, const CarveOptions& carve, MeshReport* report,
-                                      const BuildControl& control) {
+                                      const BuildControl& control, RestMesh* finalized,
+                                      MeshReport* finalized_report) {
   for (size_t i = 0; i < X.size(); ++i)
     for (int c = 0; c < 3; ++c)
       if (!std::isfinite(X[i][c]))
@@ -266,7 +277,7 @@ StatusOr<std::vector<Tet>> CarvedTets(const std::vector<Vec3d>& X, const CarveOp
   }
   int64_t n_manifold = 0;
   if (carve.manifold_boundary && carve.rule != CarveRule::None) {
-    SHARDMESH_ASSIGN_OR_RETURN(n_manifold, MakeEdgeManifold(X, kept, control));
+    SHARDMESH_ASSIGN_OR_RETURN(n_manifold, MakeEdgeManifold(X, kept, control, finalized, finalized_report));
   }
   control.Progress("clean-up", 1.0);
   if (kept.empty()) return InvalidArgument("carving removed all {} Delaunay tets", T);
@@ -310,8 +321,18 @@ StatusOr<std::vector<Tet>> DelaunayTets(const std::vector<Vec3d>& X, bool parall
 
 StatusOr<RestMesh> BuildFromParticles(std::vector<Vec3d> X, const CarveOptions& carve, MeshReport* report,
                                       const BuildControl& control) {
-  SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, CarvedTets(X, carve, report, control));
+  RestMesh done;
+  MeshReport done_report;
+  SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, CarvedTets(X, carve, report, control, &done, &done_report));
   if (control.Stop()) return StopStatus("finalize");
+  if (done.num_tets() > 0 && carve.rule != CarveRule::Bonds) {  // finalized by the clean-up already
+    if (report) {
+      report->inverted_fixed += done_report.inverted_fixed;
+      report->unreferenced_particles = done_report.unreferenced_particles;
+      report->notes.insert(report->notes.end(), done_report.notes.begin(), done_report.notes.end());
+    }
+    return done;
+  }
   std::vector<Edge> bonds = carve.rule == CarveRule::Bonds ? carve.bonds : std::vector<Edge>{};
   return FinalizeRestMesh(std::move(X), std::move(tets), std::move(bonds), report);
 }
@@ -370,7 +391,10 @@ StatusOr<RestMesh> BuildFromSurface(const ClosedSurface& s, const LatticeOptions
   carve.surface = &s;
   carve.max_edge = opt.max_edge == 0 ? std::sqrt(3.0) * (1 + 2 * opt.jitter) * opt.spacing : std::max(0.0, opt.max_edge);
   carve.parallel = opt.parallel;
-  SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, CarvedTets(X, carve, report, control));
+  RestMesh unused;
+  MeshReport unused_report;
+  SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, CarvedTets(X, carve, report, control, &unused, &unused_report));
+  unused = RestMesh();  // renumbered below, so finalized again
   // Our own particles: drop those left in no tet, keep the lattice order of the rest.
   std::vector<int32_t> remap(X.size(), -1);
   for (const Tet& t : tets)

@@ -142,13 +142,19 @@ StatusOr<RestMesh> FinalizeRestMesh(std::vector<Vec3d> X, std::vector<Tet> tets,
 
   // --- edges and tet_edges ----------------------------------------------------------
   {
-    auto lohi = [&](int64_t s) {
-      const Tet& t = tv[size_t(s / 6)];
-      int32_t a = t[size_t(kTetEdgeVerts[s % 6][0])], b = t[size_t(kTetEdgeVerts[s % 6][1])];
-      return std::make_pair(std::min(a, b), std::max(a, b));
-    };
+    // Each slot's (lo, hi), computed once (in parallel), then bucketed by lo.
+    std::vector<int32_t> lo(size_t(6 * T)), hi(size_t(6 * T));
+#pragma omp parallel for if (T > kParallelMin)
+    for (int64_t t = 0; t < T; ++t)
+      for (int k = 0; k < 6; ++k) {
+        const int32_t a = tv[size_t(t)][size_t(kTetEdgeVerts[k][0])], c = tv[size_t(t)][size_t(kTetEdgeVerts[k][1])];
+        lo[size_t(6 * t + k)] = std::min(a, c);
+        hi[size_t(6 * t + k)] = std::max(a, c);
+      }
     Buckets b = BucketSort(
-        6 * T, N, [&](int64_t s) { return lohi(s).first; }, [&](int64_t s) { return uint64_t(lohi(s).second); });
+        6 * T, N, [&](int64_t s) { return lo[size_t(s)]; }, [&](int64_t s) { return uint64_t(hi[size_t(s)]); });
+    std::vector<int32_t>().swap(lo);
+    std::vector<int32_t>().swap(hi);
     std::vector<int64_t> first = DistinctPrefix(b, N);
     const int64_t E = first[size_t(N)];
     m.edges.resize(size_t(E));
@@ -170,22 +176,24 @@ StatusOr<RestMesh> FinalizeRestMesh(std::vector<Vec3d> X, std::vector<Tet> tets,
 
   // --- faces, tet_faces, face_tets ----------------------------------------------------
   {
-    auto sorted_face = [&](int64_t s) {
-      const Tet& t = tv[size_t(s / 4)];
-      const int k = int(s % 4);
-      std::array<int32_t, 3> f;
-      int j = 0;
-      for (int v = 0; v < 4; ++v)
-        if (v != k) f[size_t(j++)] = t[size_t(v)];
-      std::sort(f.begin(), f.end());
-      return f;
-    };
+    // Each slot's sorted face (a < b < c) as bucket a and key (b, c), computed once.
+    std::vector<int32_t> fa(size_t(4 * T));
+    std::vector<uint64_t> fkey(size_t(4 * T));
+#pragma omp parallel for if (T > kParallelMin)
+    for (int64_t t = 0; t < T; ++t)
+      for (int k = 0; k < 4; ++k) {
+        std::array<int32_t, 3> f;
+        int j = 0;
+        for (int v = 0; v < 4; ++v)
+          if (v != k) f[size_t(j++)] = tv[size_t(t)][size_t(v)];
+        std::sort(f.begin(), f.end());
+        fa[size_t(4 * t + k)] = f[0];
+        fkey[size_t(4 * t + k)] = (uint64_t(uint32_t(f[1])) << 32) | uint64_t(uint32_t(f[2]));
+      }
     Buckets b = BucketSort(
-        4 * T, N, [&](int64_t s) { return sorted_face(s)[0]; },
-        [&](int64_t s) {
-          auto f = sorted_face(s);
-          return (uint64_t(uint32_t(f[1])) << 32) | uint64_t(uint32_t(f[2]));
-        });
+        4 * T, N, [&](int64_t s) { return fa[size_t(s)]; }, [&](int64_t s) { return fkey[size_t(s)]; });
+    std::vector<int32_t>().swap(fa);
+    std::vector<uint64_t>().swap(fkey);
     std::vector<int64_t> first = DistinctPrefix(b, N);
     const int64_t F = first[size_t(N)];
     m.faces.resize(size_t(F));
