@@ -26,8 +26,11 @@ STYLE = {"particle": ("tab:blue", "o"), "component": ("tab:orange", "s"), "trans
          "truth": ("black", "x")}
 
 
+VDB = {"vdb:0.5:1.0": "tab:red", "vdb:0.333:0.8": "tab:purple", "vdb:0.25:0.6": "tab:brown"}
+
+
 def style(m):
-    return STYLE.get(m, ("tab:red", "D"))
+    return STYLE.get(m, (VDB.get(m, "tab:red"), "D"))
 
 
 # 1. Speed against accuracy.
@@ -40,7 +43,7 @@ for ax, scene in zip(axes, ["fragmented-block", "hinged"]):
     for m, lst in by.items():
         c, mk = style(m)
         xs = [num(r, "ms") for r in lst]
-        ys = [0.5 * (num(r, "to_truth_mean_h") + num(r, "from_truth_mean_h")) for r in lst]
+        ys = [max(1e-8, 0.5 * (num(r, "to_truth_mean_h") + num(r, "from_truth_mean_h"))) for r in lst]
         ax.plot(xs, ys, marker=mk, color=c, label=m, linestyle="-" if m.startswith("vdb") else ":")
         for r, x, y in zip(lst, xs, ys):
             lab = f"{r['particles']}p"
@@ -48,10 +51,10 @@ for ax, scene in zip(axes, ["fragmented-block", "hinged"]):
                 lab += f" {r['cracks_open']}/{r['cracks']}"
             ax.annotate(lab, (x, y), fontsize=6, xytext=(2, 2), textcoords="offset points")
     ax.set_xscale("log")
-    ax.set_yscale("symlog", linthresh=1e-4)
-    ax.set_xlabel("ms per frame (CPU)")
+    ax.set_yscale("log")
+    ax.set_xlabel("ms per frame (CPU, 1 thread)")
     ax.set_ylabel("mean distance to ground truth, both ways [h]")
-    ax.set_title(f"{scene}: speed against accuracy (labels: particles, cracks open/total)")
+    ax.set_title(f"{scene} (labels: particles, cracks open/total)", fontsize=9)
     ax.legend(fontsize=7)
 fig.tight_layout()
 fig.savefig(f"{out}/speed_accuracy.png", dpi=110)
