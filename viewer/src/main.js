@@ -134,6 +134,29 @@ function bboxOf(pos, labels) {
   return b;
 }
 
+/** The box between the 1st and 99th percentile of the used vertices on each axis: what the
+ *  camera frames, so that a few far-flung chips do not shrink the picture. */
+function robustBox(pos, labels) {
+  const n = pos.length / 3;
+  const axes = [[], [], []];
+  const step = Math.max(1, Math.floor(n / 200000));  // enough samples for a stable percentile
+  for (let v = 0; v < n; v += step) {
+    if (labels && labels.label[v] < 0) continue;
+    for (let c = 0; c < 3; ++c) axes[c].push(pos[3 * v + c]);
+  }
+  const b = new THREE.Box3();
+  if (!axes[0].length) return b;
+  const lo = [], hi = [];
+  for (let c = 0; c < 3; ++c) {
+    const a = Float32Array.from(axes[c]).sort();
+    lo.push(a[Math.floor(0.01 * (a.length - 1))]);
+    hi.push(a[Math.ceil(0.99 * (a.length - 1))]);
+  }
+  b.min.set(...lo);
+  b.max.set(...hi);
+  return b;
+}
+
 function buildPoints(f, labels, pos) {
   let pts, colors;
   if (f.particles && state.space === 'world') {
@@ -161,9 +184,9 @@ function buildPoints(f, labels, pos) {
   points.geometry.dispose();
   points.geometry = g;
   state.particles = pts.length / 3;
-  const box = bboxOf(pts, null);
+  const box = robustBox(pts, null);
   const diag = box.isEmpty() ? 1 : box.getSize(new THREE.Vector3()).length();
-  pointsMat.size = Math.max(1e-6, (0.5 * diag) / Math.cbrt(Math.max(1, state.particles)) / 1.7);
+  pointsMat.size = Math.max(1e-6, (1.2 * diag) / Math.cbrt(Math.max(1, state.particles)) / 1.7);
 }
 
 function showFrame(f) {
@@ -185,18 +208,19 @@ function showFrame(f) {
     mesh.geometry = g;
   }
   buildPoints(f, labels, pos);
-  const box = bboxOf(pos, labels);
+  const box = robustBox(pos, labels);
   const apart = q.get('apart');
   interiorMesh.position.set(0, 0, 0);
-  if (apart && !box.isEmpty()) {
-    const h = Number(apart) || 1.25 * (box.max.y - box.min.y);
-    interiorMesh.position.y = h;
-  }
+  if (apart && !box.isEmpty()) interiorMesh.position.copy(apartOffset(box));
   Object.assign(state, {
     frame: f.frame, topologyVersion: f.topologyVersion, vertices: f.numVertices, triangles: f.triangles,
     boundaryTriangles: f.boundaryTriangles, interiorTriangles: f.interiorTriangles, pieces: labels.count,
   });
-  if (!cameraPlaced || q.get('fit') === 'current') placeCamera(box);
+  if (!cameraPlaced || q.get('fit') === 'current') {
+    const b = box.clone();
+    if (apart) b.union(box.clone().translate(interiorMesh.position));
+    placeCamera(b);
+  }
   applyMaterials();
   updatePanel();
   requestRender();
@@ -213,6 +237,18 @@ function recolor() {
   requestRender();
 }
 
+/** apart=: where the interior mesh goes, above the boundary on screen (the camera's up
+ *  direction across the view), by the given distance or 1.15 times the box's largest side. */
+function apartOffset(box) {
+  const size = box.getSize(new THREE.Vector3());
+  const dist = Number(q.get('apart')) || 1.15 * Math.max(size.x, size.y, size.z);
+  const d = (vec('dir') || new THREE.Vector3(1, 0.7, 1.4)).normalize();
+  const up = new THREE.Vector3(0, 1, 0);
+  up.addScaledVector(d, -up.dot(d));
+  if (up.lengthSq() < 1e-8) up.set(0, 0, -1);
+  return up.normalize().multiplyScalar(dist);
+}
+
 let cameraPlaced = false;
 function placeCamera(box) {
   const cam = vec('cam'), target = vec('target');
@@ -221,7 +257,6 @@ function placeCamera(box) {
     controls.target.copy(target);
   } else {
     if (box.isEmpty()) return;
-    if (q.get('apart')) box.expandByPoint(box.max.clone().setY(box.max.y + interiorMesh.position.y));
     const c = box.getCenter(new THREE.Vector3());
     const r = 0.5 * box.getSize(new THREE.Vector3()).length() || 1;
     const dir = (vec('dir') || new THREE.Vector3(1, 0.7, 1.4)).normalize();
@@ -327,6 +362,15 @@ async function start() {
       if (pos < 0) throw new Error(`frame ${want} is not in the index`);
     } else if (state.live) {
       pos = Math.max(0, index.frames.length - 1);
+    }
+    if (index.frames.length && q.get('fit') !== 'current') {
+      // fit=first (default): the camera frames the sequence's first frame, whichever is shown,
+      // so that pictures of different frames or runs of one scene share a camera.
+      const f0 = await getFrame(0);
+      const pos0 = state.space === 'rest' && f0.rest ? f0.rest : f0.position;
+      const box0 = robustBox(pos0, labelPieces(f0.numVertices, [f0.boundary, f0.interior]));
+      if (q.get('apart') && !box0.isEmpty()) box0.union(box0.clone().translate(apartOffset(box0)));
+      placeCamera(box0);
     }
     if (index.frames.length) await goTo(pos);
     if (state.live) {

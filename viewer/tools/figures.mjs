@@ -1,12 +1,14 @@
 // The pictures of docs/images/, rendered by the viewer in headless Chromium at fixed cameras
 // (scripts/make-figures runs this after the set-up; docs/viewer.md lists what each shows):
 //   node viewer/tools/figures.mjs --shardmesh build/bin/shardmesh --out docs/images --work <scratch>
-//        [--scenes scenes] [--only fig4,fig5]
+//        [--scenes scenes] [--only fig4,fig5] [--fresh]
+// Runs are kept in --work (with the arguments and the binary's time) and reused when both are
+// the same; --fresh runs everything again.
 // Each figure runs its scene with `shardmesh sim SCENE --format glb` (or `demo`), serves the
 // frames with `shardmesh view`, and screenshots the page with query parameters that fix the
 // camera, colours and visible surfaces. A scene that fails to run falls back to the demo's
 // fragmented block, and figures.json in --out records which source each figure came from.
-import { existsSync, mkdirSync, readFileSync, readdirSync, rmSync, writeFileSync } from 'node:fs';
+import { existsSync, mkdirSync, readFileSync, readdirSync, rmSync, statSync, writeFileSync } from 'node:fs';
 import { join, resolve } from 'node:path';
 import { launch, run, startView, waitDrawn, waitReady } from './browser.mjs';
 
@@ -18,6 +20,7 @@ const shardmesh = resolve(opt('shardmesh', 'build/bin/shardmesh'));
 const out = resolve(opt('out', 'docs/images'));
 const work = resolve(opt('work', 'build/figures'));
 const scenes = resolve(opt('scenes', 'scenes'));
+const fresh = process.argv.includes('--fresh');
 const only = opt('only', '') ? new Set(opt('only', '').split(',')) : null;
 const dist = resolve(opt('page', join(import.meta.dirname ?? new URL('.', import.meta.url).pathname, '..', 'dist')));
 const W = 800, H = 600;
@@ -35,6 +38,14 @@ const runs = new Map();
 async function frames(name, args, fallbackArgs = ['--fragments', '10']) {
   if (runs.has(name)) return runs.get(name);
   const dir = join(work, name);
+  const stamp = join(dir, '.figures-run.json');
+  const key = JSON.stringify({ args, shardmesh, mtime: statSync(shardmesh).mtimeMs });
+  if (!fresh && existsSync(stamp) && JSON.parse(readFileSync(stamp, 'utf8')).key === key) {
+    const r = JSON.parse(readFileSync(stamp, 'utf8')).run;
+    console.log(`  ${name}: ${r.frames.length} frames kept from an earlier run (${r.source})`);
+    runs.set(name, r);
+    return r;
+  }
   rmSync(dir, { recursive: true, force: true });
   let source;
   const t0 = Date.now();
@@ -52,6 +63,7 @@ async function frames(name, args, fallbackArgs = ['--fragments', '10']) {
   if (!list.length) throw new Error(`${name}: no frames written`);
   const r = { dir, frames: list, source, seconds: (Date.now() - t0) / 1000 };
   console.log(`  ${name}: ${list.length} frames in ${r.seconds.toFixed(1)} s (${source})`);
+  writeFileSync(stamp, JSON.stringify({ key, run: r }));
   runs.set(name, r);
   return r;
 }
@@ -92,19 +104,30 @@ async function montage(file, panels, { cols = panels.length, title = '', width =
   await page.setViewportSize({ width: W, height: H });
 }
 
+/** `shardmesh cases --svg` into work/cases-svg once; returns the folder. */
+let caseDir = null;
+async function caseSvgs() {
+  if (caseDir) return caseDir;
+  const dir = join(work, 'cases-svg');
+  rmSync(dir, { recursive: true, force: true });
+  await run(shardmesh, ['cases', '--svg', dir]);
+  return (caseDir = dir);
+}
+/** An SVG drawing rendered by the browser at `width` CSS pixels, as PNG bytes. */
+async function svgPng(svg, width) {
+  await page.setViewportSize({ width, height: 200 });
+  await page.setContent(`<!doctype html><style>body{margin:0;background:#fff}
+    svg{display:block;width:${width}px;height:auto}</style>${svg}`);
+  const png = await page.screenshot({ fullPage: true });
+  await page.setViewportSize({ width: W, height: H });
+  return png;
+}
+
 const figures = {
-  async fig2() {  // the 11 canonical cases, drawn by `shardmesh cases --svg`
-    const dir = join(work, 'cases-svg');
-    rmSync(dir, { recursive: true, force: true });
-    const files = (await run(shardmesh, ['cases', '--svg', dir])).split('\n').filter((l) => l.endsWith('.svg'));
-    const panels = files.map((f) => ({ svg: readFileSync(f, 'utf8'), name: f.split('/').pop().replace('.svg', '') }));
-    await page.setViewportSize({ width: 1200, height: 200 });
-    await page.setContent(`<!doctype html><style>body{margin:0;background:#fff;font:13px sans-serif}
-      .g{display:flex;flex-wrap:wrap;gap:6px;padding:8px} .g>div{border:1px solid #ddd} svg{display:block;max-width:100%;height:auto}</style>
-      <div class="g">${panels.map((p) => `<div>${p.svg}</div>`).join('')}</div>`);
-    await page.screenshot({ path: join(out, 'fig2-cases.png'), fullPage: true });
-    await page.setViewportSize({ width: W, height: H });
-    return { source: `shardmesh cases --svg (${panels.length} drawings)` };
+  async fig2() {  // the 11 canonical cases (F3 set 1), drawn by `shardmesh cases --svg`
+    const svg = readFileSync(join(await caseSvgs(), 'cases_set1.svg'), 'utf8');
+    writeFileSync(join(out, 'fig2-cases.png'), await svgPng(svg, 1200));
+    return { source: 'shardmesh cases --svg (cases_set1.svg)' };
   },
   async fig3() {  // the sphere and the Armadillo
     const r = await frames('armadillo', ['sim', join(scenes, 'armadillo.json'), '--format', 'glb', '-q']);
@@ -126,7 +149,7 @@ const figures = {
       { png: p1.png, caption: `frame ${a}: ${p1.state.interiorTriangles} fracture triangles` },
       { png: p2.png, caption: `frame ${b}: ${p2.state.interiorTriangles} fracture triangles` }],
     { title: 'Projectile through a glass plate (grey: boundary, red: fracture)' });
-    await shot(r, { frame: b, dir: '0,0.35,1', color: 'material', apart: 'auto', fit: 'current' }, join(out, 'fig4c-glass-plate-apart.png'));
+    await shot(r, { frame: b, dir: '0,1.5,1', color: 'material', apart: 'auto', fit: 'current' }, join(out, 'fig4c-glass-plate-apart.png'));
     return { source: r.source, frames: [a, b] };
   },
   async fig5() {  // the vase: per component against per particle transformation
@@ -147,28 +170,33 @@ const figures = {
   async fig6() {  // the plates, and their fracture in the rest configuration
     const r = await frames('plates', ['sim', join(scenes, 'plates.json'), '--format', 'glb', '-q']);
     const f = at(r, 1);
-    const a = await shot(r, { frame: f, dir: '1,0.8,1.2', color: 'piece', fit: 'first' });
-    const b = await shot(r, { frame: f, dir: '0.6,1.4,1', color: 'material', space: 'rest', boundary: '0' });
+    const a = await shot(r, { frame: f, dir: '1,0.8,1.2', color: 'piece', fit: 'current' });
+    const b = await shot(r, { frame: f, dir: '1,0.3,1', color: 'piece', space: 'rest', boundary: '0', fit: 'current' });
     await montage(join(out, 'fig6-plates.png'), [
       { png: a.png, caption: `(a) frame ${f}, colour by piece` },
-      { png: b.png, caption: '(b) fracture surfaces in the rest configuration' }], { title: 'A stack of plates smashed by a hand' });
+      { png: b.png, caption: '(b) fracture surfaces in the rest configuration, by piece' }], { title: 'A stack of plates smashed by a hand' });
     return { source: r.source };
   },
-  async fig7() {  // the two F3 face-topology sets on the same run
+  async fig7() {  // the two F3 face-topology sets: case 6 drawn, and the same run meshed with each
+    const dir = await caseSvgs();
+    const d1 = await svgPng(readFileSync(join(dir, 'case_6_set1.svg'), 'utf8'), 400);
+    const d2 = await svgPng(readFileSync(join(dir, 'case_6_set2.svg'), 'utf8'), 400);
     const r6 = await frames('f3-six', ['demo', '--f3', 'six', '--cells', '10', '--fragments', '6', '--frames', '8']);
     const r3 = await frames('f3-three', ['demo', '--f3', 'three', '--cells', '10', '--fragments', '6', '--frames', '8']);
     const cam = { frame: at(r6, 0.3), dir: '1,0.9,1.3', color: 'material', boundary: '0', zoom: '1.6' };
     const a = await shot(r6, cam);
     const b = await shot(r3, cam);
     await montage(join(out, 'fig7-f3-sets.png'), [
-      { png: a.png, caption: `F3 set 1 (six triangles): ${a.state.interiorTriangles} fracture triangles` },
-      { png: b.png, caption: `F3 set 2 (three triangles): ${b.state.interiorTriangles} fracture triangles` }],
-    { title: 'Fracture surfaces with the two F3 face topologies (demo block)' });
-    return { source: `${r6.source}; ${r3.source}` };
+      { png: d1, caption: 'case 6, F3 set 1' },
+      { png: d2, caption: 'case 6, F3 set 2' },
+      { png: a.png, caption: `set 1: ${a.state.interiorTriangles} fracture triangles` },
+      { png: b.png, caption: `set 2: ${b.state.interiorTriangles} fracture triangles` }],
+    { cols: 2, title: 'The two F3 face topologies: case 6, and a fractured block (fracture faces only)' });
+    return { source: `shardmesh cases --svg; ${r6.source}; ${r3.source}` };
   },
   async viewer() {  // the page itself, with its panel, for the README
     const r = await frames('demo', ['demo', '--frames', '24']);
-    await shot(r, { frame: at(r, 0.75), ui: '1', bg: '1d1f24', particles: '0' }, join(out, 'viewer.png'));
+    await shot(r, { frame: at(r, 0.5), ui: '1', bg: '1d1f24', particles: '0', fit: 'current', dir: '1.4,0.7,1' }, join(out, 'viewer.png'));
     return { source: r.source };
   },
 };
