@@ -207,10 +207,26 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
       }
     }
   }
-  tri_.swap(new_tri);
-  tri_interior_.swap(new_int);
-  emit_off_.swap(new_off);
-  RecomputeRestNormals();
+  // Rest normals: a few changed emitters update the running sums; many, a full recompute.
+  if (nch * 8 < nem) {
+    std::vector<uint32_t> touched;
+    for (int64_t c = 0; c < nch; ++c) {
+      const int32_t em = changed[c];
+      AccumulateNormals(tri_.data() + 3 * emit_off_[em], emit_off_[em + 1] - emit_off_[em], -1.0, touched);
+      AccumulateNormals(new_tri.data() + 3 * new_off[em], new_off[em + 1] - new_off[em], 1.0, touched);
+    }
+    tri_.swap(new_tri);
+    tri_interior_.swap(new_int);
+    emit_off_.swap(new_off);
+    std::sort(touched.begin(), touched.end());
+    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+    for (uint32_t v : touched) NormalizeRestNormal(v);
+  } else {
+    tri_.swap(new_tri);
+    tri_interior_.swap(new_int);
+    emit_off_.swap(new_off);
+    RecomputeRestNormals();
+  }
   ++version_;
 }
 
@@ -233,6 +249,8 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
   vrest_.resize(3 * (v0 + fresh.size()));
   vnormal_.resize(3 * (v0 + fresh.size()));
   vrest_d_.resize(v0 + fresh.size());
+  vnacc_.resize(v0 + fresh.size(), Vec3d{0, 0, 0});
+  vntri_.resize(v0 + fresh.size(), 0);
 #pragma omp parallel for schedule(static)
   for (int64_t i = 0; i < int64_t(fresh.size()); ++i) {
     const int64_t k = fresh[i];
@@ -286,9 +304,33 @@ void Topology::RecomputeRestNormals() {
   for (int64_t v = 0; v < nv; ++v) {
     Vec3d n{0, 0, 0};
     for (int t = 0; t < nthreads; ++t) n = n + Vec3d{acc[t][3 * v], acc[t][3 * v + 1], acc[t][3 * v + 2]};
-    const double l = Norm(n);
-    for (int k = 0; k < 3; ++k) vnormal_[3 * v + k] = l > 0 ? float(n[k] / l) : 0.f;
+    vnacc_[v] = n;
+    vntri_[v] = 0;
   }
+  for (int64_t t = 0; t < 3 * nt; ++t) ++vntri_[tri_[t]];
+#pragma omp parallel for schedule(static)
+  for (int64_t v = 0; v < nv; ++v) NormalizeRestNormal(uint32_t(v));
+}
+
+void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched) {
+  for (int64_t t = 0; t < count; ++t) {
+    const uint32_t va = tris[3 * t], vb = tris[3 * t + 1], vc = tris[3 * t + 2];
+    const Vec3d pa = vrest_d_[va];
+    const Vec3d n = sign * Cross(vrest_d_[vb] - pa, vrest_d_[vc] - pa);
+    for (uint32_t v : {va, vb, vc}) {
+      vnacc_[v] = vnacc_[v] + n;
+      vntri_[v] += sign > 0 ? 1 : -1;
+      touched.push_back(v);
+    }
+  }
+}
+
+void Topology::NormalizeRestNormal(uint32_t v) {
+  const Vec3d n = vnacc_[v];
+  const double l = Norm(n);
+  // A vertex no triangle uses any more has no normal (its sum is rounding noise).
+  const bool ok = vntri_[v] > 0 && l > 0;
+  for (int k = 0; k < 3; ++k) vnormal_[3 * v + k] = ok ? float(n[k] / l) : 0.f;
 }
 
 }  // namespace shardmesh

@@ -66,6 +66,8 @@ class Topology {
   void AppendVertices(const std::vector<int64_t>& fresh);
   void EmitInto(int32_t emitter, Emitted& out) const;
   void RecomputeRestNormals();
+  void AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched);
+  void NormalizeRestNormal(uint32_t v);
 
   const RestMesh& mesh_;
   F3Set set_;
@@ -80,6 +82,8 @@ class Topology {
   std::vector<int32_t> vowner_;
   std::vector<float> voffset_, vrest_, vnormal_;
   std::vector<Vec3d> vrest_d_;
+  std::vector<Vec3d> vnacc_;    // area-weighted rest normal sums (double), V
+  std::vector<int32_t> vntri_;  // triangles using each vertex, V
   std::vector<int64_t> emit_off_;                       // emitters + 1
   std::vector<uint32_t> tri_;
   std::vector<uint8_t> tri_interior_;

@@ -97,6 +97,18 @@ TEST(Topology, IncrementalEqualsFullAndIdsAreStable) {
       once.BreakEdges(all);
       EXPECT_EQ(KeyTriangles(inc), KeyTriangles(once)) << "batch " << batch;
       EXPECT_EQ(inc.triangle_interior(), once.triangle_interior());
+      // Rest normals kept by running sums agree with a fresh computation, vertex by vertex.
+      std::map<int64_t, size_t> once_id;
+      for (size_t v = 0; v < once.vertex_key().size(); ++v) once_id[once.vertex_key()[v]] = v;
+      double worst = 0;
+      for (size_t v = 0; v < inc.vertex_key().size(); ++v) {
+        auto it = once_id.find(inc.vertex_key()[v]);
+        if (it == once_id.end()) continue;
+        for (int k = 0; k < 3; ++k)
+          worst = std::max(worst, double(std::abs(inc.vertex_rest_normal()[3 * v + k] -
+                                                  once.vertex_rest_normal()[3 * it->second + k])));
+      }
+      EXPECT_LT(worst, 1e-5) << "batch " << batch;
     }
     const auto before = KeyTriangles(inc);
     inc.RederiveAll();
