@@ -7,9 +7,10 @@
 //   tet_edges  T x 6   edge ids in the local order e01, e02, e03, e12, e13, e23
 //   faces      F x 3   unique faces, ascending particle ids, sorted
 //   tet_faces  T x 4   face ids; face k is the face opposite local vertex k
-//   face_tets  F x 2   the tets on each side (-1 when the face is on the boundary)
+//   face_tets  F x 2   the tets on each side, ascending (second -1 when the face is on the boundary)
 //   adj_offsets N+1, adj   particle adjacency over mesh edges, CSR, neighbours ascending
-//   bonds      B x 2   interaction pairs (lo, hi); a superset of the edges
+//   bonds      B x 2   interaction pairs (lo, hi), in the caller's order (bond ids are the
+//                      caller's; each pair is stored lo first); a superset of the edges
 //   edge_bond  E       the bond of each edge; bond_edge B: the edge of each bond or -1
 //   bond_adj_offsets N+1, bond_adj, bond_adj_id   per-particle bond CSR: neighbour particle
 //                      and bond id, neighbours ascending (the Procrustes fit runs over these)
@@ -76,7 +77,8 @@ struct RestMesh {
 /// names the element: non-finite coordinates, indices out of range, repeated vertices in a
 /// tet, duplicate tets, zero-volume tets (|det| <= 1e-12 * L^3 with L the tet's longest edge);
 /// inverted tets are fixed (two vertices swapped) and counted in the report; particles in no
-/// tet are reported. `bonds` empty means "the mesh edges"; otherwise every mesh edge must be a
+/// tet are reported. Inverted tets have local vertices 2 and 3 swapped; a face in three or more
+/// tets is an error (overlapping tets). `bonds` empty means "the mesh edges"; otherwise every mesh edge must be a
 /// bond (else InvalidArgument naming the first missing edge).
 StatusOr<RestMesh> FinalizeRestMesh(std::vector<Vec3d> X, std::vector<Tet> tets,
                                     std::vector<Edge> bonds = {}, MeshReport* report = nullptr);
