@@ -5,7 +5,7 @@
 //   color=piece|owner|material  boundary=0|1  interior=0|1  particles=0|1
 //   space=world|rest  apart=auto|<distance>  (interior lifted above the boundary, Fig. 4c)
 //   dir=x,y,z (camera direction, fitted to the frame)  cam=x,y,z target=x,y,z (absolute)
-//   fit=first|current  fov=30  zoom=1  ui=0 (no panel)  bg=rrggbb
+//   fit=first|current  fov=30  zoom=1  ui=0 (no panel)  bg=rrggbb  edges=1 (triangle edges)
 // The page reports its state in window.shardmeshViewer (see `state` below).
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
@@ -46,6 +46,8 @@ const state = {
   fps: Math.min(120, Math.max(1, Number(q.get('fps')) || 12)),
   renders: 0,            // frames drawn so far (grows after every change)
   pending: false,        // a draw is queued (the canvas is about to change)
+  loadMs: 0,             // fetching + parsing the shown frame's .glb (0 when it came from the cache)
+  showMs: 0,             // pieces, colours and geometry of the shown frame
 };
 window.shardmeshViewer = state;
 
@@ -72,6 +74,7 @@ controls.addEventListener('change', () => requestRender());
 
 const boundaryMat = new THREE.MeshStandardMaterial({ color: 0xbfbfbf, roughness: 0.8, metalness: 0, side: THREE.DoubleSide });
 const interiorMat = new THREE.MeshStandardMaterial({ color: 0xd0553f, roughness: 0.8, metalness: 0, side: THREE.DoubleSide });
+const edgeMat = new THREE.LineBasicMaterial({ color: 0x222222, transparent: true, opacity: 0.55 });
 const pointsMat = new THREE.PointsMaterial({ size: 1, sizeAttenuation: true, vertexColors: true });
 const boundaryMesh = new THREE.Mesh(new THREE.BufferGeometry(), boundaryMat);
 const interiorMesh = new THREE.Mesh(new THREE.BufferGeometry(), interiorMat);
@@ -190,6 +193,7 @@ function buildPoints(f, labels, pos) {
 }
 
 function showFrame(f) {
+  const t0 = performance.now();
   const labels = labelPieces(f.numVertices, [f.boundary, f.interior]);
   shown = f;
   shownLabels = labels;
@@ -206,6 +210,10 @@ function showFrame(f) {
     if (normal) g.setAttribute('normal', normal); else g.computeVertexNormals();
     mesh.geometry.dispose();
     mesh.geometry = g;
+    if (flag('edges', false)) {
+      for (const c of [...mesh.children]) { c.geometry.dispose(); mesh.remove(c); }
+      mesh.add(new THREE.LineSegments(new THREE.WireframeGeometry(g), edgeMat));
+    }
   }
   buildPoints(f, labels, pos);
   const box = robustBox(pos, labels);
@@ -224,6 +232,7 @@ function showFrame(f) {
   applyMaterials();
   updatePanel();
   requestRender();
+  state.showMs = performance.now() - t0;
 }
 
 function recolor() {
@@ -279,7 +288,12 @@ let wanted = -1;  // position the user asked for last (later loads win)
 function entryKey(e) { return `${e.url}#${e.bytes ?? ''}#${e.mtime ?? ''}`; }
 function getFrame(pos) {
   const e = index.frames[pos];
-  return cache.get(entryKey(e), () => loadFrame(e, location.href));
+  return cache.get(entryKey(e), async () => {
+    const t0 = performance.now();
+    const f = await loadFrame(e, location.href);
+    f.loadMs = performance.now() - t0;
+    return f;
+  });
 }
 
 async function goTo(pos) {
@@ -291,6 +305,7 @@ async function goTo(pos) {
   try {
     const f = await getFrame(pos);
     if (wanted !== pos) return;
+    state.loadMs = f.loadMs;
     showFrame(f);
     for (let k = 1; k <= 3 && pos + k < index.frames.length; ++k) getFrame(pos + k).catch(() => {});
     setStatus(null);

@@ -183,7 +183,7 @@ const figures = {
     const d2 = await svgPng(readFileSync(join(dir, 'case_6_set2.svg'), 'utf8'), 400);
     const r6 = await frames('f3-six', ['demo', '--f3', 'six', '--cells', '10', '--fragments', '6', '--frames', '8']);
     const r3 = await frames('f3-three', ['demo', '--f3', 'three', '--cells', '10', '--fragments', '6', '--frames', '8']);
-    const cam = { frame: at(r6, 0.3), dir: '1,0.9,1.3', color: 'material', boundary: '0', zoom: '1.6' };
+    const cam = { frame: at(r6, 0.3), dir: '1,0.9,1.3', color: 'material', boundary: '0', zoom: '2.5', edges: '1' };
     const a = await shot(r6, cam);
     const b = await shot(r3, cam);
     await montage(join(out, 'fig7-f3-sets.png'), [
