@@ -99,10 +99,11 @@ await check('view refuses a missing folder and a folder without frames', async (
     (e) => /exit 2/.test(e.message) && e.message.includes('holds no frame_<frame>.glb files'));
 });
 
-const server = await startView(shardmesh, demoDir, { args: ['--page', dist], exitAfter: 170 });
-const browser = await launch({ width: W, height: H });
+const browser = await launch({ width: W, height: H });  // first: a missing Chromium fails here
 const { page } = browser;
+let server = null;
 try {
+  server = await startView(shardmesh, demoDir, { args: ['--page', dist], exitAfter: 170 });
   await check('frames.json lists the frames in order, the files are served', async () => {
     const idx = await (await fetch(`${server.url}frames.json`)).json();
     assert.equal(idx.live, false);
@@ -208,7 +209,7 @@ try {
   });
 } finally {
   await browser.close().catch(() => {});
-  await server.stop();
+  if (server) await server.stop();
 }
 
 await check('live: view follows a demo writing into a folder made after it started', async () => {
