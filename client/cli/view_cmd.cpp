@@ -4,28 +4,29 @@
 //   GET /                   the viewer page (index.html and its assets, from the built dist folder)
 //   GET /frames.json        {"dir", "prefix", "live", "frames": [{"frame", "url", "bytes", "mtime",
 //                           "particles"?}]}: DIR's <prefix>_<digits>.glb files, ascending frame; a
-//                           particles_<digits>.bin beside a frame (#P x 3 float32) is listed with it
+//                           particles_<digits>.bin beside a frame (#P x 3 float32) is listed with
+//                           it
 //   GET /frames/<file>      the files of DIR
 //
 // The index is read from the folder at every request, so with --live the page (which polls it)
 // follows a `sim`, `replay` or `demo` writing into DIR. Frames are written through a temporary
 // file and renamed (core/io/SurfaceWriter.h), so a listed file is always complete.
 // Where the page comes from: docs/viewer.md ("Where `view` finds the page").
-#include "client/cli/Command.h"
-
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <sys/stat.h>
 
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <regex>
 #include <string>
 #include <system_error>
 #include <thread>
 #include <vector>
+
+#include "client/cli/Command.h"
 
 #if defined(SHARDMESH_HAVE_HTTPLIB)
 #include <httplib.h>
@@ -57,9 +58,11 @@ std::vector<fs::path> PageCandidates(const ViewArgs& a) {
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) {
     const fs::path bin = exe.parent_path();
-    c.push_back(bin / ".." / "viewer" / "dist");                  // <build>/bin/shardmesh -> <build>/viewer/dist
-    c.push_back(bin / ".." / "share" / "shardmesh" / "viewer");  // <prefix>/bin -> <prefix>/share/shardmesh/viewer
-    c.push_back(bin / ".." / ".." / "viewer" / "dist");            // <source>/build*/bin -> <source>/viewer/dist
+    c.push_back(bin / ".." / "viewer" / "dist");  // <build>/bin/shardmesh -> <build>/viewer/dist
+    c.push_back(bin / ".." / "share" / "shardmesh" /
+                "viewer");  // <prefix>/bin -> <prefix>/share/shardmesh/viewer
+    c.push_back(bin / ".." / ".." / "viewer" /
+                "dist");  // <source>/build*/bin -> <source>/viewer/dist
   }
   // The source tree this binary was built from (this file is <source>/client/cli/view_cmd.cpp).
   c.push_back(fs::path(__FILE__).parent_path() / ".." / ".." / "viewer" / "dist");
@@ -73,10 +76,12 @@ fs::path FindPage(const ViewArgs& a) {
     if (fs::is_regular_file(p / "index.html", ec)) return fs::weakly_canonical(p, ec);
     tried += fmt::format("\n  {}", p.lexically_normal().string());
   }
-  throw CliError(fmt::format("view: the viewer page is not built (no index.html in any of:{}\n)\nRun scripts/setup, "
-                             "or `npm ci && npm run build` in viewer/, or pass --page DIR",
-                             tried),
-                 2);
+  throw CliError(
+      fmt::format(
+          "view: the viewer page is not built (no index.html in any of:{}\n)\nRun scripts/setup, "
+          "or `npm ci && npm run build` in viewer/, or pass --page DIR",
+          tried),
+      2);
 }
 
 /// The frame index of `dir` as JSON (see the top of this file). Missing folder: no frames.
@@ -101,7 +106,8 @@ nlohmann::json FrameIndex(const fs::path& dir, const std::string& prefix, bool l
       struct stat st {};
       if (::stat(it->path().c_str(), &st) == 0) {
         e.bytes = uintmax_t(st.st_size);
-        e.mtime = int64_t(st.st_mtim.tv_sec) * 1000 + st.st_mtim.tv_nsec / 1000000;  // ms since the epoch
+        e.mtime =
+            int64_t(st.st_mtim.tv_sec) * 1000 + st.st_mtim.tv_nsec / 1000000;  // ms since the epoch
       }
     } else if (!glb && m[1] == "particles") {
       frames[frame].particles = name;
@@ -110,7 +116,8 @@ nlohmann::json FrameIndex(const fs::path& dir, const std::string& prefix, bool l
   nlohmann::json list = nlohmann::json::array();
   for (const auto& [frame, e] : frames) {
     if (e.glb.empty()) continue;  // a particles file without its surface
-    nlohmann::json j = {{"frame", frame}, {"url", "frames/" + e.glb}, {"bytes", e.bytes}, {"mtime", e.mtime}};
+    nlohmann::json j = {
+        {"frame", frame}, {"url", "frames/" + e.glb}, {"bytes", e.bytes}, {"mtime", e.mtime}};
     if (!e.particles.empty()) j["particles"] = "frames/" + e.particles;
     list.push_back(std::move(j));
   }
@@ -123,18 +130,22 @@ void Run(const ViewArgs& a) {
   const fs::path dir = fs::absolute(a.dir, ec).lexically_normal();
   if (!a.live || fs::exists(dir, ec)) {
     if (!fs::is_directory(dir, ec))
-      throw CliError(fmt::format("view: DIR '{}' is not a directory{}", a.dir,
-                                 a.live ? "" : " (write frames with `shardmesh demo --out DIR`, or pass --live)"),
-                     2);
+      throw CliError(
+          fmt::format(
+              "view: DIR '{}' is not a directory{}", a.dir,
+              a.live ? "" : " (write frames with `shardmesh demo --out DIR`, or pass --live)"),
+          2);
   }
   const auto first = FrameIndex(dir, a.prefix, a.live);
   const size_t n = first["frames"].size();
   if (n == 0 && !a.live)
-    throw CliError(fmt::format("view: DIR '{}' holds no {}_<frame>.glb files (write them with --format glb; "
-                               "--live waits for a run to write them)",
-                               a.dir, a.prefix),
-                   2);
-  if (a.port < 0 || a.port > 65535) throw CliError(fmt::format("view: --port {} is not a port (0-65535)", a.port), 2);
+    throw CliError(
+        fmt::format("view: DIR '{}' holds no {}_<frame>.glb files (write them with --format glb; "
+                    "--live waits for a run to write them)",
+                    a.dir, a.prefix),
+        2);
+  if (a.port < 0 || a.port > 65535)
+    throw CliError(fmt::format("view: --port {} is not a port (0-65535)", a.port), 2);
   const fs::path page = FindPage(a);
 
   httplib::Server svr;
@@ -152,24 +163,28 @@ void Run(const ViewArgs& a) {
       throw CliError(fmt::format("view: cannot serve DIR '{}'", dir.string()), 2);
   } else {
     // --live on a folder not made yet: serve it through a handler until it appears.
-    svr.Get(R"(/frames/([A-Za-z0-9._-]+))", [&](const httplib::Request& req, httplib::Response& res) {
-      std::FILE* f = std::fopen((dir / req.matches[1].str()).c_str(), "rb");
-      if (!f) {
-        res.status = 404;
-        return;
-      }
-      std::string body;
-      char buf[1 << 16];
-      for (size_t k; (k = std::fread(buf, 1, sizeof buf, f)) > 0;) body.append(buf, k);
-      std::fclose(f);
-      res.set_content(body, "application/octet-stream");
-    });
+    svr.Get(R"(/frames/([A-Za-z0-9._-]+))",
+            [&](const httplib::Request& req, httplib::Response& res) {
+              std::FILE* f = std::fopen((dir / req.matches[1].str()).c_str(), "rb");
+              if (!f) {
+                res.status = 404;
+                return;
+              }
+              std::string body;
+              char buf[1 << 16];
+              for (size_t k; (k = std::fread(buf, 1, sizeof buf, f)) > 0;) body.append(buf, k);
+              std::fclose(f);
+              res.set_content(body, "application/octet-stream");
+            });
   }
 
-  const int port = a.port == 0 ? svr.bind_to_any_port("127.0.0.1") : (svr.bind_to_port("127.0.0.1", a.port) ? a.port : -1);
+  const int port = a.port == 0 ? svr.bind_to_any_port("127.0.0.1")
+                               : (svr.bind_to_port("127.0.0.1", a.port) ? a.port : -1);
   if (port <= 0)
-    throw CliError(fmt::format("view: cannot listen on 127.0.0.1:{} (in use? try --port 0 for any free port)", a.port),
-                   2);
+    throw CliError(
+        fmt::format("view: cannot listen on 127.0.0.1:{} (in use? try --port 0 for any free port)",
+                    a.port),
+        2);
 
   // SIGINT/SIGTERM end the server cleanly: they are blocked in every thread and waited for here.
   sigset_t sigs;
@@ -197,21 +212,29 @@ void Run(const ViewArgs& a) {
 }
 #else
 void Run(const ViewArgs&) {
-  throw CliError("view: this shardmesh was built without cpp-httplib (Debian libcpp-httplib-dev); run scripts/setup",
-                 2);
+  throw CliError(
+      "view: this shardmesh was built without cpp-httplib (Debian libcpp-httplib-dev); run "
+      "scripts/setup",
+      2);
 }
 #endif
 
 void Setup(CLI::App& app) {
-  auto* cmd = app.add_subcommand("view", "Serve the browser viewer and the .glb frames of DIR on 127.0.0.1");
+  auto* cmd = app.add_subcommand(
+      "view", "Serve the browser viewer and the .glb frames of DIR on 127.0.0.1");
   auto a = std::make_shared<ViewArgs>();
-  cmd->add_option("DIR", a->dir, "Folder of <prefix>_<frame>.glb files (demo/sim/replay --format glb --out DIR)")
+  cmd->add_option("DIR", a->dir,
+                  "Folder of <prefix>_<frame>.glb files (demo/sim/replay --format glb --out DIR)")
       ->required();
-  cmd->add_option("--port", a->port, "TCP port on 127.0.0.1 (0 = any free port)")->capture_default_str();
-  cmd->add_flag("--live", a->live, "Follow a run still writing into DIR (the page polls for new frames)");
+  cmd->add_option("--port", a->port, "TCP port on 127.0.0.1 (0 = any free port)")
+      ->capture_default_str();
+  cmd->add_flag("--live", a->live,
+                "Follow a run still writing into DIR (the page polls for new frames)");
   cmd->add_option("--prefix", a->prefix, "File name prefix of the frames")->capture_default_str();
-  cmd->add_option("--page", a->page, "Folder of the built viewer page (default: found next to the executable)");
-  cmd->add_option("--exit-after", a->exit_after, "Stop serving after this many seconds (0 = run until Ctrl-C)")
+  cmd->add_option("--page", a->page,
+                  "Folder of the built viewer page (default: found next to the executable)");
+  cmd->add_option("--exit-after", a->exit_after,
+                  "Stop serving after this many seconds (0 = run until Ctrl-C)")
       ->capture_default_str();
   cmd->callback([a] { Run(*a); });
 }
