@@ -2,7 +2,8 @@ file(GLOB LIBSRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lib/*.cpp)
 set(CLI_LIBS shardmesh_core spdlog::spdlog nlohmann_json::nlohmann_json)
 if(LIBSRC)
   add_library(shardmesh_client STATIC ${LIBSRC})
-  target_link_libraries(shardmesh_client PUBLIC shardmesh_core shardmesh_proto shardmesh_server gRPC::grpc++ PRIVATE shardmesh_warnings)
+  target_link_libraries(shardmesh_client PUBLIC shardmesh_core shardmesh_proto shardmesh_server shardmesh_sim gRPC::grpc++
+    PRIVATE shardmesh_warnings)
   list(APPEND CLI_LIBS shardmesh_client)
 endif()
 if(TARGET shardmesh_sim)
@@ -10,16 +11,11 @@ if(TARGET shardmesh_sim)
 endif()
 file(GLOB CLISRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(shardmesh ${CLISRC})
-target_link_libraries(shardmesh PRIVATE ${CLI_LIBS} shardmesh_warnings)
-
-# bench/service_bench.cpp needs the service; bench/ is added after this folder, so link it at
-# the end of the top-level directory.
-function(_shardmesh_link_service_bench)
-  if(TARGET service_bench AND TARGET shardmesh_client)
-    target_link_libraries(service_bench PRIVATE shardmesh_client shardmesh_server shardmesh_scenes)
-  endif()
-endfunction()
-cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL _shardmesh_link_service_bench)
+# cpp-httplib (Debian libcpp-httplib-dev, a compiled library there) serves `shardmesh view`.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+target_link_libraries(shardmesh PRIVATE ${CLI_LIBS} PkgConfig::CPPHTTPLIB shardmesh_warnings)
+target_compile_definitions(shardmesh PRIVATE SHARDMESH_HAVE_HTTPLIB=1)
 
 # Python client stubs (client/python/stream_frames.py imports them from build/python).
 find_program(GRPC_PYTHON_PLUGIN grpc_python_plugin)

@@ -7,7 +7,7 @@
 #include "client/lib/Client.h"
 #include "core/io/Cache.h"
 #include "core/io/SurfaceWriter.h"
-#include "server/Server.h"
+#include "client/lib/Connection.h"
 
 #include <spdlog/spdlog.h>
 
@@ -67,24 +67,10 @@ void Run(const ReplayArgs& a) {
   else if (a.select == "interior") select = SurfaceSelect::InteriorOnly;
   else if (a.select != "both") throw CliError("--select must be both, boundary or interior, got " + a.select);
 
-  std::unique_ptr<server::Server> local;
-  std::unique_ptr<client::Client> c;
-  if (a.in_process || a.server.empty()) {
-    server::ServerOptions so;
-    so.listen = "";
-    auto s = server::Server::Start(so);
-    fail(s.status());
-    local = *std::move(s);
-    c = std::make_unique<client::Client>(local->InProcessChannel());
-  } else {
-    client::ConnectOptions co;
-    co.target = a.server;
-    co.tls = a.tls || !a.ca.empty();
-    co.root_ca = a.ca;
-    auto made = client::Client::Connect(co);
-    fail(made.status());
-    c = *std::move(made);
-  }
+  auto conn = client::Open({a.in_process ? std::string() : a.server, a.tls, a.ca});
+  fail(conn.status());
+  client::Client* c = conn->client.get();
+  const bool local = conn->local != nullptr;
   auto writer = FrameSequenceWriter::Create(a.out, *format, select);
   fail(writer.status());
   const auto t0 = std::chrono::steady_clock::now();

@@ -1,12 +1,15 @@
 // shardmesh sim SCENE: run the built-in peridynamic simulator on a scene file and stream every
 // frame to the mesher (in-process for now), writing surfaces and optionally a cache.
 #include "client/cli/Command.h"
+#include "client/lib/Connection.h"
+#include "client/lib/ServiceSink.h"
 #include "core/io/SurfaceWriter.h"
 #include "sim/Scene.h"
 #include "sim/Stream.h"
 
 #include <fmt/format.h>
 
+#include <chrono>
 #include <cstdio>
 #include <memory>
 
@@ -16,7 +19,7 @@ namespace {
 struct SimArgs {
   std::string scene, variant, out, format = "ply", cache, server, set, method = "particle";
   int64_t frames = 0;
-  bool in_process = false, quiet = false;
+  bool in_process = false, direct = false, quiet = false;
 };
 
 template <class T>
@@ -29,10 +32,6 @@ void OrDie(const Status& s) {
 }
 
 void Run(const SimArgs& a) {
-  if (!a.server.empty())
-    throw CliError("--server: streaming to a shardmesh server needs the client library (client/lib), not built into "
-                   "`sim` yet; use --in-process",
-                   2);
   std::string overrides = a.set;
   if (a.frames > 0) {
     if (!overrides.empty()) throw CliError("--frames and --set together: put \"frames\" into --set", 2);
@@ -54,9 +53,28 @@ void Run(const SimArgs& a) {
   if (!a.out.empty()) writer = OrDie(FrameSequenceWriter::Create(a.out, OrDie(ParseSurfaceFormat(a.format))));
   ExtractOptions eo;
   eo.method = OrDie(ParseTransformMethod(a.method));
-  sim::ExtractorSink extractor(eo, [&](const Surface& s) { return writer ? writer->Write(s) : absl::OkStatus(); });
+  double write_ms = 0;
+  auto write = [&](const Surface& s) {
+    const auto t0 = std::chrono::steady_clock::now();
+    Status st = writer ? writer->Write(s) : absl::OkStatus();
+    write_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return st;
+  };
+  // Meshing: through the service (an in-process server unless --server names one), or with
+  // --direct straight into the library's Extractor.
+  sim::ExtractorSink extractor(eo, write);
+  client::Connection conn;
+  std::unique_ptr<client::ServiceSink> service;
+  std::vector<sim::FrameSink*> sinks;
+  if (a.direct) {
+    sinks.push_back(&extractor);
+  } else {
+    conn = OrDie(client::Open({a.server, false, ""}));
+    service = std::make_unique<client::ServiceSink>(conn.client.get(), client::ToWireOptions(eo), write);
+    sinks.push_back(service.get());
+    std::fprintf(stderr, "  meshing through the %s\n", conn.where.c_str());
+  }
   std::unique_ptr<sim::CacheSink> cache;
-  std::vector<sim::FrameSink*> sinks{&extractor};
   if (!a.cache.empty()) {
     cache = std::make_unique<sim::CacheSink>(a.cache);
     sinks.push_back(cache.get());
@@ -81,7 +99,8 @@ void Run(const SimArgs& a) {
   std::printf("ms per frame: simulating %.1f, meshing %.1f (extract %.1f, write %.1f; overlapped); wall %.1f s; "
               "%.3g bond updates/s\n",
               sum.sim_ms / std::max<int64_t>(1, sum.frames - 1), sum.sink_ms / double(sum.frames),
-              extractor.mesh_ms() / double(sum.frames), extractor.output_ms() / double(sum.frames), sum.wall_ms / 1000,
+              (service ? service->mesh_ms() : extractor.mesh_ms()) / double(sum.frames),
+              write_ms / double(sum.frames), sum.wall_ms / 1000,
               steps > 0 ? double(sum.bond_updates) / (sum.sim_ms / 1000) : 0.0);
   if (writer) std::printf("surfaces: %s (%s)\n", a.out.c_str(), a.format.c_str());
   if (!a.cache.empty()) std::printf("cache: %s\n", a.cache.c_str());
@@ -92,8 +111,9 @@ void Setup(CLI::App& app) {
   auto* c = app.add_subcommand("sim", "Simulate a scene (peridynamic brittle fracture) and mesh every frame");
   c->add_option("scene", args->scene, "Scene file (scenes/*.json, format in docs/scenes.md)")->required();
   c->add_option("--variant", args->variant, "Scene variant, e.g. large (the GPU-machine size)");
-  c->add_flag("--in-process", args->in_process, "Mesh in this process (the default until --server exists)");
-  c->add_option("--server", args->server, "HOST:PORT of a shardmesh server (not available yet)");
+  auto* srv = c->add_option("--server", args->server, "HOST:PORT of a shardmesh server (default: one in this process)");
+  c->add_flag("--in-process", args->in_process, "Mesh through a server inside this process (the default)")->excludes(srv);
+  c->add_flag("--direct", args->direct, "Skip the service: call the extraction library directly")->excludes(srv);
   c->add_option("--out", args->out, "Folder for one surface file per frame");
   c->add_option("--format", args->format, "ply | obj | glb | vtp")->check(CLI::IsMember({"ply", "obj", "glb", "vtp"}));
   c->add_option("--frames", args->frames, "Override the scene's frame count")->check(CLI::PositiveNumber);
