@@ -14,7 +14,9 @@ function(shardmesh_test name)
   # environment: SHARDMESH_ASSETS, SHARDMESH_SOURCE_DIR).
   target_compile_definitions(${name} PRIVATE SHARDMESH_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              SHARDMESH_TEST_ASSETS_DIR="${SHARDMESH_ASSETS_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}"
-               ENVIRONMENT "SHARDMESH_ASSETS=${SHARDMESH_ASSETS_DIR}")
+  set(props TIMEOUT ${T_TIMEOUT} ENVIRONMENT "SHARDMESH_ASSETS=${SHARDMESH_ASSETS_DIR}")
+  if(T_LABELS)  # an empty LABELS value would swallow the next property name
+    list(APPEND props LABELS "${T_LABELS}")
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${props})
 endfunction()
