@@ -138,16 +138,22 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
   }
 
   // 2. emit the changed emitters' triangles as keys (in chunks, to bound temp memory)
-  std::vector<int64_t> ch_off(nch + 1, 0);
+  // Scratch arrays live in the object and keep their capacity, so a frame allocates nothing.
+  std::vector<int64_t>& ch_off = scratch_.ch_off;
+  ch_off.resize(size_t(nch) + 1);
+  ch_off[0] = 0;
   {
-    std::vector<int32_t> cnt(nch);
+    std::vector<int32_t>& cnt = scratch_.cnt;
+    cnt.resize(size_t(nch));
     const EmitMesh em = MakeEmitMesh(mesh_, ks_, boundary_faces_, edge_broken_, tet_pattern_, set_);
 #pragma omp parallel for schedule(static)
     for (int64_t c = 0; c < nch; ++c) cnt[c] = EmitterCount(em, changed[c]);
     for (int64_t c = 0; c < nch; ++c) ch_off[c + 1] = ch_off[c] + cnt[c];
   }
-  std::vector<int64_t> ch_keys(size_t(3 * ch_off[nch]));
-  std::vector<uint8_t> ch_int(static_cast<size_t>(ch_off[nch]));
+  std::vector<int64_t>& ch_keys = scratch_.ch_keys;
+  std::vector<uint8_t>& ch_int = scratch_.ch_int;
+  ch_keys.resize(static_cast<size_t>(3 * ch_off[nch]));
+  ch_int.resize(static_cast<size_t>(ch_off[nch]));
 #pragma omp parallel
   {
     Emitted buf;
@@ -177,16 +183,21 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
   }
 
   // 4. new emitter offsets and triangle arrays: unchanged runs copied, changed ones mapped
-  std::vector<int64_t> new_off(nem + 1, 0);
+  std::vector<int64_t>& new_off = scratch_.new_off;
+  new_off.resize(size_t(nem) + 1);
+  new_off[0] = 0;
   {
-    std::vector<int32_t> cnt(nem);
+    std::vector<int32_t>& cnt = scratch_.cnt;
+    cnt.resize(size_t(nem));
 #pragma omp parallel for schedule(static)
     for (int64_t e = 0; e < nem; ++e) cnt[e] = int32_t(emit_off_[e + 1] - emit_off_[e]);
     for (int64_t c = 0; c < nch; ++c) cnt[changed[c]] = int32_t(ch_off[c + 1] - ch_off[c]);
     for (int64_t e = 0; e < nem; ++e) new_off[e + 1] = new_off[e] + cnt[e];
   }
-  std::vector<uint32_t> new_tri(size_t(3 * new_off[nem]));
-  std::vector<uint8_t> new_int(static_cast<size_t>(new_off[nem]));
+  std::vector<uint32_t>& new_tri = scratch_.new_tri;
+  std::vector<uint8_t>& new_int = scratch_.new_int;
+  new_tri.resize(static_cast<size_t>(3 * new_off[nem]));
+  new_int.resize(static_cast<size_t>(new_off[nem]));
   // Copy unchanged runs between consecutive changed emitters.
   const int64_t nseg = nch + 1;
 #pragma omp parallel for schedule(dynamic, 64)
@@ -279,7 +290,8 @@ void Topology::RecomputeRestNormals() {
 #ifdef _OPENMP
   nthreads = omp_get_max_threads();
 #endif
-  std::vector<std::vector<double>> acc(static_cast<size_t>(nthreads));
+  std::vector<std::vector<double>>& acc = scratch_.normal_acc;
+  acc.resize(static_cast<size_t>(nthreads));
 #pragma omp parallel num_threads(nthreads)
   {
     int tid = 0;

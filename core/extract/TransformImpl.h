@@ -118,21 +118,6 @@ SHARDMESH_HD Quatf HornRotation(const Mat3T<T>& A_in, Quatf prev) {
   return {float(q[0] / n), float(q[1] / n), float(q[2] / n), float(q[3] / n)};
 }
 
-/// Largest eigenvalue of a symmetric 3x3 matrix (trigonometric closed form).
-SHARDMESH_HD double SymEigMax3(const double M[9]) {
-  const double p1 = M[1] * M[1] + M[2] * M[2] + M[5] * M[5];
-  const double q = (M[0] + M[4] + M[8]) / 3;
-  const double a = M[0] - q, b = M[4] - q, c = M[8] - q;
-  const double p2 = a * a + b * b + c * c + 2 * p1;
-  if (p2 < 1e-300) return q;
-  const double p = std::sqrt(p2 / 6);
-  const double B[9] = {a / p, M[1] / p, M[2] / p, M[3] / p, b / p, M[5] / p, M[6] / p, M[7] / p, c / p};
-  double r = (B[0] * (B[4] * B[8] - B[5] * B[7]) - B[1] * (B[3] * B[8] - B[5] * B[6]) +
-              B[2] * (B[3] * B[7] - B[4] * B[6])) / 2;
-  r = r < -1 ? -1 : (r > 1 ? 1 : r);
-  return q + 2 * p * std::cos(std::acos(r) / 3);
-}
-
 /// Rotational part of A = sum_j b_j a_j^T, warm-started from `prev`: a few iterations of
 /// Mueller, Bender, Chentanez, Macklin, "A robust method to extract the rotational part of
 /// deformations" (MIG 2016), which converge in one or two steps when the rotation changed
@@ -172,7 +157,9 @@ SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
     ox /= d; oy /= d; oz /= d;
     const double w = std::sqrt(ox * ox + oy * oy + oz * oz);
     if (w < 1e-9) { converged = true; break; }
-    const double h = 0.5 * w, sh = std::sin(h) / w, ch = std::cos(h);
+    // Step by the unit quaternion (1, omega/2)/|.|: a rotation by 2 atan(|omega|/2) about
+    // omega, which has the same fixed points as the exact angle |omega| and needs no trig.
+    const double ch = 1.0 / std::sqrt(1.0 + 0.25 * w * w), sh = 0.5 * ch;
     const double dx = ox * sh, dy = oy * sh, dz = oz * sh;
     const double nw = ch * qw - dx * qx - dy * qy - dz * qz;
     const double nx = ch * qx + dx * qw + dy * qz - dz * qy;
@@ -186,9 +173,15 @@ SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
     double M[9];
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) M[3 * r + c] = R[r] * A[c] + R[3 + r] * A[3 + c] + R[6 + r] * A[6 + c];
-    const double Ms[9] = {M[0], 0.5 * (M[1] + M[3]), 0.5 * (M[2] + M[6]), 0.5 * (M[1] + M[3]), M[4],
-                          0.5 * (M[5] + M[7]), 0.5 * (M[2] + M[6]), 0.5 * (M[5] + M[7]), M[8]};
-    if (Ms[0] + Ms[4] + Ms[8] - SymEigMax3(Ms) >= -1e-9) {
+    // lambda_2 + lambda_3 >= 0 for all pairs  <=>  P = tr(M) I - M is positive semi-definite
+    // (its eigenvalues are the pair sums): check P's principal minors, no eigenvalues needed.
+    const double tr = M[0] + M[4] + M[8];
+    const double p01 = 0.5 * (M[1] + M[3]), p02 = 0.5 * (M[2] + M[6]), p12 = 0.5 * (M[5] + M[7]);
+    const double a = tr - M[0], b = tr - M[4], c = tr - M[8], eps = -1e-9;
+    const double m01 = a * b - p01 * p01, m02 = a * c - p02 * p02, m12 = b * c - p12 * p12;
+    // det of P = [[a, -p01, -p02], [-p01, b, -p12], [-p02, -p12, c]]
+    const double dP = a * (b * c - p12 * p12) - b * p02 * p02 - c * p01 * p01 - 2 * p01 * p02 * p12;
+    if (a >= eps && b >= eps && c >= eps && m01 >= eps && m02 >= eps && m12 >= eps && dP >= eps) {
       if (qw < 0) { qw = -qw; qx = -qx; qy = -qy; qz = -qz; }
       return {float(qw), float(qx), float(qy), float(qz)};
     }
