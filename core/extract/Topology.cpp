@@ -137,86 +137,67 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
     tet_pattern_[em - nbf] = TetPatternOf(em - nbf, &mesh_.tet_edges[0][0], edge_broken_.data());
   }
 
-  // 2. emit the changed emitters' triangles as keys (in chunks, to bound temp memory)
-  // Scratch arrays live in the object and keep their capacity, so a frame allocates nothing.
-  std::vector<int64_t>& ch_off = scratch_.ch_off;
-  ch_off.resize(size_t(nch) + 1);
-  ch_off[0] = 0;
-  {
-    std::vector<int32_t>& cnt = scratch_.cnt;
-    cnt.resize(size_t(nch));
-    const EmitMesh em = MakeEmitMesh(mesh_, ks_, boundary_faces_, edge_broken_, tet_pattern_, set_);
-#pragma omp parallel for schedule(static)
-    for (int64_t c = 0; c < nch; ++c) cnt[c] = EmitterCount(em, changed[c]);
-    for (int64_t c = 0; c < nch; ++c) ch_off[c + 1] = ch_off[c] + cnt[c];
-  }
-  std::vector<int64_t>& ch_keys = scratch_.ch_keys;
-  std::vector<uint8_t>& ch_int = scratch_.ch_int;
-  ch_keys.resize(static_cast<size_t>(3 * ch_off[nch]));
-  ch_int.resize(static_cast<size_t>(ch_off[nch]));
-#pragma omp parallel
-  {
-    Emitted buf;
-#pragma omp for schedule(dynamic, 1024)
-    for (int64_t c = 0; c < nch; ++c) {
-      EmitInto(changed[c], buf);
-      std::copy(buf.keys, buf.keys + 3 * buf.count, ch_keys.begin() + 3 * ch_off[c]);
-      std::copy(buf.interior, buf.interior + buf.count, ch_int.begin() + ch_off[c]);
-    }
-  }
-
-  // 3. new vertex identities, appended in ascending key order
-  {
-    std::vector<int64_t> fresh;
-#pragma omp parallel
-    {
-      std::vector<int64_t> mine;
-#pragma omp for schedule(static) nowait
-      for (int64_t i = 0; i < int64_t(ch_keys.size()); ++i)
-        if (key_to_vid_[ch_keys[i]] < 0) mine.push_back(ch_keys[i]);
-#pragma omp critical
-      fresh.insert(fresh.end(), mine.begin(), mine.end());
-    }
-    std::sort(fresh.begin(), fresh.end());
-    fresh.erase(std::unique(fresh.begin(), fresh.end()), fresh.end());
-    AppendVertices(fresh);
-  }
-
-  // 4. new emitter offsets and triangle arrays: unchanged runs copied, changed ones mapped
+  // 2. new counts and offsets (old counts for unchanged emitters). Scratch arrays live in the
+  // object and keep their capacity, so a frame allocates nothing.
   std::vector<int64_t>& new_off = scratch_.new_off;
   new_off.resize(size_t(nem) + 1);
   new_off[0] = 0;
   {
     std::vector<int32_t>& cnt = scratch_.cnt;
     cnt.resize(size_t(nem));
+    const EmitMesh em = MakeEmitMesh(mesh_, ks_, boundary_faces_, edge_broken_, tet_pattern_, set_);
 #pragma omp parallel for schedule(static)
     for (int64_t e = 0; e < nem; ++e) cnt[e] = int32_t(emit_off_[e + 1] - emit_off_[e]);
-    for (int64_t c = 0; c < nch; ++c) cnt[changed[c]] = int32_t(ch_off[c + 1] - ch_off[c]);
+#pragma omp parallel for schedule(static)
+    for (int64_t c = 0; c < nch; ++c) cnt[changed[c]] = EmitterCount(em, changed[c]);
     for (int64_t e = 0; e < nem; ++e) new_off[e + 1] = new_off[e] + cnt[e];
   }
   std::vector<uint32_t>& new_tri = scratch_.new_tri;
   std::vector<uint8_t>& new_int = scratch_.new_int;
   new_tri.resize(static_cast<size_t>(3 * new_off[nem]));
   new_int.resize(static_cast<size_t>(new_off[nem]));
-  // Copy unchanged runs between consecutive changed emitters.
+
+  // 3. one pass over the segments between changed emitters: copy each unchanged run, emit each
+  // changed emitter straight into place. A key with no vertex yet is parked (position, key).
+  constexpr uint32_t kPending = 0xffffffffu;
+  std::vector<std::pair<int64_t, int64_t>> pending;
   const int64_t nseg = nch + 1;
-#pragma omp parallel for schedule(dynamic, 64)
-  for (int64_t s = 0; s < nseg; ++s) {
-    const int64_t e_begin = s == 0 ? 0 : changed[s - 1] + 1;
-    const int64_t e_end = s < nch ? changed[s] : nem;
-    if (e_end > e_begin) {
-      const int64_t o0 = emit_off_[e_begin], o1 = emit_off_[e_end], n0 = new_off[e_begin];
-      std::copy(tri_.begin() + 3 * o0, tri_.begin() + 3 * o1, new_tri.begin() + 3 * n0);
-      std::copy(tri_interior_.begin() + o0, tri_interior_.begin() + o1, new_int.begin() + n0);
-    }
-    if (s < nch) {
-      const int64_t n0 = new_off[changed[s]];
-      for (int64_t k = ch_off[s]; k < ch_off[s + 1]; ++k) {
-        const int64_t d = n0 + (k - ch_off[s]);
-        for (int c = 0; c < 3; ++c) new_tri[3 * d + c] = uint32_t(key_to_vid_[ch_keys[3 * k + c]]);
-        new_int[d] = ch_int[k];
+#pragma omp parallel
+  {
+    Emitted buf;
+    std::vector<std::pair<int64_t, int64_t>> mine;
+#pragma omp for schedule(dynamic, 256) nowait
+    for (int64_t sg = 0; sg < nseg; ++sg) {
+      const int64_t e_begin = sg == 0 ? 0 : changed[sg - 1] + 1;
+      const int64_t e_end = sg < nch ? changed[sg] : nem;
+      if (e_end > e_begin) {
+        const int64_t o0 = emit_off_[e_begin], o1 = emit_off_[e_end], n0 = new_off[e_begin];
+        std::copy(tri_.begin() + 3 * o0, tri_.begin() + 3 * o1, new_tri.begin() + 3 * n0);
+        std::copy(tri_interior_.begin() + o0, tri_interior_.begin() + o1, new_int.begin() + n0);
+      }
+      if (sg < nch) {
+        EmitInto(changed[sg], buf);
+        const int64_t n0 = new_off[changed[sg]];
+        for (int k = 0; k < 3 * buf.count; ++k) {
+          const int32_t v = key_to_vid_[buf.keys[k]];
+          if (v < 0) mine.push_back({3 * n0 + k, buf.keys[k]});
+          new_tri[3 * n0 + k] = v < 0 ? kPending : uint32_t(v);
+        }
+        std::copy(buf.interior, buf.interior + buf.count, new_int.begin() + n0);
       }
     }
+#pragma omp critical
+    pending.insert(pending.end(), mine.begin(), mine.end());
+  }
+
+  // 4. new vertex identities, appended in ascending key order (backend-independent ids)
+  if (!pending.empty()) {
+    std::vector<int64_t> fresh(pending.size());
+    for (size_t i = 0; i < pending.size(); ++i) fresh[i] = pending[i].second;
+    std::sort(fresh.begin(), fresh.end());
+    fresh.erase(std::unique(fresh.begin(), fresh.end()), fresh.end());
+    AppendVertices(fresh);
+    for (const auto& pk : pending) new_tri[size_t(pk.first)] = uint32_t(key_to_vid_[pk.second]);
   }
   // Rest normals: a few changed emitters update the running sums; many, a full recompute.
   if (nch * 8 < nem) {

@@ -89,9 +89,9 @@ class Topology {
   std::vector<uint8_t> tri_interior_;
   uint64_t version_ = 0;
   struct Scratch {
-    std::vector<int64_t> ch_off, ch_keys, new_off;
+    std::vector<int64_t> new_off;
     std::vector<int32_t> cnt;
-    std::vector<uint8_t> ch_int, new_int;
+    std::vector<uint8_t> new_int;
     std::vector<uint32_t> new_tri;
     std::vector<std::vector<double>> normal_acc;
   } scratch_;
