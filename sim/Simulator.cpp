@@ -1,6 +1,7 @@
 // shardmesh sim: the CPU simulator (see Simulator.h). Loops here are the only place that
 // launches work; their bodies are the kernels of PeridynamicsImpl.h.
 #include "sim/Simulator.h"
+#include "core/common/DisjointSets.h"
 
 #include <algorithm>
 #include <cmath>
@@ -483,22 +484,12 @@ void Simulator::PositionsFloat(std::vector<float>* out) const {
 
 int32_t Simulator::Fragments(std::vector<int32_t>* label) const {
   const int32_t N = model_.num_particles();
-  std::vector<int32_t> parent(static_cast<size_t>(N));
-  std::iota(parent.begin(), parent.end(), 0);
-  auto find = [&](int32_t a) {
-    while (parent[size_t(a)] != a) a = parent[size_t(a)] = parent[size_t(parent[size_t(a)])];
-    return a;
-  };
-  for (size_t b = 0; b < model_.bonds.size(); ++b) {
-    if (broken_[b]) continue;
-    int32_t a = find(model_.bonds[b][0]), c = find(model_.bonds[b][1]);
-    if (a != c) parent[size_t(std::max(a, c))] = std::min(a, c);
-  }
+  const std::vector<int32_t> root = PairComponents(N, model_.bonds, broken_);
   std::vector<int32_t> id(size_t(N), -1);
   int32_t count = 0;
   if (label) label->resize(size_t(N));
   for (int32_t i = 0; i < N; ++i) {
-    int32_t r = find(i);
+    const int32_t r = root[size_t(i)];
     if (id[size_t(r)] < 0) id[size_t(r)] = count++;
     if (label) (*label)[size_t(i)] = id[size_t(r)];
   }

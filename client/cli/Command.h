@@ -7,6 +7,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <absl/status/statusor.h>
 
 #include <functional>
 #include <stdexcept>
@@ -19,6 +20,16 @@ struct CliError : std::runtime_error {
   int code;
   explicit CliError(const std::string& m, int c = 1) : std::runtime_error(m), code(c) {}
 };
+
+/// The value of a StatusOr, or a CliError with its message.
+template <class T>
+T OrDie(absl::StatusOr<T> v) {
+  if (!v.ok()) throw CliError(std::string(v.status().message()));
+  return std::move(v).value();
+}
+inline void OrDie(const absl::Status& s) {
+  if (!s.ok()) throw CliError(std::string(s.message()));
+}
 
 using SetupFn = void (*)(CLI::App&);
 std::vector<SetupFn>& Registry();

@@ -26,14 +26,6 @@ struct DemoArgs {
   int frames = 24;
 };
 
-template <class T>
-T OrDie(StatusOr<T> v) {
-  if (!v.ok()) throw CliError(std::string(v.status().message()));
-  return std::move(v).value();
-}
-void OrDie(const Status& s) {
-  if (!s.ok()) throw CliError(std::string(s.message()));
-}
 
 void Run(const DemoArgs& a) {
   using Clock = std::chrono::steady_clock;

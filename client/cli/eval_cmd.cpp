@@ -29,11 +29,6 @@ struct EvalArgs {
   bool no_self_intersections = false, no_distances = false, quiet = false;
 };
 
-template <class T>
-T OrDie(StatusOr<T> v) {
-  if (!v.ok()) throw CliError(std::string(v.status().message()));
-  return std::move(v).value();
-}
 
 std::string F(double v, const char* spec = "{:.3g}") { return std::isnan(v) ? "-" : fmt::format(fmt::runtime(spec), v); }
 std::string I(int64_t v) { return v < 0 ? "-" : std::to_string(v); }

@@ -22,14 +22,6 @@ namespace {
 std::atomic<bool> g_interrupted{false};
 extern "C" void OnSigint(int) { g_interrupted = true; }
 
-template <class T>
-T OrThrow(StatusOr<T> v) {
-  if (!v.ok()) throw CliError(std::string(v.status().message()));
-  return std::move(v).value();
-}
-void OrThrow(const Status& s) {
-  if (!s.ok()) throw CliError(std::string(s.message()));
-}
 
 // Ctrl-C stops a long build cleanly; progress goes to the log, at most every 10 %.
 BuildControl MakeControl() {
@@ -80,18 +72,18 @@ void Build(const BuildOpts& o) {
     if (!(o.spacing > 0)) throw CliError("--spacing H is required to fill a surface");
     if (!o.carve.empty() && o.carve != "surface")
       throw CliError("--carve " + o.carve + ": a surface input is always carved to the surface");
-    ClosedSurface s = OrThrow(ReadClosedSurface(o.input));
+    ClosedSurface s = OrDie(ReadClosedSurface(o.input));
     spdlog::info("{}: {} vertices, {} triangles, volume {:.6g}", o.input, s.V.size(), s.F.size(), SurfaceVolume(s));
     LatticeOptions lo;
     lo.spacing = o.spacing;
     lo.seed = o.seed;
     lo.jitter = o.jitter;
     lo.max_edge = o.max_edge;
-    mesh = OrThrow(BuildFromSurface(s, lo, &rep, control));
+    mesh = OrDie(BuildFromSurface(s, lo, &rep, control));
     info.source = fmt::format("{} filled: spacing {}, seed {}, jitter {}", o.input, o.spacing, o.seed, o.jitter);
   } else if (IsTetMeshPath(o.input)) {
     if (!o.carve.empty()) throw CliError("--carve applies to surfaces and point files, not to a tet mesh");
-    TetMeshData d = OrThrow(ReadTetMesh(o.input));
+    TetMeshData d = OrDie(ReadTetMesh(o.input));
     std::vector<Edge> bonds = o.bonds.empty() ? std::vector<Edge>{} : ReadBondFile(o.bonds);
     auto m = FinalizeRestMesh(std::move(d.X), std::move(d.tets), std::move(bonds), &rep);
     if (!m.ok()) throw CliError(o.input + ": " + std::string(m.status().message()));
@@ -109,7 +101,7 @@ void Build(const BuildOpts& o) {
       if (!(c.max_edge > 0)) throw CliError("--carve length needs --max-edge L (or --spacing H for L = 2H)");
     } else if (rule == "surface") {
       if (o.surface.empty()) throw CliError("--carve surface needs --surface FILE (.off/.obj/.ply)");
-      s = OrThrow(ReadClosedSurface(o.surface));
+      s = OrDie(ReadClosedSurface(o.surface));
       c.rule = CarveRule::Surface;
       c.surface = &s;
       c.max_edge = o.max_edge;
@@ -120,16 +112,16 @@ void Build(const BuildOpts& o) {
     } else {
       throw CliError("--carve " + rule + ": expected surface, bonds, length or none");
     }
-    std::vector<Vec3d> X = OrThrow(ReadPoints(o.input));
+    std::vector<Vec3d> X = OrDie(ReadPoints(o.input));
     spdlog::info("{}: {} particles", o.input, X.size());
-    mesh = OrThrow(BuildFromParticles(std::move(X), c, &rep, control));
+    mesh = OrDie(BuildFromParticles(std::move(X), c, &rep, control));
     info.source = fmt::format("{} Delaunay, carve {}", o.input, rule);
   } else {
     throw CliError(o.input + ": unknown input type (surface .off/.obj/.ply, tet mesh .node/.ele/.msh/.mesh, "
                              "points .xyz/.pts/.txt/.csv)");
   }
   for (const auto& n : rep.notes) spdlog::info("{}", n);
-  OrThrow(WriteRestMesh(o.output, mesh, info));
+  OrDie(WriteRestMesh(o.output, mesh, info));
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf("%s: %d particles, %d tets, %d bonds (%.2f s)\n", o.output.c_str(), mesh.num_particles(),
               mesh.num_tets(), mesh.num_bonds(), secs);
@@ -138,7 +130,7 @@ void Build(const BuildOpts& o) {
 void Info(const std::string& path, double sliver_deg) {
   MeshReport rep;
   RestMeshFileInfo info;
-  RestMesh m = OrThrow(ReadRestMesh(path, &rep, &info));
+  RestMesh m = OrDie(ReadRestMesh(path, &rep, &info));
   const MeshQuality q = ComputeQuality(m, sliver_deg);
   std::printf("file             %s (format %s v%lld)\n", path.c_str(), kRestMeshFormat, (long long)info.version);
   if (!info.source.empty()) std::printf("source           %s\n", info.source.c_str());

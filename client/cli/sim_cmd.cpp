@@ -22,14 +22,6 @@ struct SimArgs {
   bool in_process = false, direct = false, quiet = false;
 };
 
-template <class T>
-T OrDie(StatusOr<T> v) {
-  if (!v.ok()) throw CliError(std::string(v.status().message()));
-  return std::move(v).value();
-}
-void OrDie(const Status& s) {
-  if (!s.ok()) throw CliError(std::string(s.message()));
-}
 
 void Run(const SimArgs& a) {
   std::string overrides = a.set;

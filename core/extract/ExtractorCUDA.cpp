@@ -1,4 +1,5 @@
 #include "core/extract/ExtractorCUDA.h"
+#include "core/extract/FrameChecks.h"
 
 #ifdef SHARDMESH_HAVE_CUDA
 #include "core/cases/TableImpl.h"
@@ -99,16 +100,8 @@ class CudaExtractor final : public Extractor {
 
   Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken) override {
     SHARDMESH_RETURN_IF_ERROR(sticky_);
-    const int32_t N = mesh_->num_particles(), B = mesh_->num_bonds();
-    if (n != 3 * size_t(N))
-      return InvalidArgument("positions: expected 3 x {} = {} floats, got {}", N, 3 * size_t(N), n);
-    if (n && !x) return InvalidArgument("positions: null buffer");
-    for (size_t k = 0; k < n; ++k)
-      if (!std::isfinite(x[k]))
-        return InvalidArgument("positions: particle {} has a non-finite coordinate {} = {}", k / 3, "xyz"[k % 3], x[k]);
-    for (size_t k = 0; k < broken.size(); ++k)
-      if (broken[k] < 0 || broken[k] >= B)
-        return InvalidArgument("broken bonds: id {} (entry {}) out of range [0, {})", broken[k], k, B);
+    SHARDMESH_RETURN_IF_ERROR(ValidatePositions(x, n, mesh_->num_particles()));
+    SHARDMESH_RETURN_IF_ERROR(ValidateBrokenBonds(broken, mesh_->num_bonds()));
     stats_ = FeedStats{};
     std::vector<int32_t> new_bonds, new_edges;
     for (int32_t b : broken) {
@@ -152,25 +145,8 @@ class CudaExtractor final : public Extractor {
 
   Status RestoreState(const State& s) override {
     SHARDMESH_RETURN_IF_ERROR(sticky_);
+    SHARDMESH_ASSIGN_OR_RETURN(std::vector<Quatf> q, CheckState(s, *mesh_, bond_broken_));
     const int32_t N = mesh_->num_particles(), B = mesh_->num_bonds();
-    if (s.bond_broken.size() != size_t(B))
-      return InvalidArgument("state: {} bond flags for {} bonds", s.bond_broken.size(), B);
-    if (s.rotations.size() != 9 * size_t(N))
-      return InvalidArgument("state: {} rotation floats for {} particles", s.rotations.size(), N);
-    std::vector<Quatf> q(N);
-    for (int32_t i = 0; i < N; ++i) {
-      Mat3d R;
-      for (int k = 0; k < 9; ++k) {
-        R.m[k] = s.rotations[9 * size_t(i) + k];
-        if (!std::isfinite(R.m[k])) return InvalidArgument("state: rotation of particle {} is not finite", i);
-      }
-      if (std::abs(Determinant(R) - 1.0) > 1e-3)
-        return InvalidArgument("state: rotation of particle {} is not a rotation (det {})", i, Determinant(R));
-      q[i] = ExtractRotation(R, Quatf{1, 0, 0, 0});
-    }
-    for (int32_t b = 0; b < B; ++b)
-      if (bond_broken_[b] && !s.bond_broken[b])
-        return FailedPrecondition("state: bond {} is broken in this session but intact in the state (breaks never heal)", b);
     std::vector<int64_t> cur(size_t(sess_->num_vertices()));
     sess_->DownloadTopology(nullptr, nullptr, nullptr, nullptr, cur.data());
     if (s.vertex_keys.size() < cur.size() || !std::equal(cur.begin(), cur.end(), s.vertex_keys.begin()))

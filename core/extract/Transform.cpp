@@ -1,24 +1,13 @@
 #include "core/extract/Transform.h"
 
+#include "core/common/DisjointSets.h"
+
 #include <numeric>
 
 namespace shardmesh {
 
 std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint8_t>& bond_broken) {
-  std::vector<int32_t> parent(mesh.num_particles());
-  std::iota(parent.begin(), parent.end(), 0);
-  auto find = [&](int32_t a) {
-    while (parent[a] != a) a = parent[a] = parent[parent[a]];
-    return a;
-  };
-  for (int32_t b = 0; b < mesh.num_bonds(); ++b) {
-    if (bond_broken[b]) continue;
-    int32_t r0 = find(mesh.bonds[b][0]), r1 = find(mesh.bonds[b][1]);
-    if (r0 == r1) continue;
-    if (r0 < r1) parent[r1] = r0; else parent[r0] = r1;  // root = smallest id
-  }
-  for (int32_t i = 0; i < mesh.num_particles(); ++i) parent[i] = find(i);
-  return parent;
+  return PairComponents(mesh.num_particles(), mesh.bonds, bond_broken);
 }
 
 Transformer::Transformer(const RestMesh& mesh, TransformMethod method)

@@ -1,4 +1,5 @@
 #include "core/metrics/Evaluate.h"
+#include "core/common/DisjointSets.h"
 
 #include "core/extract/BreakInference.h"
 #include "core/io/Cache.h"
@@ -61,18 +62,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 
-struct Dsu {
-  std::vector<int32_t> p;
-  explicit Dsu(size_t n) : p(n) { std::iota(p.begin(), p.end(), 0); }
-  int32_t Find(int32_t a) {
-    while (p[a] != a) a = p[a] = p[p[a]];
-    return a;
-  }
-  void Unite(int32_t a, int32_t b) {
-    a = Find(a), b = Find(b);
-    if (a != b) p[std::max(a, b)] = std::min(a, b);
-  }
-};
 
 // Angle (degrees) between rotations A (row-major float) and B (row-major double).
 double AngleDeg(const float* A, const double* B) {
@@ -225,7 +214,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
     // Regions of shardmesh's solid: components of the intact mesh edges.
     std::vector<int32_t> sm_region;
     if (truth && opt.cracks) {
-      Dsu d(N);
+      DisjointSets d(N);
       for (int32_t e = 0; e < m.num_edges(); ++e)
         if (!bond_broken[m.edge_bond[e]]) d.Unite(m.edges[e][0], m.edges[e][1]);
       sm_region.resize(N);

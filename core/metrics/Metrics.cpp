@@ -1,4 +1,5 @@
 #include "core/metrics/Metrics.h"
+#include "core/common/DisjointSets.h"
 
 #include "core/common/Vec.h"
 
@@ -28,18 +29,6 @@ Status CheckShapes(const std::vector<float>& positions, const std::vector<uint32
   return Status();
 }
 
-struct Dsu {
-  std::vector<int32_t> p;
-  explicit Dsu(size_t n) : p(n) { std::iota(p.begin(), p.end(), 0); }
-  int32_t Find(int32_t a) {
-    while (p[a] != a) a = p[a] = p[p[a]];
-    return a;
-  }
-  void Unite(int32_t a, int32_t b) {
-    a = Find(a), b = Find(b);
-    if (a != b) p[std::max(a, b)] = std::min(a, b);
-  }
-};
 
 Vec3d At(const std::vector<float>& p, size_t v) { return {p[3 * v], p[3 * v + 1], p[3 * v + 2]}; }
 
@@ -117,7 +106,7 @@ double SignedVolume(const std::vector<float>& positions, const std::vector<uint3
 
 std::vector<int32_t> VertexComponents(size_t num_vertices, const std::vector<uint32_t>& indices,
                                       int32_t* num_components) {
-  Dsu d(num_vertices);
+  DisjointSets d(num_vertices);
   std::vector<uint8_t> used(num_vertices, 0);
   for (size_t t = 0; t + 2 < indices.size(); t += 3) {
     for (int k = 0; k < 3; ++k) used[indices[t + k]] = 1;
