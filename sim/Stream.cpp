@@ -1,6 +1,10 @@
 // shardmesh sim: sinks and the overlapped simulate / mesh loop (see Stream.h).
 #include "sim/Stream.h"
 
+#include "core/io/SurfaceWriter.h"
+
+#include <fmt/format.h>
+
 #include "core/io/Cache.h"
 
 #include <chrono>
@@ -89,6 +93,12 @@ Status CacheSink::Finish() {
   Status st = impl_->writer->Close();
   impl_->writer.reset();
   return st;
+}
+
+Status ParticleFileSink::Consume(const FrameMsg& f) {
+  static_assert(sizeof(float) == 4, "float32");
+  std::string bytes(reinterpret_cast<const char*>(f.positions.data()), f.positions.size() * sizeof(float));
+  return WriteFileAtomically(fmt::format("{}/particles_{:06d}.bin", folder_, f.frame), bytes);
 }
 
 Status TeeSink::Begin(std::shared_ptr<const RestMesh> mesh, const Model& model) {

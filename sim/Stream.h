@@ -92,6 +92,20 @@ class TeeSink : public FrameSink {
   std::vector<FrameSink*> sinks_;
 };
 
+/// Writes each frame's particle positions beside the surfaces, as <folder>/particles_<frame,
+/// 6 digits>.bin (N x 3 little-endian float32, world space), the file the viewer draws the
+/// particles from (docs/viewer.md).
+class ParticleFileSink : public FrameSink {
+ public:
+  explicit ParticleFileSink(std::string folder) : folder_(std::move(folder)) {}
+  Status Begin(std::shared_ptr<const RestMesh>, const Model&) override { return absl::OkStatus(); }
+  Status Consume(const FrameMsg& frame) override;
+  Status Finish() override { return absl::OkStatus(); }
+
+ private:
+  std::string folder_;
+};
+
 struct StreamProgress {
   int64_t frame = 0, frames = 0;
   int64_t broken_bonds = 0, broken_edges = 0;

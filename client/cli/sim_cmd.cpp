@@ -66,6 +66,11 @@ void Run(const SimArgs& a) {
     sinks.push_back(service.get());
     std::fprintf(stderr, "  meshing through the %s\n", conn.where.c_str());
   }
+  std::unique_ptr<sim::ParticleFileSink> particles;
+  if (writer) {
+    particles = std::make_unique<sim::ParticleFileSink>(a.out);
+    sinks.push_back(particles.get());
+  }
   std::unique_ptr<sim::CacheSink> cache;
   if (!a.cache.empty()) {
     cache = std::make_unique<sim::CacheSink>(a.cache);
