@@ -2,6 +2,7 @@
 #include "ExtractTestUtil.h"
 #include "core/extract/TransformImpl.h"
 #include "core/metrics/Closure.h"
+#include "core/metrics/Metrics.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -233,6 +234,32 @@ TEST(FailureModes, ComponentSplitPopsPerComponentNotPerParticle) {
   }
   EXPECT_LT(ratio[0], 1.5);  // per particle: no popping beyond the particles' own motion
   EXPECT_GT(ratio[1], 2.0);  // per component pops (measured 2.98)
+}
+
+// Non-rigid (ductile) motion: the per-particle surface follows the particles, so a body folded
+// onto itself intersects itself. The behaviour chosen is to count it (spec section 7), never to
+// hide it: 0 for the rigid block, > 0 once half of it is folded through the other half.
+TEST(FailureModes, DuctileFoldIsCountedAsSelfIntersection) {
+  auto m = std::make_shared<RestMesh>(BlockLattice(4, 4, 4, 0.25, 0.1, 3).value());
+  auto ex = MakeExtractor(m, TransformMethod::PerParticle);
+  auto x = RestPositions(*m);
+  ASSERT_TRUE(ex->Feed(x.data(), x.size(), {}).ok());
+  auto rigid = SelfIntersections(ex->surface().positions, ex->surface().indices);
+  ASSERT_TRUE(rigid.ok()) << rigid.status();
+  EXPECT_EQ(rigid->pairs, 0);
+  // Fold: every particle with x < 0.5 is mirrored (with a small shear) to the other side.
+  for (size_t i = 0; i < m->X.size(); ++i)
+    if (m->X[i].x < 0.5) {
+      x[3 * i] = float(1.0 - m->X[i].x);
+      x[3 * i + 2] = float(m->X[i].z + 0.1 * (0.5 - m->X[i].x));
+    }
+  ASSERT_TRUE(ex->Feed(x.data(), x.size(), {}).ok());
+  for (float v : ex->surface().positions) ASSERT_TRUE(std::isfinite(v));
+  auto folded = SelfIntersections(ex->surface().positions, ex->surface().indices);
+  ASSERT_TRUE(folded.ok()) << folded.status();
+  std::printf("ductile fold: %lld self-intersecting triangle pairs (rigid: %lld)\n", (long long)folded->pairs,
+              (long long)rigid->pairs);
+  EXPECT_GT(folded->pairs, 0);
 }
 
 TEST(Extractor, SaveRestoreResumesIdentically) {
