@@ -123,7 +123,7 @@ void BM_FullTopology(benchmark::State& st, Dev d) {
   st.counters["Gtets_per_s"] = benchmark::Counter(double(m->num_tets()) * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
   st.counters["GB_per_s_min"] = benchmark::Counter(FullBytes(*m, tris) * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK_CAPTURE(BM_FullTopology, CPU, kCpu)->Args({30, 1})->Args({30, 10})->Args({55, 1})->Args({55, 10})
+BENCHMARK_CAPTURE(BM_FullTopology, CPU, kCpu)->Args({30, 1})->Args({30, 10})->Args({55, 0})->Args({55, 1})->Args({55, 10})
     ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.5);
 BENCHMARK_CAPTURE(BM_FullTopology, CUDA, kCuda)->Args({55, 1})->Args({55, 10})->Args({110, 1})->Args({110, 10})
     ->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -118,8 +118,11 @@ int64_t Topology::BreakEdges(const std::vector<int32_t>& edges) {
 }
 
 int64_t Topology::RederiveAll() {
-  std::vector<int32_t> all(boundary_faces_.size() + mesh_.tets.size());
-  std::iota(all.begin(), all.end(), 0);
+  std::vector<int32_t>& all = scratch_.all;
+  if (all.size() != boundary_faces_.size() + mesh_.tets.size()) {
+    all.resize(boundary_faces_.size() + mesh_.tets.size());
+    std::iota(all.begin(), all.end(), 0);
+  }
   Rederive(all);
   return int64_t(all.size());
 }

@@ -90,7 +90,7 @@ class Topology {
   uint64_t version_ = 0;
   struct Scratch {
     std::vector<int64_t> new_off;
-    std::vector<int32_t> cnt;
+    std::vector<int32_t> cnt, all;
     std::vector<uint8_t> new_int;
     std::vector<uint32_t> new_tri;
     std::vector<std::vector<double>> normal_acc;
