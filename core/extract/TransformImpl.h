@@ -44,23 +44,29 @@ SHARDMESH_HD Mat3f QuatToMat(Quatf q) {
            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}};
 }
 
+/// A (row-major 3x3) scaled to unit Frobenius norm, in double; false when A = 0.
+template <class T>
+SHARDMESH_HD bool NormalizedCovariance(const Mat3T<T>& A_in, double A[9]) {
+  double s = 0;
+  for (int k = 0; k < 9; ++k) s += double(A_in.m[k]) * double(A_in.m[k]);
+  if (!(s > 0.0)) return false;
+  const double inv = 1.0 / std::sqrt(s);
+  for (int k = 0; k < 9; ++k) A[k] = double(A_in.m[k]) * inv;
+  return true;
+}
+
 /// Rotational part of A = sum_j b_j a_j^T (row-major 3x3): the rotation R maximising
 /// sum_j b_j . R a_j, by the quaternion method of B. K. P. Horn, "Closed-form solution of
 /// absolute orientation using unit quaternions", JOSA A 4(4), 1987: the unit eigenvector of
 /// the largest eigenvalue of a symmetric 4x4 matrix (Jacobi sweeps, double precision). Never
 /// a reflection. Where the largest eigenvalue is repeated (A rank deficient: one neighbour,
 /// collinear neighbours) every rotation in that eigenspace fits equally well, and the one
-/// closest to `prev` is taken (prev projected onto the eigenspace); A = 0 keeps `prev`.
-template <class T>
-SHARDMESH_HD Quatf HornRotation(const Mat3T<T>& A_in, Quatf prev) {
-  double s = 0;
-  for (int k = 0; k < 9; ++k) s += double(A_in.m[k]) * double(A_in.m[k]);
-  if (!(s > 0.0)) return prev;
-  const double inv = 1.0 / std::sqrt(s);
-  // S = A^T (S_ab = sum a_a b_b), normalised.
+/// closest to `prev` is taken (prev projected onto the eigenspace); A is normalised (NormalizedCovariance).
+SHARDMESH_HD Quatf HornRotation(const double A[9], Quatf prev) {
+  // S = A^T (S_ab = sum a_a b_b).
   double S[3][3];
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) S[r][c] = double(A_in.m[3 * c + r]) * inv;
+    for (int c = 0; c < 3; ++c) S[r][c] = A[3 * c + r];
   double N[4][4] = {
       {S[0][0] + S[1][1] + S[2][2], S[1][2] - S[2][1], S[2][0] - S[0][2], S[0][1] - S[1][0]},
       {S[1][2] - S[2][1], S[0][0] - S[1][1] - S[2][2], S[0][1] + S[1][0], S[2][0] + S[0][2]},
@@ -127,12 +133,8 @@ SHARDMESH_HD Quatf HornRotation(const Mat3T<T>& A_in, Quatf prev) {
 /// rank-deficient A where `prev` had it.
 template <class T>
 SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
-  double s = 0;
-  for (int k = 0; k < 9; ++k) s += double(A_in.m[k]) * double(A_in.m[k]);
-  if (!(s > 0.0)) return prev;
-  const double inv = 1.0 / std::sqrt(s);
   double A[9];
-  for (int k = 0; k < 9; ++k) A[k] = double(A_in.m[k]) * inv;
+  if (!NormalizedCovariance(A_in, A)) return prev;
   double qw = prev.w, qx = prev.x, qy = prev.y, qz = prev.z;
   {
     const double n = std::sqrt(qw * qw + qx * qx + qy * qy + qz * qz);
@@ -186,7 +188,7 @@ SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
       return {float(qw), float(qx), float(qy), float(qz)};
     }
   }
-  return HornRotation(A_in, prev);
+  return HornRotation(A, prev);
 }
 
 /// Per-particle fit of particle i over its intact bonds (CSR bond_off/bond_nbr/bond_id,
