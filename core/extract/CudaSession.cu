@@ -135,16 +135,18 @@ __global__ void KNormalAcc(const uint32_t* tri, int64_t nt, const double* rest, 
   const Vec3d pb{rest[3 * b], rest[3 * b + 1], rest[3 * b + 2]};
   const Vec3d pc{rest[3 * c], rest[3 * c + 1], rest[3 * c + 2]};
   const Vec3d n = Cross(pb - pa, pc - pa);
+  const double area = Norm(n);
   const uint32_t vs[3] = {a, b, c};
-  for (int i = 0; i < 3; ++i)
-    for (int k = 0; k < 3; ++k) atomicAdd(&acc[3 * size_t(vs[i]) + k], n[k]);
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k) atomicAdd(&acc[5 * size_t(vs[i]) + k], n[k]);
+    atomicAdd(&acc[5 * size_t(vs[i]) + 3], area);
+    atomicAdd(&acc[5 * size_t(vs[i]) + 4], 1.0);
+  }
 }
 __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
   const int64_t v = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (v >= nv) return;
-  const Vec3d n{acc[3 * v], acc[3 * v + 1], acc[3 * v + 2]};
-  const double l = Norm(n);
-  for (int k = 0; k < 3; ++k) normal[3 * v + k] = l > 0 ? float(n[k] / l) : 0.f;
+  FinishRestNormal(&acc[5 * v], acc[5 * v + 3], int64_t(acc[5 * v + 4]), &normal[3 * v]);
 }
 __global__ void KFitParticle(int32_t N, const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
                              const double* X, const float* x, Quatf* rot) {
@@ -460,8 +462,8 @@ struct Session::Impl {
 
   bool RestNormals() {
     if (V == 0) return true;
-    if (!Need(t_acc, size_t(3 * V) * sizeof(double), "normal sums")) return false;
-    cudaMemsetAsync(t_acc.p, 0, size_t(3 * V) * sizeof(double), stream);
+    if (!Need(t_acc, size_t(5 * V) * sizeof(double), "normal sums")) return false;
+    cudaMemsetAsync(t_acc.p, 0, size_t(5 * V) * sizeof(double), stream);
     if (Ttri) KNormalAcc<<<Grid(Ttri), kBlock, 0, stream>>>(tri, Ttri, va.rest_d, P<double>(t_acc));
     KNormalFinish<<<Grid(V), kBlock, 0, stream>>>(P<double>(t_acc), V, va.normal);
     return Check("rest normals");

@@ -246,6 +246,7 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
   vrest_d_.resize(v0 + fresh.size());
   vnacc_.resize(v0 + fresh.size(), Vec3d{0, 0, 0});
   vntri_.resize(v0 + fresh.size(), 0);
+  vnarea_.resize(v0 + fresh.size(), 0.0);
 #pragma omp parallel for schedule(static)
   for (int64_t i = 0; i < int64_t(fresh.size()); ++i) {
     const int64_t k = fresh[i];
@@ -283,24 +284,31 @@ void Topology::RecomputeRestNormals() {
     tid = omp_get_thread_num();
 #endif
     std::vector<double>& a = acc[size_t(tid)];
-    a.assign(3 * size_t(nv), 0.0);
+    a.assign(4 * size_t(nv), 0.0);
     const int64_t t0 = nt * tid / nthreads, t1 = nt * (tid + 1) / nthreads;
     for (int64_t t = t0; t < t1; ++t) {
       const uint32_t va = tri_[3 * t], vb = tri_[3 * t + 1], vc = tri_[3 * t + 2];
       const Vec3d pa = vrest_d_[va];
       const Vec3d n = Cross(vrest_d_[vb] - pa, vrest_d_[vc] - pa);
+      const double area = Norm(n);
       for (uint32_t v : {va, vb, vc}) {
-        a[3 * v] += n.x;
-        a[3 * v + 1] += n.y;
-        a[3 * v + 2] += n.z;
+        a[4 * v] += n.x;
+        a[4 * v + 1] += n.y;
+        a[4 * v + 2] += n.z;
+        a[4 * v + 3] += area;
       }
     }
   }
 #pragma omp parallel for schedule(static)
   for (int64_t v = 0; v < nv; ++v) {
     Vec3d n{0, 0, 0};
-    for (int t = 0; t < nthreads; ++t) n = n + Vec3d{acc[t][3 * v], acc[t][3 * v + 1], acc[t][3 * v + 2]};
+    double area = 0;
+    for (int t = 0; t < nthreads; ++t) {
+      n = n + Vec3d{acc[t][4 * v], acc[t][4 * v + 1], acc[t][4 * v + 2]};
+      area += acc[t][4 * v + 3];
+    }
     vnacc_[v] = n;
+    vnarea_[v] = area;
     vntri_[v] = 0;
   }
   for (int64_t t = 0; t < 3 * nt; ++t) ++vntri_[tri_[t]];
@@ -313,8 +321,10 @@ void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sig
     const uint32_t va = tris[3 * t], vb = tris[3 * t + 1], vc = tris[3 * t + 2];
     const Vec3d pa = vrest_d_[va];
     const Vec3d n = sign * Cross(vrest_d_[vb] - pa, vrest_d_[vc] - pa);
+    const double area = sign * Norm(n);
     for (uint32_t v : {va, vb, vc}) {
       vnacc_[v] = vnacc_[v] + n;
+      vnarea_[v] += area;
       vntri_[v] += sign > 0 ? 1 : -1;
       touched.push_back(v);
     }
@@ -322,11 +332,8 @@ void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sig
 }
 
 void Topology::NormalizeRestNormal(uint32_t v) {
-  const Vec3d n = vnacc_[v];
-  const double l = Norm(n);
-  // A vertex no triangle uses any more has no normal (its sum is rounding noise).
-  const bool ok = vntri_[v] > 0 && l > 0;
-  for (int k = 0; k < 3; ++k) vnormal_[3 * v + k] = ok ? float(n[k] / l) : 0.f;
+  const double acc[3] = {vnacc_[v].x, vnacc_[v].y, vnacc_[v].z};
+  FinishRestNormal(acc, vnarea_[v], vntri_[v], &vnormal_[3 * size_t(v)]);
 }
 
 }  // namespace shardmesh

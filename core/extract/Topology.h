@@ -84,6 +84,7 @@ class Topology {
   std::vector<Vec3d> vrest_d_;
   std::vector<Vec3d> vnacc_;    // area-weighted rest normal sums (double), V
   std::vector<int32_t> vntri_;  // triangles using each vertex, V
+  std::vector<double> vnarea_;  // sum of their doubled areas, V
   std::vector<int64_t> emit_off_;                       // emitters + 1
   std::vector<uint32_t> tri_;
   std::vector<uint8_t> tri_interior_;

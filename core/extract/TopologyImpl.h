@@ -13,6 +13,7 @@
 #include "core/cases/CaseTable.h"
 #include "core/common/Device.h"
 
+#include <cmath>
 #include <cstdint>
 
 namespace shardmesh {
@@ -47,6 +48,20 @@ SHARDMESH_HD int64_t LocalPointKey(const KeySpace& ks, int32_t t, LocalPoint p, 
     default:
       return ks.interior(t, p.owner);
   }
+}
+
+}  // namespace shardmesh
+
+namespace shardmesh {
+
+/// A vertex's rest normal from its area-weighted sum `acc` (3 doubles), the sum of the
+/// incident triangles' doubled areas `area` and their count `count`. Where the sum cancels
+/// (the two sides of a crack sheet through the vertex, or no triangle left) the normal is not
+/// defined and is zero, on every backend alike, rather than a direction made of rounding noise.
+SHARDMESH_HD void FinishRestNormal(const double acc[3], double area, int64_t count, float out[3]) {
+  const double l = std::sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]);
+  const bool ok = count > 0 && l > 1e-9 * area && l > 0;
+  for (int k = 0; k < 3; ++k) out[k] = ok ? float(acc[k] / l) : 0.f;
 }
 
 }  // namespace shardmesh
