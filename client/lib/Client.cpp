@@ -159,10 +159,21 @@ Status Session::WriteOrFail(const v1::FrameIn& m) {
 
 Status Session::SendFrame(int64_t frame, const float* positions, size_t num_floats,
                           const std::vector<int32_t>& broken) {
+  return SendFrameMessages(frame, nullptr, positions, num_floats, broken);
+}
+
+Status Session::SendMovedFrame(int64_t frame, const std::vector<int32_t>& ids, const float* positions,
+                               const std::vector<int32_t>& broken) {
+  return SendFrameMessages(frame, &ids, positions, 3 * ids.size(), broken);
+}
+
+Status Session::SendFrameMessages(int64_t frame, const std::vector<int32_t>* ids, const float* positions,
+                                  size_t num_floats, const std::vector<int32_t>& broken) {
   v1::FrameIn m;
   v1::FrameHeader* h = m.mutable_header();
   h->set_frame(frame);
-  h->set_num_positions(int64_t(num_floats / 3));
+  if (ids) h->set_moved_only(true);
+  h->set_num_positions(ids ? int64_t(ids->size()) : int64_t(num_floats / 3));
   h->set_num_broken(int64_t(broken.size()));
   SHARDMESH_RETURN_IF_ERROR(WriteOrFail(m));
   Status st;
@@ -173,31 +184,7 @@ Status Session::SendFrame(int64_t frame, const float* positions, size_t num_floa
     st = WriteOrFail(cm);
   };
   EmitChunks(v1::ARRAY_POSITIONS, positions, int64_t(num_floats * sizeof(float)), client_->chunk_bytes(), emit);
-  EmitChunks(v1::ARRAY_BROKEN_BONDS, broken, client_->chunk_bytes(), emit);
-  SHARDMESH_RETURN_IF_ERROR(st);
-  v1::FrameIn e;
-  e.mutable_end();
-  return WriteOrFail(e);
-}
-
-Status Session::SendMovedFrame(int64_t frame, const std::vector<int32_t>& ids, const float* positions,
-                               const std::vector<int32_t>& broken) {
-  v1::FrameIn m;
-  v1::FrameHeader* h = m.mutable_header();
-  h->set_frame(frame);
-  h->set_moved_only(true);
-  h->set_num_positions(int64_t(ids.size()));
-  h->set_num_broken(int64_t(broken.size()));
-  SHARDMESH_RETURN_IF_ERROR(WriteOrFail(m));
-  Status st;
-  auto emit = [&](v1::Chunk&& c) {
-    if (!st.ok()) return;
-    v1::FrameIn cm;
-    *cm.mutable_chunk() = std::move(c);
-    st = WriteOrFail(cm);
-  };
-  EmitChunks(v1::ARRAY_POSITIONS, positions, int64_t(ids.size() * 3 * sizeof(float)), client_->chunk_bytes(), emit);
-  EmitChunks(v1::ARRAY_POSITION_IDS, ids, client_->chunk_bytes(), emit);
+  if (ids) EmitChunks(v1::ARRAY_POSITION_IDS, *ids, client_->chunk_bytes(), emit);
   EmitChunks(v1::ARRAY_BROKEN_BONDS, broken, client_->chunk_bytes(), emit);
   SHARDMESH_RETURN_IF_ERROR(st);
   v1::FrameIn e;

@@ -108,6 +108,9 @@ class Session {
   bool stream_open() const { return stream_ != nullptr; }
 
  private:
+  /// Header, position chunks (with their ids when `ids` is set: moved-only), bond chunks, end.
+  Status SendFrameMessages(int64_t frame, const std::vector<int32_t>* ids, const float* positions,
+                           size_t num_floats, const std::vector<int32_t>& broken);
   Status WriteOrFail(const v1::FrameIn& m);
   Status FinishLocked();
   Client* client_;
