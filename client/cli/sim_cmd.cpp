@@ -17,7 +17,7 @@ namespace shardmesh::cli {
 namespace {
 
 struct SimArgs {
-  std::string scene, variant, out, format = "ply", cache, server, set, method = "particle";
+  std::string scene, variant, out, format = "ply", cache, server, set, method = "particle", f3 = "six";
   int64_t frames = 0;
   bool in_process = false, direct = false, quiet = false;
 };
@@ -45,6 +45,8 @@ void Run(const SimArgs& a) {
   if (!a.out.empty()) writer = OrDie(FrameSequenceWriter::Create(a.out, OrDie(ParseSurfaceFormat(a.format))));
   ExtractOptions eo;
   eo.method = OrDie(ParseTransformMethod(a.method));
+  if (a.f3 != "six" && a.f3 != "three") throw CliError("--f3 must be six or three, got " + a.f3, 2);
+  eo.f3 = a.f3 == "six" ? F3Set::Six : F3Set::Three;
   double write_ms = 0;
   auto write = [&](const Surface& s) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -116,7 +118,8 @@ void Setup(CLI::App& app) {
   c->add_option("--frames", args->frames, "Override the scene's frame count")->check(CLI::PositiveNumber);
   c->add_option("--set", args->set, "JSON merge patch applied to the scene, e.g. '{\"fps\": 120}'");
   c->add_option("--cache", args->cache, "Also write an HDF5 cache of the run (docs/cache-format.md)");
-  c->add_option("--method", args->method, "Transform: particle | component | translation");
+  c->add_option("--method", args->method, "Transform: particle | component | translation")->capture_default_str();
+  c->add_option("--f3", args->f3, "F3 face topology set: six | three (paper Sect. 5, Fig. 7)")->capture_default_str();
   c->add_flag("-q,--quiet", args->quiet, "No progress line");
   c->callback([args] { Run(*args); });
 }
