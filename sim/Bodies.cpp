@@ -115,37 +115,40 @@ void ShapeBounds(const Shape& s, Vec3d* lo, Vec3d* hi) {
   }
 }
 
-bool InsideAnalytic(const Shape& s, Vec3d p) {
+int32_t AnalyticPart(const Shape& s, Vec3d p) {
   switch (s.kind) {
-    case Shape::Kind::Sphere: return Dot(p, p) <= s.radius * s.radius;
+    case Shape::Kind::Sphere: return Dot(p, p) <= s.radius * s.radius ? 0 : -1;
     case Shape::Kind::Box:
-      return std::abs(p.x) <= 0.5 * s.size.x && std::abs(p.y) <= 0.5 * s.size.y && std::abs(p.z) <= 0.5 * s.size.z;
+      return std::abs(p.x) <= 0.5 * s.size.x && std::abs(p.y) <= 0.5 * s.size.y && std::abs(p.z) <= 0.5 * s.size.z ? 0 : -1;
     case Shape::Kind::Cylinder:
-      return std::abs(p.y) <= 0.5 * s.height && p.x * p.x + p.z * p.z <= s.radius * s.radius;
+      return std::abs(p.y) <= 0.5 * s.height && p.x * p.x + p.z * p.z <= s.radius * s.radius ? 0 : -1;
     case Shape::Kind::Plate:
-      if (std::abs(p.y) > 0.5 * s.thickness) return false;
-      if (s.radius > 0) return p.x * p.x + p.z * p.z <= s.radius * s.radius;
-      return std::abs(p.x) <= 0.5 * s.size.x && std::abs(p.z) <= 0.5 * s.size.z;
+      if (std::abs(p.y) > 0.5 * s.thickness) return -1;
+      if (s.radius > 0) return p.x * p.x + p.z * p.z <= s.radius * s.radius ? 0 : -1;
+      return std::abs(p.x) <= 0.5 * s.size.x && std::abs(p.z) <= 0.5 * s.size.z ? 0 : -1;
     case Shape::Kind::Vase: {
       double y0 = s.profile.front()[0], y1 = s.profile.back()[0];
       double rho = std::sqrt(p.x * p.x + p.z * p.z);
       if (p.y >= y0 && p.y <= y1) {
         double r = ProfileRadius(s, p.y);
-        if (rho <= r && (rho >= r - s.wall || p.y <= y0 + s.bottom)) return true;
+        if (rho <= r && (rho >= r - s.wall || p.y <= y0 + s.bottom)) return 0;
       }
-      for (auto& h : s.handles) {
+      for (size_t k = 0; k < s.handles.size(); ++k) {
+        const auto& h = s.handles[k];
         double a = h.angle_deg * kPi / 180.0, cx = std::cos(a), cz = std::sin(a);
         double u = p.x * cx + p.z * cz, w = -p.x * cz + p.z * cx;
         if (u <= 0) continue;
         double d = HandleArcDistance(s, h, u, p.y);
-        if (d * d + w * w <= 0.25 * h.thickness * h.thickness) return true;
+        if (d * d + w * w <= 0.25 * h.thickness * h.thickness) return int32_t(k) + 1;
       }
-      return false;
+      return -1;
     }
-    case Shape::Kind::Mesh: return false;
+    case Shape::Kind::Mesh: return -1;
   }
-  return false;
+  return -1;
 }
+
+bool InsideAnalytic(const Shape& s, Vec3d p) { return AnalyticPart(s, p) >= 0; }
 
 StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
   const double h = o.spacing;
@@ -176,6 +179,7 @@ StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
 
   // 1. Inside mask.
   std::vector<uint8_t> inside(size_t(total), 0);
+  std::vector<uint8_t> part(shape.kind == Shape::Kind::Mesh ? 0 : size_t(total), 0);  // AnalyticPart, where inside
   if (shape.kind == Shape::Kind::Mesh) {
     // One ray along +x per lattice row (y_j, z_k), nudged off the lattice so that it misses
     // mesh vertices and edges; a node is inside when an odd number of crossings lie left of it.
@@ -216,8 +220,11 @@ StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
   } else {
     for (int64_t k = 0; k < n[2]; ++k)
       for (int64_t j = 0; j < n[1]; ++j)
-        for (int64_t i = 0; i < n[0]; ++i)
-          inside[size_t(node(i, j, k))] = InsideAnalytic(shape, lattice_pos(i, j, k)) ? 1 : 0;
+        for (int64_t i = 0; i < n[0]; ++i) {
+          const int32_t q = AnalyticPart(shape, lattice_pos(i, j, k));
+          inside[size_t(node(i, j, k))] = q >= 0 ? 1 : 0;
+          part[size_t(node(i, j, k))] = uint8_t(std::max(0, std::min(q, 255)));
+        }
   }
 
   // 2. Freudenthal tets: in each cube, the 6 monotone paths from corner (0,0,0) to (1,1,1).
@@ -253,6 +260,7 @@ StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
 
   LatticeBody out;
   out.X.resize(size_t(count));
+  out.part.assign(size_t(count), 0);
   std::vector<std::array<int32_t, 3>> ijk(static_cast<size_t>(count));
   uint64_t rng = o.seed * 0x2545F4914F6CDD1Dull + 0x1234567ull;
   for (int64_t k = 0; k < n[2]; ++k)
@@ -264,6 +272,7 @@ StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
         if (o.jitter > 0)
           for (int a = 0; a < 3; ++a) x[a] += (2 * Uniform(rng) - 1) * o.jitter * h;
         out.X[size_t(p)] = x;
+        if (!part.empty()) out.part[size_t(p)] = part[size_t(node(i, j, k))];
         ijk[size_t(p)] = {int32_t(i), int32_t(j), int32_t(k)};
       }
   out.tets.reserve(ltets.size());

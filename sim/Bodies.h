@@ -57,11 +57,17 @@ void ShapeBounds(const Shape& s, Vec3d* lo, Vec3d* hi);
 /// Whether p (body frame) is inside an analytic shape (not Mesh: meshes are classified a
 /// lattice row at a time by FillLattice).
 bool InsideAnalytic(const Shape& s, Vec3d p);
+/// Which part of an analytic shape p (body frame) is in: -1 outside, 0 the main shape (a
+/// vase's wall and bottom), k + 1 a vase's handle k (where a handle runs into the wall, the
+/// wall wins). Mesh shapes: -1.
+int32_t AnalyticPart(const Shape& s, Vec3d p);
 
 /// One body's discretisation, in the body frame. Shapes: X  N, tets T x 4 (positively
-/// oriented), bonds B x 2 sorted unique with lo < hi, bond_edge B (1: a tet edge).
+/// oriented), bonds B x 2 sorted unique with lo < hi, bond_edge B (1: a tet edge), part N
+/// (AnalyticPart of the particle's lattice node, before jitter; 0 for meshes).
 struct LatticeBody {
   std::vector<Vec3d> X;
+  std::vector<uint8_t> part;
   std::vector<std::array<int32_t, 4>> tets;
   std::vector<std::array<int32_t, 2>> bonds;
   std::vector<uint8_t> bond_edge;

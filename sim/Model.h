@@ -12,11 +12,15 @@
 //   bonds       B x 2  (lo, hi), lo < hi, sorted ascending and unique; every tet edge is one
 //                      (the RestMesh is built with exactly this list, so bond ids agree)
 //   bond_edge   B      1 when the bond is a tet edge (its breaking changes the surface)
+//   part        N      which part of its body's shape a particle fills (Bodies.h: 0 the main
+//                      shape, k + 1 a vase's handle k); for analysis only, the simulator
+//                      ignores it
 #pragma once
 
 #include "core/common/Vec.h"
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -38,8 +42,20 @@ struct Material {
   double density = 1000;          ///< kg/m^3
   double bulk_modulus = 1e6;      ///< k, Pa
   double critical_stretch = 0.01; ///< s0: a bond breaks for good once its stretch exceeds it
+  /// G0, J/m^2; when > 0 it replaces critical_stretch: s0 = CriticalStretch(*this, delta), so
+  /// a body keeps its toughness whatever its spacing (the large variants' finer lattices).
+  double fracture_energy = 0;
   double friction = 0.5;          ///< Coulomb coefficient against colliders
 };
+
+/// The critical stretch a body of `material` with horizon `delta` (m) uses: the material's
+/// critical_stretch, or from its fracture energy G0 the PMB relation of Silling & Askari
+/// (2005), s0 = sqrt(5 G0 / (9 k delta)) (the work to break every bond across a unit crack
+/// area equals G0).
+inline double CriticalStretch(const Material& material, double delta) {
+  if (material.fracture_energy > 0) return std::sqrt(5.0 * material.fracture_energy / (9.0 * material.bulk_modulus * delta));
+  return material.critical_stretch;
+}
 
 /// One key of a kinematic path: at time t (s) the body is rotated by `rotation_deg` (XYZ
 /// Euler angles, degrees, about its rest centroid) and its centroid moved by `offset` (m) from
@@ -71,6 +87,7 @@ struct Model {
   std::vector<std::array<int32_t, 4>> tets;
   std::vector<std::array<int32_t, 2>> bonds;
   std::vector<uint8_t> bond_edge;
+  std::vector<uint8_t> part;
 
   int32_t num_particles() const { return int32_t(X.size()); }
   int64_t num_bonds() const { return int64_t(bonds.size()); }

@@ -207,7 +207,8 @@ StatusOr<Scene> ParseJson(json j, const std::string& base_dir) {
   for (auto it = j["materials"].begin(); it != j["materials"].end(); ++it) {
     const std::string ctx = "materials." + it.key();
     const auto& m = it.value();
-    SHARDMESH_RETURN_IF_ERROR(CheckKeys(m, ctx, {"density", "bulk_modulus", "youngs_modulus", "critical_stretch", "friction"}));
+    SHARDMESH_RETURN_IF_ERROR(CheckKeys(m, ctx, {"density", "bulk_modulus", "youngs_modulus", "critical_stretch",
+                                                   "fracture_energy", "friction"}));
     Material mat;
     mat.name = it.key();
     SHARDMESH_RETURN_IF_ERROR(GetNumber(m, ctx, "density", &mat.density));
@@ -219,7 +220,13 @@ StatusOr<Scene> ParseJson(json j, const std::string& base_dir) {
       SHARDMESH_RETURN_IF_ERROR(GetNumber(m, ctx, "youngs_modulus", &E));
       mat.bulk_modulus = 2.0 * E / 3.0;  // PMB: Poisson's ratio 1/4
     }
+    if (m.contains("critical_stretch") && m.contains("fracture_energy"))
+      return InvalidArgument("{}: give critical_stretch or fracture_energy, not both", ctx);
     SHARDMESH_RETURN_IF_ERROR(GetNumber(m, ctx, "critical_stretch", &mat.critical_stretch));
+    if (m.contains("fracture_energy")) {
+      SHARDMESH_RETURN_IF_ERROR(GetNumber(m, ctx, "fracture_energy", &mat.fracture_energy));
+      if (!(mat.fracture_energy > 0)) return InvalidArgument("{}.fracture_energy: must be positive", ctx);
+    }
     SHARDMESH_RETURN_IF_ERROR(GetNumber(m, ctx, "friction", &mat.friction));
     if (!(mat.density > 0 && mat.bulk_modulus > 0)) return InvalidArgument("{}: density and modulus must be positive", ctx);
     if (!(mat.critical_stretch > 0)) return InvalidArgument("{}.critical_stretch: must be positive", ctx);
@@ -389,6 +396,7 @@ StatusOr<Model> BuildModel(const Scene& scene) {
       m.X.push_back(xw[i]);
       m.v0.push_back(spec.velocity + Cross(spec.angular_velocity, xw[i] - c));
       m.body.push_back(int32_t(b));
+      m.part.push_back(lb->part[i]);
     }
     for (auto t : lb->tets) m.tets.push_back({t[0] + off, t[1] + off, t[2] + off, t[3] + off});
     for (size_t k = 0; k < lb->bonds.size(); ++k) {

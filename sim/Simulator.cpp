@@ -126,7 +126,7 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
     BodyParams p;
     p.delta = body.horizon;
     p.c = 18.0 * m.bulk_modulus / (kPi * std::pow(p.delta, 4));
-    p.s0 = body.motion == Motion::Dynamic ? m.critical_stretch : 0.0;
+    p.s0 = body.motion == Motion::Dynamic ? CriticalStretch(m, p.delta) : 0.0;
     p.volume = body.particle_volume > 0 ? body.particle_volume : std::pow(body.spacing, 3);
     p.mass = m.density * p.volume;
     p.spacing = body.spacing;

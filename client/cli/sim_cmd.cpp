@@ -4,6 +4,7 @@
 #include "client/lib/Connection.h"
 #include "client/lib/ServiceSink.h"
 #include "core/io/SurfaceWriter.h"
+#include "sim/Analysis.h"
 #include "sim/Scene.h"
 #include "sim/Stream.h"
 
@@ -19,7 +20,7 @@ namespace {
 struct SimArgs {
   std::string scene, variant, out, format = "ply", cache, server, set, method = "particle", f3 = "six";
   int64_t frames = 0;
-  bool in_process = false, direct = false, quiet = false;
+  bool in_process = false, direct = false, no_mesh = false, quiet = false;
 };
 
 
@@ -33,9 +34,13 @@ void Run(const SimArgs& a) {
   std::fprintf(stderr, "scene %s%s%s: %s\n", scene.name.c_str(), a.variant.empty() ? "" : ":", a.variant.c_str(),
                scene.description.c_str());
   sim::Model model = OrDie(sim::BuildModel(scene));
-  for (const auto& b : model.bodies)
-    std::fprintf(stderr, "  body %-10s %-9s %7d particles, spacing %.4g m\n", b.name.c_str(), sim::MotionName(b.motion),
+  for (const auto& b : model.bodies) {
+    std::fprintf(stderr, "  body %-10s %-9s %7d particles, spacing %.4g m", b.name.c_str(), sim::MotionName(b.motion),
                  b.count, b.spacing);
+    if (b.motion == sim::Motion::Dynamic)
+      std::fprintf(stderr, ", critical stretch %.4g", sim::CriticalStretch(model.materials[size_t(b.material)], b.horizon));
+    std::fprintf(stderr, "\n");
+  }
   MeshReport report;
   auto mesh = OrDie(sim::MakeRestMesh(model, &report));
   auto simulator = OrDie(sim::Simulator::Create(std::move(model), scene.sim));
@@ -60,7 +65,9 @@ void Run(const SimArgs& a) {
   client::Connection conn;
   std::unique_ptr<client::ServiceSink> service;
   std::vector<sim::FrameSink*> sinks;
-  if (a.direct) {
+  if (a.no_mesh) {
+    if (writer) throw CliError("--no-mesh and --out together: there would be no surfaces to write", 2);
+  } else if (a.direct) {
     sinks.push_back(&extractor);
   } else {
     conn = OrDie(client::Open({a.server, false, ""}));
@@ -101,6 +108,7 @@ void Run(const SimArgs& a) {
               (service ? service->mesh_ms() : extractor.mesh_ms()) / double(sum.frames),
               write_ms / double(sum.frames), sum.wall_ms / 1000,
               steps > 0 ? double(sum.bond_updates) / (sum.sim_ms / 1000) : 0.0);
+  std::fputs(sim::FormatFractureStats(sim::AnalyzeFracture(*simulator)).c_str(), stdout);
   if (writer) std::printf("surfaces: %s (%s)\n", a.out.c_str(), a.format.c_str());
   if (!a.cache.empty()) std::printf("cache: %s\n", a.cache.c_str());
 }
@@ -120,6 +128,8 @@ void Setup(CLI::App& app) {
   c->add_option("--cache", args->cache, "Also write an HDF5 cache of the run (docs/cache-format.md)");
   c->add_option("--method", args->method, "Transform: particle | component | translation")->capture_default_str();
   c->add_option("--f3", args->f3, "F3 face topology set: six | three (paper Sect. 5, Fig. 7)")->capture_default_str();
+  c->add_flag("--no-mesh", args->no_mesh, "Simulate only (no meshing; with --cache, a cache to replay later)")
+      ->excludes(srv);
   c->add_flag("-q,--quiet", args->quiet, "No progress line");
   c->callback([args] { Run(*args); });
 }
