@@ -4,13 +4,12 @@
 // Per-particle rotation (paper Sect. 3.4; spec section 6): R_i maximises
 //   sum_j tr(R^T (x_j - x_i)(X_j - X_i)^T)  over the intact bonds j of i, det R = +1,
 // i.e. R_i is the rotational part of the covariance A_i = sum_j (x_j - x_i)(X_j - X_i)^T.
-// It is extracted warm-started from the previous rotation, with Horn's closed form as the
-// arbiter (see ExtractRotation). It is
-// never a reflection, and where A is rank deficient (one neighbour, collinear neighbours) the
-// rotation about the free axis stays where the previous frame had it: of all best fits, the
-// one closest to the previous rotation (the role the warm start plays in Mueller, Bender,
-// Chentanez, Macklin, "A robust method to extract the rotational part of deformations",
-// MIG 2016), so nothing flickers.
+// It is found by Newton steps warm-started from the previous rotation, with Horn's closed
+// form as the arbiter (see ExtractRotation). It is never a reflection, and where A is rank
+// deficient (one neighbour, collinear neighbours) the rotation about the free axis stays where
+// the previous frame had it: of all best fits, the one closest to the previous rotation (the
+// role the warm start plays in Mueller, Bender, Chentanez, Macklin, "A robust method to
+// extract the rotational part of deformations", MIG 2016), so nothing flickers.
 #pragma once
 
 #include "core/common/Device.h"
@@ -124,13 +123,31 @@ SHARDMESH_HD Quatf HornRotation(const double A[9], Quatf prev) {
   return {float(q[0] / n), float(q[1] / n), float(q[2] / n), float(q[3] / n)};
 }
 
-/// Rotational part of A = sum_j b_j a_j^T, warm-started from `prev`: a few iterations of
+/// Rotational part of A = sum_j b_j a_j^T, warm-started from `prev`: Newton's method for
+/// the maximum of f(R) = tr(R^T A) over SO(3), in the world frame, R <- exp([w]x) R with
+///   w = W^-1 g,  g = sum_c r_c x a_c (the gradient; r_c, a_c the columns of R and A),
+///   W = tr(R^T A) I - sym(R A^T)  (minus the Hessian of f).
 /// Mueller, Bender, Chentanez, Macklin, "A robust method to extract the rotational part of
-/// deformations" (MIG 2016), which converge in one or two steps when the rotation changed
-/// little since the last frame; the result is accepted only if it is the global optimum
-/// (R^T A symmetric with lambda_2 + lambda_3 >= 0, so no half-turn improves it). Otherwise, and
-/// for large changes, the closed form HornRotation decides. Both keep the free rotation of a
-/// rank-deficient A where `prev` had it.
+/// deformations" (MIG 2016) take the same gradient with W ~ tr(R^T A) I, which only removes
+/// about two thirds of the error per step for a well-spread neighbourhood (so from a rotation
+/// a few hundredths of a radian old it needs about 15 steps); the true Hessian converges
+/// quadratically, in two or three steps from the previous frame's rotation. The step is the
+/// unit quaternion (1, w/2)/|.|: a rotation by 2 atan(|w|/2) about w, the same fixed points as
+/// the exact angle |w| and no trig.
+/// The result is accepted when the error left after a step, about |w|^2 / lambda_min(W)
+/// (Newton's quadratic bound; the Hessian changes at a rate of order |A| = 1), is below
+/// 1e-10 rad, far under float32's 6e-8, and W is well positive definite there (smallest
+/// eigenvalue > kNewtonMinCurvature, bounded from below by det W / (tr W / 2)^2; every step
+/// must pass the same test). W = R P R^T with P = tr(M) I - M, M = R^T A, whose eigenvalues
+/// are the pair sums lambda_i + lambda_j of the symmetric M, so W positive definite where
+/// g = 0 is the global optimum (no half-turn improves it; f is Horn's Rayleigh quotient on
+/// unit quaternions, whose only local maxima are global). Otherwise (far from the optimum,
+/// more than about 90 degrees in a frame, or a rank-deficient or nearly rank-deficient A: one
+/// neighbour, collinear neighbours) the closed form HornRotation decides, which keeps the
+/// free rotation of a rank-deficient A where `prev` had it.
+constexpr double kNewtonMinCurvature = 1e-4;  ///< on the normalised A (eigenvalues of W in [0, 2])
+constexpr int kNewtonMaxSteps = 8;
+
 template <class T>
 SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
   double A[9];
@@ -140,50 +157,50 @@ SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
     const double n = std::sqrt(qw * qw + qx * qx + qy * qy + qz * qz);
     qw /= n; qx /= n; qy /= n; qz /= n;
   }
-  bool converged = false;
-  double R[9];
-  for (int it = 0; it < 6; ++it) {
+  for (int it = 0; it < kNewtonMaxSteps; ++it) {
+    double R[9];
     R[0] = 1 - 2 * (qy * qy + qz * qz); R[1] = 2 * (qx * qy - qw * qz); R[2] = 2 * (qx * qz + qw * qy);
     R[3] = 2 * (qx * qy + qw * qz); R[4] = 1 - 2 * (qx * qx + qz * qz); R[5] = 2 * (qy * qz - qw * qx);
     R[6] = 2 * (qx * qz - qw * qy); R[7] = 2 * (qy * qz + qw * qx); R[8] = 1 - 2 * (qx * qx + qy * qy);
-    double ox = 0, oy = 0, oz = 0, d = 0;
+    // g = sum_c r_c x a_c, d = tr(R^T A), B = R A^T = sum_c r_c a_c^T.
+    double gx = 0, gy = 0, gz = 0, d = 0;
+    double B00 = 0, B11 = 0, B22 = 0, B01 = 0, B02 = 0, B12 = 0;  // symmetric part of B
     for (int c = 0; c < 3; ++c) {
       const double rx = R[c], ry = R[3 + c], rz = R[6 + c];
       const double ax = A[c], ay = A[3 + c], az = A[6 + c];
-      ox += ry * az - rz * ay;
-      oy += rz * ax - rx * az;
-      oz += rx * ay - ry * ax;
+      gx += ry * az - rz * ay;
+      gy += rz * ax - rx * az;
+      gz += rx * ay - ry * ax;
       d += rx * ax + ry * ay + rz * az;
+      B00 += rx * ax; B11 += ry * ay; B22 += rz * az;
+      B01 += 0.5 * (rx * ay + ry * ax);
+      B02 += 0.5 * (rx * az + rz * ax);
+      B12 += 0.5 * (ry * az + rz * ay);
     }
-    if (!(d > 1e-3)) break;  // far from the optimum: leave it to the closed form
-    ox /= d; oy /= d; oz /= d;
-    const double w = std::sqrt(ox * ox + oy * oy + oz * oz);
-    if (w < 1e-9) { converged = true; break; }
-    // Step by the unit quaternion (1, omega/2)/|.|: a rotation by 2 atan(|omega|/2) about
-    // omega, which has the same fixed points as the exact angle |omega| and needs no trig.
-    const double ch = 1.0 / std::sqrt(1.0 + 0.25 * w * w), sh = 0.5 * ch;
-    const double dx = ox * sh, dy = oy * sh, dz = oz * sh;
-    const double nw = ch * qw - dx * qx - dy * qy - dz * qz;
-    const double nx = ch * qx + dx * qw + dy * qz - dz * qy;
-    const double ny = ch * qy - dx * qz + dy * qw + dz * qx;
-    const double nz = ch * qz + dx * qy - dy * qx + dz * qw;
-    const double n = std::sqrt(nw * nw + nx * nx + ny * ny + nz * nz);
-    qw = nw / n; qx = nx / n; qy = ny / n; qz = nz / n;
-  }
-  if (converged) {
-    // M = R^T A; optimal iff lambda_2 + lambda_3 = tr M - lambda_max(M) >= 0.
-    double M[9];
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) M[3 * r + c] = R[r] * A[c] + R[3 + r] * A[3 + c] + R[6 + r] * A[6 + c];
-    // lambda_2 + lambda_3 >= 0 for all pairs  <=>  P = tr(M) I - M is positive semi-definite
-    // (its eigenvalues are the pair sums): check P's principal minors, no eigenvalues needed.
-    const double tr = M[0] + M[4] + M[8];
-    const double p01 = 0.5 * (M[1] + M[3]), p02 = 0.5 * (M[2] + M[6]), p12 = 0.5 * (M[5] + M[7]);
-    const double a = tr - M[0], b = tr - M[4], c = tr - M[8], eps = -1e-9;
-    const double m01 = a * b - p01 * p01, m02 = a * c - p02 * p02, m12 = b * c - p12 * p12;
-    // det of P = [[a, -p01, -p02], [-p01, b, -p12], [-p02, -p12, c]]
-    const double dP = a * (b * c - p12 * p12) - b * p02 * p02 - c * p01 * p01 - 2 * p01 * p02 * p12;
-    if (a >= eps && b >= eps && c >= eps && m01 >= eps && m02 >= eps && m12 >= eps && dP >= eps) {
+    // W = d I - sym(B), positive definite iff its leading minors are (Sylvester); solved by
+    // its adjugate (one division: the loop is latency bound).
+    const double a = d - B00, b = d - B11, c = d - B22, e = -B01, f = -B02, h = -B12;
+    const double C00 = b * c - h * h, C01 = f * h - e * c, C02 = e * h - b * f;
+    const double C11 = a * c - f * f, C12 = e * f - a * h, C22 = a * b - e * e;
+    const double det = a * C00 + e * C01 + f * C02;
+    const double half_tr = 0.5 * (a + b + c);
+    // lambda_min >= det / (lambda_1 lambda_2) >= det / (tr W / 2)^2.
+    if (!(a > 0 && C22 > 0 && det > kNewtonMinCurvature * half_tr * half_tr)) break;
+    const double inv = 1.0 / det;
+    const double wx = (C00 * gx + C01 * gy + C02 * gz) * inv;
+    const double wy = (C01 * gx + C11 * gy + C12 * gz) * inv;
+    const double wz = (C02 * gx + C12 * gy + C22 * gz) * inv;
+    const double w2 = wx * wx + wy * wy + wz * wz;
+    // q <- (1, w/2) q, normalised.
+    const double dx = 0.5 * wx, dy = 0.5 * wy, dz = 0.5 * wz;
+    const double nw = qw - dx * qx - dy * qy - dz * qz;
+    const double nx = qx + dx * qw + dy * qz - dz * qy;
+    const double ny = qy - dx * qz + dy * qw + dz * qx;
+    const double nz = qz + dx * qy - dy * qx + dz * qw;
+    const double s = 1.0 / std::sqrt(nw * nw + nx * nx + ny * ny + nz * nz);
+    qw = nw * s; qx = nx * s; qy = ny * s; qz = nz * s;
+    // Converged: the error left after this step, about |w|^2 / lambda_min, is below 1e-10.
+    if (w2 * half_tr * half_tr < 1e-10 * det) {
       if (qw < 0) { qw = -qw; qx = -qx; qy = -qy; qz = -qz; }
       return {float(qw), float(qx), float(qy), float(qz)};
     }

@@ -92,6 +92,39 @@ TEST(FailureModes, ReflectedNeighbourhoodGivesARotationNotAReflection) {
   for (float v : M.m) EXPECT_TRUE(std::isfinite(v));
 }
 
+TEST(FailureModes, WarmStartedFitMatchesHornsClosedForm) {
+  // The warm-started Newton fit must land on Horn's global optimum from any start: a start
+  // near it (the usual frame), far from it (Newton's Hessian test sends it to Horn) and on
+  // neighbourhoods that are stretched, sheared, mirrored (det A < 0) or flat.
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g(0.0, 1.0);
+  int cases = 0;
+  for (int k = 0; k < 400; ++k) {
+    const Quatf truth = AxisAngle({g(rng), g(rng), g(rng)}, 3.0 * (k % 7) / 6.0);
+    const Mat3f Rt = R(truth);
+    double S[9];  // A = R_truth S, S random (k % 4 == 3: rank 2, a flat neighbourhood)
+    for (double& v : S) v = 0.3 * g(rng);
+    for (int d = 0; d < 3; ++d) S[4 * d] += (k % 4 == 3 && d == 2) ? 0.0 : 1.0 + 0.5 * d;
+    if (k % 4 == 3)
+      for (int c = 0; c < 3; ++c) S[6 + c] = 0;
+    if (k % 5 == 4)
+      for (int c = 0; c < 3; ++c) S[c] = -S[c];  // mirrored
+    Mat3d A;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c)
+        A.m[3 * r + c] = Rt.m[3 * r] * S[c] + Rt.m[3 * r + 1] * S[3 + c] + Rt.m[3 * r + 2] * S[6 + c];
+    double An[9];
+    ASSERT_TRUE(NormalizedCovariance(A, An));
+    for (double off : {0.0, 0.01, 0.1, 0.5, 1.5, 3.0}) {
+      const Quatf prev = QuatMul(AxisAngle({g(rng), g(rng), g(rng)}, off), truth);
+      const Quatf horn = HornRotation(An, prev);
+      const Quatf q = ExtractRotation(A, prev);
+      EXPECT_LT(AngleBetween(q, horn), 2e-6) << "case " << k << ", start " << off << " rad away";
+      ++cases;
+    }
+  }
+  EXPECT_EQ(cases, 2400);
+}
 TEST(FailureModes, RotationOverNinetyDegreesInOneFrame) {
   auto m = std::make_shared<RestMesh>(BlockLattice(4, 4, 4, 0.25, 0.2, 5).value());
   for (double angle : {2.0, 2.8, 3.1}) {
