@@ -1,8 +1,9 @@
-// shardmesh sim: the per-particle kernel bodies of the peridynamic step, shared by the CPU
-// loop (Simulator.cpp, OpenMP) and a future CUDA backend. Plain structs and SHARDMESH_HD
+// shardmesh sim: the kernel bodies of the peridynamic step, shared by the CPU loops
+// (Simulator.cpp, OpenMP) and the CUDA kernels (CudaSim.cu). Plain structs and SHARDMESH_HD
 // functions only: no STL, no allocation, no atomics. Every kernel is a gather (a particle
-// reads its neighbours and writes only its own outputs), so the sum order per particle is
-// fixed and a run is bit-for-bit deterministic whatever the thread count.
+// reads its neighbours and writes only its own outputs) and every sum has a fixed order
+// (kLanes, kRigidChunks), so a run is bit-for-bit deterministic whatever the thread count,
+// and the CPU and CUDA backends add the same numbers in the same order.
 //
 // Model: bond-based peridynamics, prototype microelastic brittle (PMB) material
 //   Silling, "Reformulation of elasticity theory for discontinuities and long-range forces",
@@ -84,18 +85,26 @@ SHARDMESH_HD uint32_t HashCell(int64_t cx, int64_t cy, int64_t cz, uint32_t mask
   return uint32_t(h ^ (h >> 29)) & mask;
 }
 
-/// Bond forces on particle i (dynamic bodies only). Returns the force; a bond found past its
-/// critical stretch contributes nothing, and its lower endpoint marks broken_new[bond] = 1
-/// (so each byte has one writer); `*breaks` counts those marks. `*intact` counts the intact
-/// bonds evaluated.
-SHARDMESH_HD Vec3d BondForce(int32_t i, const Vec3d* x, BondCsr csr, const uint8_t* broken,
-                             BodyParams bp, uint8_t* broken_new, int32_t* breaks, int32_t* intact) {
+/// Lanes of one particle's force evaluation. A particle's bond slots and its 27 contact cells
+/// are dealt to kLanes lanes (slot offsets[i] + l + kLanes t goes to lane l; cell c < 27 to
+/// lane c), each lane sums its share in ascending order, and the lane partials are combined by
+/// the fixed tree of LaneTreeSum. The CPU loop runs the lanes one after another; the CUDA
+/// kernel gives each particle one warp, a lane per thread, and combines with shuffles in the
+/// same tree order. So both backends add the same numbers in the same order.
+constexpr int32_t kLanes = 32;
+
+/// Lane `lane`'s share of the bond forces on particle i (dynamic bodies only): slots
+/// offsets[i] + lane, + kLanes, ... A bond found past its critical stretch contributes
+/// nothing, and its lower endpoint marks broken_new[bond] = 1 (so each byte has one writer);
+/// `*breaks` counts those marks. `*intact` counts the intact bonds evaluated.
+SHARDMESH_HD Vec3d BondForceLane(int32_t i, int32_t lane, const Vec3d* x, BondCsr csr, const uint8_t* broken,
+                                 BodyParams bp, uint8_t* broken_new, int32_t* breaks, int32_t* intact) {
   Vec3d f{0, 0, 0};
   const double cvv = bp.c * bp.volume * bp.volume;
   const bool breakable = bp.s0 > 0;
   const Vec3d xi = x[i];
   int32_t nb = 0, ni = 0;
-  for (int32_t k = csr.offsets[i]; k < csr.offsets[i + 1]; ++k) {
+  for (int32_t k = csr.offsets[i] + lane; k < csr.offsets[i + 1]; k += kLanes) {
     const int32_t b = csr.bond[k];
     if (broken[b]) continue;
     const int32_t j = csr.nbr[k];
@@ -118,6 +127,17 @@ SHARDMESH_HD Vec3d BondForce(int32_t i, const Vec3d* x, BondCsr csr, const uint8
   return f;
 }
 
+/// The bonds of particle i that lane `lane` marked broken_new in its last BondForceLane call
+/// (the CUDA backend lists them): calls visit(bond) for each, in ascending slot order.
+template <class Visit>
+SHARDMESH_HD void ForEachNewBreakOfLane(int32_t i, int32_t lane, BondCsr csr, const uint8_t* broken,
+                                        const uint8_t* broken_new, Visit visit) {
+  for (int32_t k = csr.offsets[i] + lane; k < csr.offsets[i + 1]; k += kLanes) {
+    const int32_t b = csr.bond[k];
+    if (i < csr.nbr[k] && !broken[b] && broken_new[b]) visit(b);
+  }
+}
+
 /// Whether i and j share an intact bond (binary search in i's ascending neighbour list).
 SHARDMESH_HD bool IntactBond(int32_t i, int32_t j, BondCsr csr, const uint8_t* broken) {
   int32_t lo = csr.offsets[i], hi = csr.offsets[i + 1];
@@ -129,40 +149,40 @@ SHARDMESH_HD bool IntactBond(int32_t i, int32_t j, BondCsr csr, const uint8_t* b
   return lo < csr.offsets[i + 1] && csr.nbr[lo] == j && !broken[csr.bond[lo]];
 }
 
-/// Short-range repulsion on particle i from every particle j within the contact distance
-/// that is not joined to i by an intact bond (fragments and other bodies). Pairs inside one
+/// Short-range repulsion on particle i from the particles j of contact cell `cell` (0..26,
+/// dx fastest, then dy, dz; each -1..1 around i's cell) within the contact distance that are
+/// not joined to i by an intact bond (fragments and other bodies). Pairs inside one
 /// non-dynamic body and pairs of two kinematic bodies are skipped.
-SHARDMESH_HD Vec3d ContactForce(int32_t i, const Vec3d* x, const int32_t* body, const BodyParams* bodies,
-                                BondCsr csr, const uint8_t* broken, GridView g, ContactParams cp) {
+SHARDMESH_HD Vec3d ContactForceCell(int32_t i, int32_t cell, const Vec3d* x, const int32_t* body,
+                                    const BodyParams* bodies, BondCsr csr, const uint8_t* broken, GridView g,
+                                    ContactParams cp) {
   Vec3d f{0, 0, 0};
   const Vec3d xi = x[i];
   const int32_t bi = body[i];
   const BodyParams pi = bodies[bi];
-  const int64_t cx = GridCoord(xi.x, g.inv_cell), cy = GridCoord(xi.y, g.inv_cell), cz = GridCoord(xi.z, g.inv_cell);
-  for (int64_t dz = -1; dz <= 1; ++dz)
-    for (int64_t dy = -1; dy <= 1; ++dy)
-      for (int64_t dx = -1; dx <= 1; ++dx) {
-        const int64_t key = PackCell(cx + dx, cy + dy, cz + dz);
-        const uint32_t h = HashCell(cx + dx, cy + dy, cz + dz, g.mask);
-        for (int32_t k = g.start[h]; k < g.start[h + 1]; ++k) {
-          const int32_t j = g.items[k];
-          if (j == i || g.key[j] != key) continue;
-          const int32_t bj = body[j];
-          const BodyParams pj = bodies[bj];
-          if (bi == bj && pi.motion != 0) continue;
-          if (pi.motion == 2 && pj.motion == 2) continue;
-          const Vec3d d = xi - x[j];
-          const double rc = cp.radius * 0.5 * (pi.spacing + pj.spacing);
-          const double r2 = Dot(d, d);
-          if (r2 >= rc * rc) continue;
-          if (bi == bj && IntactBond(i, j, csr, broken)) continue;
-          const double r = std::sqrt(r2);
-          const double cmin = pi.c < pj.c ? pi.c : pj.c;
-          const double dmin = pi.delta < pj.delta ? pi.delta : pj.delta;
-          const double kc = cp.stiffness * cmin * pi.volume * pj.volume / dmin;
-          if (r > 0) f = f + (kc * (rc - r) / r) * d;
-        }
-      }
+  const int64_t dx = cell % 3 - 1, dy = (cell / 3) % 3 - 1, dz = cell / 9 - 1;
+  const int64_t cx = GridCoord(xi.x, g.inv_cell) + dx, cy = GridCoord(xi.y, g.inv_cell) + dy,
+                cz = GridCoord(xi.z, g.inv_cell) + dz;
+  const int64_t key = PackCell(cx, cy, cz);
+  const uint32_t h = HashCell(cx, cy, cz, g.mask);
+  for (int32_t k = g.start[h]; k < g.start[h + 1]; ++k) {
+    const int32_t j = g.items[k];
+    if (j == i || g.key[j] != key) continue;
+    const int32_t bj = body[j];
+    const BodyParams pj = bodies[bj];
+    if (bi == bj && pi.motion != 0) continue;
+    if (pi.motion == 2 && pj.motion == 2) continue;
+    const Vec3d d = xi - x[j];
+    const double rc = cp.radius * 0.5 * (pi.spacing + pj.spacing);
+    const double r2 = Dot(d, d);
+    if (r2 >= rc * rc) continue;
+    if (bi == bj && IntactBond(i, j, csr, broken)) continue;
+    const double r = std::sqrt(r2);
+    const double cmin = pi.c < pj.c ? pi.c : pj.c;
+    const double dmin = pi.delta < pj.delta ? pi.delta : pj.delta;
+    const double kc = cp.stiffness * cmin * pi.volume * pj.volume / dmin;
+    if (r > 0) f = f + (kc * (rc - r) / r) * d;
+  }
   return f;
 }
 
@@ -228,5 +248,161 @@ SHARDMESH_HD Vec3d ColliderForce(Vec3d x, Vec3d v, BodyParams bp, const Collider
   }
   return f;
 }
+
+// ---- one particle's force ---------------------------------------------------------------------
+
+/// Everything the force on a particle reads (device or host pointers, N particles).
+struct ForceArgs {
+  const Vec3d* x;            ///< N positions
+  const Vec3d* v;            ///< N velocities
+  const int32_t* body;       ///< N body ids
+  const BodyParams* bodies;  ///< per body
+  BondCsr csr;
+  const uint8_t* broken;     ///< B: 1 once broken (committed before this evaluation)
+  uint8_t* broken_new;       ///< B: set by BondForceLane, committed after the evaluation
+  GridView grid;
+  ContactParams cp;
+  const ColliderParams* colliders;
+  int32_t num_colliders;
+  Vec3d gravity;   ///< m/s^2
+  double damping;  ///< 1/s
+  double dt;       ///< s (friction cap)
+};
+
+/// Lane `lane` of particle i's force (see kLanes): its share of the bond forces (dynamic
+/// bodies) plus, for lane < 27, contact cell `lane` (all but kinematic bodies).
+SHARDMESH_HD Vec3d ForceLane(int32_t i, int32_t lane, const ForceArgs& a, int32_t* breaks, int32_t* intact) {
+  const BodyParams p = a.bodies[a.body[i]];
+  Vec3d f{0, 0, 0};
+  *breaks = 0;
+  *intact = 0;
+  if (p.motion == 2) return f;
+  if (p.motion == 0) f = BondForceLane(i, lane, a.x, a.csr, a.broken, p, a.broken_new, breaks, intact);
+  if (lane < 27) f = f + ContactForceCell(i, lane, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
+  return f;
+}
+
+/// The fixed combining tree of the lane partials: for s = kLanes/2, ..., 1, p[l] += p[l + s]
+/// for l < s; returns p[0]. (The CUDA kernel's __shfl_down steps add in exactly this order.)
+SHARDMESH_HD Vec3d LaneTreeSum(Vec3d* p) {
+  for (int32_t s = kLanes / 2; s >= 1; s /= 2)
+    for (int32_t l = 0; l < s; ++l) p[l] = p[l] + p[l + s];
+  return p[0];
+}
+
+/// Particle i's total force from its combined lane sum: colliders, gravity and damping added
+/// (in this order); zero for kinematic bodies.
+SHARDMESH_HD Vec3d FinishForce(int32_t i, Vec3d lanes, const ForceArgs& a) {
+  const BodyParams p = a.bodies[a.body[i]];
+  if (p.motion == 2) return {0, 0, 0};
+  Vec3d f = lanes + ColliderForce(a.x[i], a.v[i], p, a.colliders, a.num_colliders, a.cp, a.dt);
+  f = f + p.mass * a.gravity;
+  if (p.motion == 0) f = f - (a.damping * p.mass) * a.v[i];
+  return f;
+}
+
+/// Particle i's packed cell key and hash bucket in the contact grid.
+SHARDMESH_HD void GridCell(Vec3d p, double inv_cell, uint32_t mask, int64_t* key, uint32_t* hash) {
+  const int64_t cx = GridCoord(p.x, inv_cell), cy = GridCoord(p.y, inv_cell), cz = GridCoord(p.z, inv_cell);
+  *key = PackCell(cx, cy, cz);
+  *hash = HashCell(cx, cy, cz, mask);
+}
+
+// ---- integration (velocity Verlet) -------------------------------------------------------------
+
+/// A free rigid body (Motion::Rigid): mass, centre of mass, linear and angular momentum, the
+/// net force and torque of the last force evaluation, orientation (unit quaternion w, x, y, z)
+/// and the inverse rest inertia tensor about the centre of mass (kg m^2)^-1.
+struct RigidState {
+  double mass = 0;
+  Vec3d com{0, 0, 0}, P{0, 0, 0}, L{0, 0, 0}, F{0, 0, 0}, tau{0, 0, 0};
+  double q[4] = {1, 0, 0, 0};
+  Mat3d I0inv = Mat3d::Identity();
+};
+
+SHARDMESH_HD Mat3d QuatToMat(const double q[4]) {
+  const double w = q[0], x = q[1], y = q[2], z = q[3];
+  return {{1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+           2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+           2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}};
+}
+
+/// World angular velocity of a rigid body, rad/s: R I0^-1 R^T L.
+SHARDMESH_HD Vec3d RigidOmega(const RigidState& r) {
+  const Mat3d R = QuatToMat(r.q);
+  return (R * (r.I0inv * Transpose(R))) * r.L;
+}
+
+/// Half kick of the momenta by the last net force and torque.
+SHARDMESH_HD void RigidKick(RigidState* r, double half) {
+  r->P = r->P + half * r->F;
+  r->L = r->L + half * r->tau;
+}
+
+/// First half of a step: half kick, then drift of the centre and the orientation
+/// (q += dt/2 (0, w) q, renormalised).
+SHARDMESH_HD void RigidKickDrift(RigidState* r, double dt) {
+  const double half = 0.5 * dt;
+  RigidKick(r, half);
+  const Vec3d w = RigidOmega(*r);
+  r->com = r->com + (dt / r->mass) * r->P;
+  const double q[4] = {r->q[0], r->q[1], r->q[2], r->q[3]};
+  r->q[0] = q[0] + half * (-w.x * q[1] - w.y * q[2] - w.z * q[3]);
+  r->q[1] = q[1] + half * (w.x * q[0] + w.y * q[3] - w.z * q[2]);
+  r->q[2] = q[2] + half * (-w.x * q[3] + w.y * q[0] + w.z * q[1]);
+  r->q[3] = q[3] + half * (w.x * q[2] - w.y * q[1] + w.z * q[0]);
+  const double qn = std::sqrt(r->q[0] * r->q[0] + r->q[1] * r->q[1] + r->q[2] * r->q[2] + r->q[3] * r->q[3]);
+  for (int c = 0; c < 4; ++c) r->q[c] /= qn;
+}
+
+/// A rigid body's particle: position from its rest offset (X_i - rest centroid).
+SHARDMESH_HD Vec3d RigidPosition(const RigidState& r, Vec3d rest_offset) { return r.com + QuatToMat(r.q) * rest_offset; }
+/// A rigid body's particle at x: velocity v_c + w x (x - com).
+SHARDMESH_HD Vec3d RigidVelocity(const RigidState& r, Vec3d w, Vec3d x) {
+  return (1.0 / r.mass) * r.P + Cross(w, x - r.com);
+}
+
+/// Net force and torque on a rigid body in a fixed order: particle first + c + kRigidChunks t
+/// goes to chunk c (summed in ascending order); chunks combine by the tree of ChunkTreeSum.
+/// The CPU runs the chunks in turn, the CUDA kernel one block per body, a thread per chunk.
+constexpr int32_t kRigidChunks = 256;
+SHARDMESH_HD void RigidChunkSum(int32_t chunk, int32_t first, int32_t count, const Vec3d* x, const Vec3d* f, Vec3d com,
+                                Vec3d* F, Vec3d* tau) {
+  Vec3d a{0, 0, 0}, t{0, 0, 0};
+  for (int32_t i = first + chunk; i < first + count; i += kRigidChunks) {
+    a = a + f[i];
+    t = t + Cross(x[i] - com, f[i]);
+  }
+  *F = a;
+  *tau = t;
+}
+/// p[c] += p[c + s] for c < s, s = n/2, ..., 1 (n a power of two); returns p[0].
+SHARDMESH_HD Vec3d ChunkTreeSum(Vec3d* p, int32_t n) {
+  for (int32_t s = n / 2; s >= 1; s /= 2)
+    for (int32_t c = 0; c < s; ++c) p[c] = p[c] + p[c + s];
+  return p[0];
+}
+
+/// A kinematic body's pose for one step (computed on the host from its keyframes): the
+/// particle with rest offset r sits at c + o0 + R0 r and moves to c + o1 + R1 r by the next
+/// step (c: rest centroid; o0, R0 at time t, o1, R1 at t + dt).
+struct KinematicPose {
+  Vec3d c, o0, o1;
+  Mat3d R0, R1;
+};
+/// Places a kinematic particle: position now, velocity (next - now) / dt.
+SHARDMESH_HD void PlaceKinematicParticle(const KinematicPose& p, Vec3d rest_offset, double dt, Vec3d* x, Vec3d* v) {
+  const Vec3d a = p.c + p.o0 + p.R0 * rest_offset, nx = p.c + p.o1 + p.R1 * rest_offset;
+  *x = a;
+  *v = (1.0 / dt) * (nx - a);
+}
+
+/// Half kick and drift of a dynamic particle.
+SHARDMESH_HD void KickDrift(Vec3d* x, Vec3d* v, Vec3d f, double mass, double dt) {
+  *v = *v + (0.5 * dt / mass) * f;
+  *x = *x + dt * *v;
+}
+/// Half kick of a dynamic particle.
+SHARDMESH_HD void Kick(Vec3d* v, Vec3d f, double mass, double dt) { *v = *v + (0.5 * dt / mass) * f; }
 
 }  // namespace shardmesh::sim

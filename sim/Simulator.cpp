@@ -1,7 +1,10 @@
-// shardmesh sim: the CPU simulator (see Simulator.h). Loops here are the only place that
-// launches work; their bodies are the kernels of PeridynamicsImpl.h.
+// shardmesh sim: the simulator (see Simulator.h). The CPU loops here and the CUDA kernels of
+// CudaSim.cu are the only places that launch work; their bodies are PeridynamicsImpl.h's.
 #include "sim/Simulator.h"
 #include "core/common/DisjointSets.h"
+#ifdef SHARDMESH_HAVE_CUDA
+#include "sim/CudaSim.h"
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -14,13 +17,6 @@ constexpr double kPi = 3.14159265358979323846;
 // Below this many particles the loops run on one thread: a parallel region costs more than
 // the work (and spinning threads hurt on a shared 2-core machine).
 constexpr int32_t kParallelMin = 1024;
-
-Mat3d QuatToMat(const double q[4]) {
-  const double w = q[0], x = q[1], y = q[2], z = q[3];
-  return {{1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-           2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-           2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}};
-}
 
 bool Inverse(const Mat3d& A, Mat3d* out) {
   const double det = Determinant(A);
@@ -103,7 +99,12 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
   if (!(params.contact_damping >= 0 && params.contact_damping <= 1))
     return InvalidArgument("contact damping {}: must be in [0, 1]", params.contact_damping);
 
+  std::string reason;
+  SHARDMESH_ASSIGN_OR_RETURN(const Device device, ChooseDevice(params.backend, &reason));
   std::unique_ptr<Simulator> s(new Simulator());
+  s->device_ = device;
+  s->backend_reason_ = reason;
+  s->notes_.push_back(reason);
   s->cp_ = {params.contact_radius, params.contact_stiffness, params.contact_damping};
 
   // Bodies.
@@ -204,8 +205,6 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
   s->broken_.assign(size_t(B), 0);
   s->broken_new_.assign(size_t(B), 0);
   s->break_frame_.assign(size_t(B), -1);
-  s->breaks_.assign(size_t(N), 0);
-  s->intact_.assign(size_t(N), 0);
 
   // Rigid and kinematic bodies.
   s->rigid_.resize(size_t(nb));
@@ -280,28 +279,149 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
 
   s->model_ = std::move(model);
   s->params_ = std::move(params);
-  s->PlaceKinematic(0);
-  s->ComputeForces();
+  if (s->device_ == Device::Cuda) {
+    SHARDMESH_RETURN_IF_ERROR(s->StartDevice());
+  } else {
+    s->PlaceKinematic(0);
+    s->ComputeForces();
+  }
   s->broken_edges_last_.clear();
   s->broken_last_.clear();
   return s;
 }
 
+// ---- CUDA backend ------------------------------------------------------------------------------
+
+#ifdef SHARDMESH_HAVE_CUDA
+namespace {
+Status DeviceError(int code, const std::string& err) {
+  return code == cuda::kResourceExhausted ? ResourceExhausted("{}", err) : Internal("{}", err);
+}
+}  // namespace
+
+Simulator::~Simulator() { delete gpu_; }
+
+size_t Simulator::device_bytes() const { return gpu_ ? gpu_->DeviceBytes() : 0; }
+
+Status Simulator::StartDevice() {
+  const int32_t N = model_.num_particles();
+  const int32_t NB = int32_t(model_.bodies.size());
+  std::vector<int32_t> first(static_cast<size_t>(NB), 0), count(static_cast<size_t>(NB), 0),
+      kin_slot(static_cast<size_t>(NB), -1);
+  int32_t nk = 0;
+  for (int32_t b = 0; b < NB; ++b) {
+    first[size_t(b)] = model_.bodies[size_t(b)].first;
+    count[size_t(b)] = model_.bodies[size_t(b)].count;
+    if (model_.bodies[size_t(b)].motion == Motion::Kinematic) kin_slot[size_t(b)] = nk++;
+  }
+  cuda::SimArrays a;
+  a.N = N;
+  a.NB = NB;
+  a.B = model_.num_bonds();
+  a.x = x_.data();
+  a.v = v_.data();
+  a.mass = mass_.data();
+  a.body = model_.body.data();
+  a.rest_offset = rest_offset_.data();
+  a.bodies = bp_.data();
+  a.rigid = rigid_.data();
+  a.first = first.data();
+  a.count = count.data();
+  a.kin_slot = kin_slot.data();
+  a.num_kinematic = nk;
+  a.off = off_.data();
+  a.nbr = nbr_.data();
+  a.bond = slot_bond_.data();
+  a.rest_len = slot_len_.data();
+  a.colliders = colliders_.data();
+  a.num_colliders = int32_t(colliders_.size());
+  a.cp = cp_;
+  a.gravity = params_.gravity;
+  a.damping = params_.damping;
+  a.dt = dt_;
+  a.inv_cell = 1.0 / cell_;
+  a.grid_mask = uint32_t(grid_start_.size() - 2);
+  int code = 0;
+  std::string err;
+  gpu_ = cuda::Session::Create(a, &code, &err);
+  if (!gpu_) return DeviceError(code, err);
+  // The CPU's Create: kinematic bodies at t = 0, then the forces there.
+  std::vector<KinematicPose> poses;
+  for (size_t b = 0; b < model_.bodies.size(); ++b)
+    if (model_.bodies[b].motion == Motion::Kinematic) poses.push_back(PoseAt(b, 0));
+  if (gpu_->SetKinematicPoses(poses.data(), 1) || gpu_->Place() || gpu_->Forces())
+    return DeviceError(code, gpu_->error());
+  SHARDMESH_RETURN_IF_ERROR(SyncFromDevice());
+  notes_.push_back(fmt::format("cuda: {:.1f} MiB of device memory", double(gpu_->DeviceBytes()) / (1 << 20)));
+  return absl::OkStatus();
+}
+
+Status Simulator::SyncFromDevice() {
+  std::vector<cuda::BreakEvent> breaks;
+  int64_t updates = 0;
+  int32_t bad = -1;
+  if (gpu_->Download(x_.data(), &breaks, &updates, &bad)) return DeviceError(cuda::kInternal, gpu_->error());
+  v_stale_ = true;
+  bond_updates_ += updates;
+  for (const auto& e : breaks) RecordBreak(e.bond);
+  if (bad >= 0) {
+    const auto& b = model_.bodies[size_t(model_.body[size_t(bad)])];
+    return Internal("particle {} (body '{}') is no longer finite at frame {}: the step {:.3g} s is unstable", bad,
+                    b.name, frame_ + 1, dt_);
+  }
+  return absl::OkStatus();
+}
+
+const std::vector<Vec3d>& Simulator::velocities() const {
+  if (gpu_ && v_stale_) {
+    if (gpu_->DownloadVelocities(v_.data())) {
+      if (device_status_.ok()) device_status_ = DeviceError(cuda::kInternal, gpu_->error());
+    } else {
+      v_stale_ = false;
+    }
+  }
+  return v_;
+}
+#else
+Simulator::~Simulator() = default;
+size_t Simulator::device_bytes() const { return 0; }
+Status Simulator::StartDevice() { return FailedPrecondition("this build has no CUDA"); }
+Status Simulator::SyncFromDevice() { return absl::OkStatus(); }
+const std::vector<Vec3d>& Simulator::velocities() const { return v_; }
+#endif
+
+KinematicPose Simulator::PoseAt(size_t b, double t) const {
+  const auto& body = model_.bodies[b];
+  Vec3d r0, r1;
+  KinematicPose p;
+  PathPose(body.path, t, &p.o0, &r0);
+  PathPose(body.path, t + dt_, &p.o1, &r1);
+  p.R0 = EulerXYZ(r0);
+  p.R1 = EulerXYZ(r1);
+  p.c = centroid_[b];
+  return p;
+}
+
+void Simulator::RecordBreak(int32_t b) {
+  broken_[size_t(b)] = 1;
+  break_frame_[size_t(b)] = int32_t(frame_ + 1);
+  ++num_broken_;
+  broken_last_.push_back(b);
+  if (model_.bond_edge[size_t(b)]) {
+    ++num_broken_edges_;
+    broken_edges_last_.push_back(b);
+  }
+}
+
+// ---- CPU backend -------------------------------------------------------------------------------
+
 void Simulator::PlaceKinematic(double t) {
   for (size_t b = 0; b < model_.bodies.size(); ++b) {
     const auto& body = model_.bodies[b];
     if (body.motion != Motion::Kinematic) continue;
-    Vec3d o0, r0, o1, r1;
-    PathPose(body.path, t, &o0, &r0);
-    PathPose(body.path, t + dt_, &o1, &r1);
-    const Mat3d R0 = EulerXYZ(r0), R1 = EulerXYZ(r1);
-    const Vec3d c = centroid_[b];
-    for (int32_t i = body.first; i < body.first + body.count; ++i) {
-      const Vec3d r = rest_offset_[size_t(i)];
-      const Vec3d a = c + o0 + R0 * r, nx = c + o1 + R1 * r;
-      x_[size_t(i)] = a;
-      v_[size_t(i)] = (1.0 / dt_) * (nx - a);
-    }
+    const KinematicPose p = PoseAt(b, t);
+    for (int32_t i = body.first; i < body.first + body.count; ++i)
+      PlaceKinematicParticle(p, rest_offset_[size_t(i)], dt_, &x_[size_t(i)], &v_[size_t(i)]);
   }
 }
 
@@ -310,12 +430,7 @@ void Simulator::BuildGrid() {
   const double inv = 1.0 / cell_;
   const uint32_t mask = uint32_t(grid_start_.size() - 2);
 #pragma omp parallel for schedule(static) if (N >= kParallelMin)
-  for (int32_t i = 0; i < N; ++i) {
-    const Vec3d p = x_[size_t(i)];
-    const int64_t cx = GridCoord(p.x, inv), cy = GridCoord(p.y, inv), cz = GridCoord(p.z, inv);
-    grid_key_[size_t(i)] = PackCell(cx, cy, cz);
-    grid_hash_[size_t(i)] = HashCell(cx, cy, cz, mask);
-  }
+  for (int32_t i = 0; i < N; ++i) GridCell(x_[size_t(i)], inv, mask, &grid_key_[size_t(i)], &grid_hash_[size_t(i)]);
   std::fill(grid_start_.begin(), grid_start_.end(), 0);
   for (int32_t i = 0; i < N; ++i) grid_start_[size_t(grid_hash_[size_t(i)]) + 1]++;
   for (size_t h = 1; h < grid_start_.size(); ++h) grid_start_[h] += grid_start_[h - 1];
@@ -327,33 +442,32 @@ void Simulator::BuildGrid() {
 void Simulator::ComputeForces() {
   BuildGrid();
   const int32_t N = model_.num_particles();
-  const BondCsr csr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data()};
-  const GridView g{1.0 / cell_, uint32_t(grid_start_.size() - 2), grid_start_.data(), grid_items_.data(), grid_key_.data()};
-  const Vec3d* x = x_.data();
-  const int32_t* body = model_.body.data();
-  const BodyParams* bp = bp_.data();
-  const ColliderParams* cols = colliders_.data();
-  const int32_t ncol = int32_t(colliders_.size());
-  const Vec3d gvec = params_.gravity;
-  const double damping = params_.damping;
+  const ForceArgs a{x_.data(),
+                    v_.data(),
+                    model_.body.data(),
+                    bp_.data(),
+                    BondCsr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data()},
+                    broken_.data(),
+                    broken_new_.data(),
+                    GridView{1.0 / cell_, uint32_t(grid_start_.size() - 2), grid_start_.data(), grid_items_.data(),
+                             grid_key_.data()},
+                    cp_,
+                    colliders_.data(),
+                    int32_t(colliders_.size()),
+                    params_.gravity,
+                    params_.damping,
+                    dt_};
   int64_t nbreaks = 0, nintact = 0;
 #pragma omp parallel for schedule(static) reduction(+ : nbreaks, nintact) if (N >= kParallelMin)
   for (int32_t i = 0; i < N; ++i) {
-    const BodyParams p = bp[body[i]];
-    Vec3d f{0, 0, 0};
-    if (p.motion != int32_t(Motion::Kinematic)) {
-      if (p.motion == int32_t(Motion::Dynamic)) {
-        int32_t nb = 0, ni = 0;
-        f = BondForce(i, x, csr, broken_.data(), p, broken_new_.data(), &nb, &ni);
-        nbreaks += nb;
-        nintact += ni;
-      }
-      f = f + ContactForce(i, x, body, bp, csr, broken_.data(), g, cp_);
-      f = f + ColliderForce(x[i], v_[size_t(i)], p, cols, ncol, cp_, dt_);
-      f = f + p.mass * gvec;
-      if (p.motion == int32_t(Motion::Dynamic)) f = f - (damping * p.mass) * v_[size_t(i)];
+    Vec3d lanes[kLanes];
+    for (int32_t l = 0; l < kLanes; ++l) {
+      int32_t nb = 0, ni = 0;
+      lanes[l] = ForceLane(i, l, a, &nb, &ni);
+      nbreaks += nb;
+      nintact += ni;
     }
-    f_[size_t(i)] = f;
+    f_[size_t(i)] = FinishForce(i, LaneTreeSum(lanes), a);
   }
   bond_updates_ += nintact / 2;
   if (nbreaks > 0) {
@@ -361,31 +475,23 @@ void Simulator::ComputeForces() {
     for (int64_t b = 0; b < B; ++b) {
       if (!broken_new_[size_t(b)]) continue;
       broken_new_[size_t(b)] = 0;
-      broken_[size_t(b)] = 1;
-      break_frame_[size_t(b)] = int32_t(frame_ + 1);
-      ++num_broken_;
-      broken_last_.push_back(int32_t(b));
-      if (model_.bond_edge[size_t(b)]) {
-        ++num_broken_edges_;
-        broken_edges_last_.push_back(int32_t(b));
-      }
+      RecordBreak(int32_t(b));
     }
   }
-  // Net force and torque on each rigid body, summed in particle order.
+  // Net force and torque on each rigid body, in RigidChunkSum's fixed order.
   for (size_t b = 0; b < model_.bodies.size(); ++b) {
     const auto& body = model_.bodies[b];
     if (body.motion != Motion::Rigid) continue;
     auto& r = rigid_[b];
-    r.F = {0, 0, 0};
-    r.tau = {0, 0, 0};
-    for (int32_t i = body.first; i < body.first + body.count; ++i) {
-      r.F = r.F + f_[size_t(i)];
-      r.tau = r.tau + Cross(x_[size_t(i)] - r.com, f_[size_t(i)]);
-    }
+    Vec3d F[kRigidChunks], tau[kRigidChunks];
+    for (int32_t c = 0; c < kRigidChunks; ++c)
+      RigidChunkSum(c, body.first, body.count, x_.data(), f_.data(), r.com, &F[c], &tau[c]);
+    r.F = ChunkTreeSum(F, kRigidChunks);
+    r.tau = ChunkTreeSum(tau, kRigidChunks);
   }
 }
 
-void Simulator::Step() {
+void Simulator::CpuStep() {
   const int32_t N = model_.num_particles();
   const double dt = dt_, half = 0.5 * dt_;
   const int32_t* body = model_.body.data();
@@ -393,63 +499,92 @@ void Simulator::Step() {
 #pragma omp parallel for schedule(static) if (N >= kParallelMin)
   for (int32_t i = 0; i < N; ++i) {
     if (bp_[size_t(body[i])].motion != int32_t(Motion::Dynamic)) continue;
-    v_[size_t(i)] = v_[size_t(i)] + (half / mass_[size_t(i)]) * f_[size_t(i)];
-    x_[size_t(i)] = x_[size_t(i)] + dt * v_[size_t(i)];
+    KickDrift(&x_[size_t(i)], &v_[size_t(i)], f_[size_t(i)], mass_[size_t(i)], dt);
   }
   // Rigid bodies: kick momenta, drift centre and orientation, place particles.
-  auto rigid_velocities = [&](size_t b) {
-    const auto& body = model_.bodies[b];
-    auto& r = rigid_[b];
-    const Mat3d R = QuatToMat(r.q);
-    const Mat3d Iinv = R * (r.I0inv * Transpose(R));
-    const Vec3d w = Iinv * r.L, vc = (1.0 / r.mass) * r.P;
-    for (int32_t i = body.first; i < body.first + body.count; ++i)
-      v_[size_t(i)] = vc + Cross(w, x_[size_t(i)] - r.com);
-    return w;
-  };
   for (size_t b = 0; b < model_.bodies.size(); ++b) {
-    const auto& body = model_.bodies[b];
-    if (body.motion != Motion::Rigid) continue;
+    const auto& bd = model_.bodies[b];
+    if (bd.motion != Motion::Rigid) continue;
     auto& r = rigid_[b];
-    r.P = r.P + half * r.F;
-    r.L = r.L + half * r.tau;
-    const Mat3d R = QuatToMat(r.q);
-    const Vec3d w = (R * (r.I0inv * Transpose(R))) * r.L;
-    r.com = r.com + (dt / r.mass) * r.P;
-    double q[4] = {r.q[0], r.q[1], r.q[2], r.q[3]};
-    // q += dt/2 (0, w) q
-    r.q[0] = q[0] + half * (-w.x * q[1] - w.y * q[2] - w.z * q[3]);
-    r.q[1] = q[1] + half * (w.x * q[0] + w.y * q[3] - w.z * q[2]);
-    r.q[2] = q[2] + half * (-w.x * q[3] + w.y * q[0] + w.z * q[1]);
-    r.q[3] = q[3] + half * (w.x * q[2] - w.y * q[1] + w.z * q[0]);
-    const double qn = std::sqrt(r.q[0] * r.q[0] + r.q[1] * r.q[1] + r.q[2] * r.q[2] + r.q[3] * r.q[3]);
-    for (double& c : r.q) c /= qn;
-    const Mat3d R1 = QuatToMat(r.q);
-    for (int32_t i = body.first; i < body.first + body.count; ++i)
-      x_[size_t(i)] = r.com + R1 * rest_offset_[size_t(i)];
-    rigid_velocities(b);
+    RigidKickDrift(&r, dt);
+    const Vec3d w = RigidOmega(r);
+    for (int32_t i = bd.first; i < bd.first + bd.count; ++i) {
+      x_[size_t(i)] = RigidPosition(r, rest_offset_[size_t(i)]);
+      v_[size_t(i)] = RigidVelocity(r, w, x_[size_t(i)]);
+    }
   }
-  time_ += dt;
-  PlaceKinematic(time_);
+  PlaceKinematic(time_ + dt);
   ComputeForces();
 #pragma omp parallel for schedule(static) if (N >= kParallelMin)
   for (int32_t i = 0; i < N; ++i) {
     if (bp_[size_t(body[i])].motion != int32_t(Motion::Dynamic)) continue;
-    v_[size_t(i)] = v_[size_t(i)] + (half / mass_[size_t(i)]) * f_[size_t(i)];
+    Kick(&v_[size_t(i)], f_[size_t(i)], mass_[size_t(i)], dt);
   }
   for (size_t b = 0; b < model_.bodies.size(); ++b) {
-    if (model_.bodies[b].motion != Motion::Rigid) continue;
+    const auto& bd = model_.bodies[b];
+    if (bd.motion != Motion::Rigid) continue;
     auto& r = rigid_[b];
-    r.P = r.P + half * r.F;
-    r.L = r.L + half * r.tau;
-    rigid_velocities(b);
+    RigidKick(&r, half);
+    const Vec3d w = RigidOmega(r);
+    for (int32_t i = bd.first; i < bd.first + bd.count; ++i) v_[size_t(i)] = RigidVelocity(r, w, x_[size_t(i)]);
   }
 }
 
+// ---- both --------------------------------------------------------------------------------------
+
+// One step on the current backend; time advances by dt.
+void Simulator::StepOnce() {
+#ifdef SHARDMESH_HAVE_CUDA
+  if (gpu_) {
+    if (gpu_->Step() && device_status_.ok()) device_status_ = DeviceError(cuda::kInternal, gpu_->error());
+    time_ += dt_;
+    return;
+  }
+#endif
+  CpuStep();
+  time_ += dt_;
+}
+
+void Simulator::Step() {
+#ifdef SHARDMESH_HAVE_CUDA
+  if (gpu_) {
+    std::vector<KinematicPose> poses;
+    for (size_t b = 0; b < model_.bodies.size(); ++b)
+      if (model_.bodies[b].motion == Motion::Kinematic) poses.push_back(PoseAt(b, time_ + dt_));
+    if (gpu_->SetKinematicPoses(poses.data(), 1) && device_status_.ok())
+      device_status_ = DeviceError(cuda::kInternal, gpu_->error());
+    StepOnce();
+    Status st = SyncFromDevice();
+    if (!st.ok() && device_status_.ok()) device_status_ = st;
+    return;
+  }
+#endif
+  StepOnce();
+}
+
 Status Simulator::StepFrame() {
+  SHARDMESH_RETURN_IF_ERROR(device_status_);
   broken_edges_last_.clear();
   broken_last_.clear();
-  for (int32_t s = 0; s < substeps_; ++s) Step();
+#ifdef SHARDMESH_HAVE_CUDA
+  if (gpu_) {
+    // Every step's kinematic poses go up at once; time advances as StepOnce advances it.
+    std::vector<KinematicPose> poses;
+    double t = time_;
+    for (int32_t s = 0; s < substeps_; ++s) {
+      t += dt_;
+      for (size_t b = 0; b < model_.bodies.size(); ++b)
+        if (model_.bodies[b].motion == Motion::Kinematic) poses.push_back(PoseAt(b, t));
+    }
+    if (gpu_->SetKinematicPoses(poses.data(), substeps_)) return DeviceError(cuda::kInternal, gpu_->error());
+    for (int32_t s = 0; s < substeps_; ++s) StepOnce();
+    SHARDMESH_RETURN_IF_ERROR(device_status_);
+    SHARDMESH_RETURN_IF_ERROR(SyncFromDevice());
+    ++frame_;
+    return absl::OkStatus();
+  }
+#endif
+  for (int32_t s = 0; s < substeps_; ++s) StepOnce();
   ++frame_;
   const int32_t N = model_.num_particles();
   for (int32_t i = 0; i < N; ++i)
@@ -469,6 +604,12 @@ Status Simulator::SetState(const std::vector<Vec3d>& x, const std::vector<Vec3d>
     if (!Finite(x[i]) || !Finite(v[i])) return InvalidArgument("state: particle {} not finite", i);
   x_ = x;
   v_ = v;
+#ifdef SHARDMESH_HAVE_CUDA
+  if (gpu_) {
+    if (gpu_->SetState(x.data(), v.data()) || gpu_->Forces()) return DeviceError(cuda::kInternal, gpu_->error());
+    return SyncFromDevice();
+  }
+#endif
   ComputeForces();
   return absl::OkStatus();
 }
@@ -499,17 +640,18 @@ int32_t Simulator::Fragments(std::vector<int32_t>* label) const {
 Vec3d Simulator::Momentum() const {
   Vec3d p{0, 0, 0};
   for (size_t i = 0; i < x_.size(); ++i)
-    if (bp_[size_t(model_.body[i])].motion != int32_t(Motion::Kinematic)) p = p + mass_[i] * v_[i];
+    if (bp_[size_t(model_.body[i])].motion != int32_t(Motion::Kinematic)) p = p + mass_[i] * velocities()[i];
   return p;
 }
 
 Energy Simulator::ComputeEnergy() const {
   Energy e;
   const int32_t N = model_.num_particles();
+  const std::vector<Vec3d>& v = velocities();
   for (int32_t i = 0; i < N; ++i) {
     const auto& p = bp_[size_t(model_.body[size_t(i)])];
     if (p.motion == int32_t(Motion::Kinematic)) continue;
-    e.kinetic += 0.5 * p.mass * Dot(v_[size_t(i)], v_[size_t(i)]);
+    e.kinetic += 0.5 * p.mass * Dot(v[size_t(i)], v[size_t(i)]);
     e.gravity -= p.mass * Dot(params_.gravity, x_[size_t(i)]);
     const double rp = 0.5 * cp_.radius * p.spacing;
     const double kw = 2.0 * cp_.stiffness * p.c * p.volume * p.volume / p.delta;

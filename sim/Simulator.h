@@ -1,4 +1,4 @@
-// shardmesh sim: the peridynamic brittle-fracture simulator (CPU, OpenMP).
+// shardmesh sim: the peridynamic brittle-fracture simulator (CPU with OpenMP, or CUDA).
 //
 //   SHARDMESH_ASSIGN_OR_RETURN(auto sim, Simulator::Create(model, params));
 //   while (sim->frame() < frames) {
@@ -12,10 +12,18 @@
 // Askari (2005), dt_i < sqrt(2 m_i / K_i) with K_i = sum over i's bonds of c V_i V_j / |xi|,
 // plus the contact springs i may feel, times a safety factor; Create warns (notes()) when the
 // requested step is larger and picks substeps itself when params.substeps == 0. Kernel
-// bodies live in PeridynamicsImpl.h. Deterministic: same model and params, same bits.
+// bodies live in PeridynamicsImpl.h; both backends run them (the CPU loops here, the CUDA
+// kernels in CudaSim.cu), in the same order, so they give the same bits (docs/simulator.md).
+// Deterministic: same model and params, same bits, whatever the thread count.
+//
+// Backend (SimParams::backend, chosen by ChooseDevice as the extractor's is): auto takes CUDA
+// when the build has it and a GPU is present, else the CPU; the reason is the first note. On
+// CUDA the state lives on the device; a frame downloads the positions and the bonds broken in
+// it, velocities come down only when asked for (velocities(), Momentum(), ComputeEnergy()).
 #pragma once
 
 #include "core/common/Status.h"
+#include "core/extract/Backend.h"
 #include "sim/Model.h"
 #include "sim/PeridynamicsImpl.h"
 
@@ -44,6 +52,7 @@ struct SimParams {
   double contact_stiffness = 15;   ///< see ContactParams
   double contact_damping = 0.2;    ///< collider damping ratio
   std::vector<Collider> colliders;
+  BackendChoice backend = BackendChoice::Auto;  ///< auto | cpu | cuda
 };
 
 /// Energies of the current state, joules.
@@ -52,13 +61,19 @@ struct Energy {
   double total() const { return kinetic + gravity + bonds + contact; }
 };
 
+namespace cuda {
+class Session;
+}
+
 class Simulator {
  public:
+  ~Simulator();
   static StatusOr<std::unique_ptr<Simulator>> Create(Model model, SimParams params);
 
   /// Advances one frame. Internal error (naming the particle) if the state stops being finite.
   Status StepFrame();
-  /// Advances a single step of dt (tests).
+  /// Advances a single step of dt (tests). On CUDA it downloads the state after the step; a
+  /// device error is returned by the next StepFrame.
   void Step();
   /// Replaces positions and velocities (N each; restarts and tests), then re-evaluates the
   /// forces, which breaks every bond stretched past s0 there (reported with the next frame).
@@ -74,7 +89,7 @@ class Simulator {
   const Model& model() const { return model_; }
   const SimParams& params() const { return params_; }
   const std::vector<Vec3d>& positions() const { return x_; }
-  const std::vector<Vec3d>& velocities() const { return v_; }
+  const std::vector<Vec3d>& velocities() const;
   /// Positions as N x 3 float32 (what a frame carries).
   void PositionsFloat(std::vector<float>* out) const;
 
@@ -91,6 +106,11 @@ class Simulator {
   int64_t num_broken_edges() const { return num_broken_edges_; }
   /// Bond updates done so far (an intact bond evaluated once per step, both ends).
   int64_t bond_updates() const { return bond_updates_; }
+  /// Where it runs, and why (the backend choice's reason).
+  Device device() const { return device_; }
+  const std::string& backend_reason() const { return backend_reason_; }
+  /// Device memory held by the CUDA backend, bytes (0 on the CPU).
+  size_t device_bytes() const;
 
   /// Connected components of the intact bonds: label per particle (0..count-1, numbered by
   /// their smallest particle), and the count.
@@ -100,9 +120,16 @@ class Simulator {
 
  private:
   Simulator() = default;
+  Status StartDevice();
+  void StepOnce();
+  void CpuStep();
   void ComputeForces();
   void BuildGrid();
   void PlaceKinematic(double t);
+  KinematicPose PoseAt(size_t body, double t) const;
+  /// CUDA: fetches positions and the bonds broken since the last sync into the host state.
+  Status SyncFromDevice();
+  void RecordBreak(int32_t b);
 
   Model model_;
   SimParams params_;
@@ -113,10 +140,11 @@ class Simulator {
   std::vector<int32_t> off_, nbr_, slot_bond_;
   std::vector<double> slot_len_;
   // State.
-  std::vector<Vec3d> x_, v_, f_;
+  std::vector<Vec3d> x_, f_;
+  mutable std::vector<Vec3d> v_;  // on CUDA, fetched when asked for (v_stale_)
   std::vector<double> mass_;
   std::vector<uint8_t> broken_, broken_new_;
-  std::vector<int32_t> break_frame_, broken_edges_last_, broken_last_, breaks_, intact_;
+  std::vector<int32_t> break_frame_, broken_edges_last_, broken_last_;
   // Grid.
   double cell_ = 0;
   std::vector<int32_t> grid_start_, grid_items_;
@@ -124,12 +152,6 @@ class Simulator {
   std::vector<uint32_t> grid_hash_;
   std::vector<int32_t> grid_cursor_;
   // Rigid bodies (indexed by body; unused entries for other motions).
-  struct RigidState {
-    double mass = 0;
-    Vec3d com{0, 0, 0}, P{0, 0, 0}, L{0, 0, 0}, F{0, 0, 0}, tau{0, 0, 0};
-    double q[4] = {1, 0, 0, 0};  // w, x, y, z
-    Mat3d I0inv = Mat3d::Identity();
-  };
   std::vector<RigidState> rigid_;
   std::vector<Vec3d> rest_offset_;  // X_i - body centroid (rigid and kinematic bodies)
   std::vector<Vec3d> centroid_;     // rest centroid per body
@@ -139,6 +161,12 @@ class Simulator {
   int32_t substeps_ = 1;
   int64_t num_broken_ = 0, num_broken_edges_ = 0, bond_updates_ = 0;
   std::vector<std::string> notes_;
+  // Backend.
+  Device device_ = Device::Cpu;
+  std::string backend_reason_;
+  cuda::Session* gpu_ = nullptr;  // owned; CUDA builds only
+  mutable bool v_stale_ = false;
+  mutable Status device_status_;
 };
 
 /// The kinematic path's pose at time t: offset and rotation (XYZ Euler, degrees).

@@ -1,5 +1,7 @@
 // Known behaviour of the peridynamic simulator (sim/Simulator.h): free flight, the critical
-// stretch, resting contact, determinism.
+// stretch, resting contact, determinism. The physics cases run once per backend (TEST_P over
+// cpu and cuda); the cuda instantiation skips, saying why, where the build has no CUDA or the
+// machine no GPU. BackendsAgree compares the two backends on one scene.
 #include "sim/Bodies.h"
 #include "sim/Simulator.h"
 
@@ -7,6 +9,8 @@
 #include <omp.h>
 
 #include <cmath>
+#include <cstring>
+#include <iostream>
 
 namespace shardmesh::sim {
 namespace {
@@ -76,6 +80,26 @@ Vec3d Centroid(const std::vector<Vec3d>& x) {
   return (1.0 / double(x.size())) * c;
 }
 
+// The physics cases, once per backend.
+class SimPhysics : public ::testing::TestWithParam<BackendChoice> {
+ protected:
+  void SetUp() override {
+    if (GetParam() == BackendChoice::Cuda) {
+      std::string why;
+      auto d = ChooseDevice(BackendChoice::Cuda, &why);
+      if (!d.ok()) GTEST_SKIP() << "cuda backend not available here: " << d.status().message();
+    }
+  }
+  SimParams Params() const {
+    SimParams p;
+    p.backend = GetParam();
+    return p;
+  }
+  void CheckDevice(const Simulator& s) const {
+    EXPECT_EQ(s.device(), GetParam() == BackendChoice::Cuda ? Device::Cuda : Device::Cpu) << s.backend_reason();
+  }
+};
+
 TEST(SimBodies, LatticeBoxCountsAndBondsMatchABruteForceHorizon) {
   Shape s;
   s.kind = Shape::Kind::Box;
@@ -133,16 +157,18 @@ TEST(SimBodies, BondsDoNotCrossAGap) {
   }
 }
 
-TEST(SimPhysics, FreeFlightKeepsShapeAndMomentum) {
+TEST_P(SimPhysics, FreeFlightKeepsShapeAndMomentum) {
   Shape s;
   s.kind = Shape::Kind::Sphere;
   s.radius = 0.08;
   BodyDef d{s, 0.02, {0, 1, 0}, {3, -1, 2}};
-  SimParams p;
+  SimParams p = Params();
   p.fps = 100;
   p.gravity = {0, 0, 0};
   auto sim = Simulator::Create(MakeModel({d}, {Soft()}), p);
   ASSERT_TRUE(sim.ok()) << sim.status();
+  CheckDevice(**sim);
+
   const Vec3d P0 = (*sim)->Momentum();
   const Vec3d c0 = Centroid((*sim)->positions());
   for (int f = 0; f < 10; ++f) ASSERT_TRUE((*sim)->StepFrame().ok());
@@ -159,7 +185,7 @@ TEST(SimPhysics, FreeFlightKeepsShapeAndMomentum) {
   EXPECT_EQ((*sim)->Fragments(), 1);
 }
 
-TEST(SimPhysics, SpinningBodyConservesMomentumAndStaysWhole) {
+TEST_P(SimPhysics, SpinningBodyConservesMomentumAndStaysWhole) {
   Shape s;
   s.kind = Shape::Kind::Box;
   s.size = {0.12, 0.08, 0.08};
@@ -167,11 +193,12 @@ TEST(SimPhysics, SpinningBodyConservesMomentumAndStaysWhole) {
   Model m = MakeModel({d}, {Soft()});
   const Vec3d c = Centroid(m.X), w{0, 0, 6};
   for (size_t i = 0; i < m.X.size(); ++i) m.v0[i] = Vec3d{1, 0, 0} + Cross(w, m.X[i] - c);
-  SimParams p;
+  SimParams p = Params();
   p.fps = 100;
   p.gravity = {0, 0, 0};
   auto sim = Simulator::Create(std::move(m), p);
   ASSERT_TRUE(sim.ok()) << sim.status();
+  CheckDevice(**sim);
   const Vec3d P0 = (*sim)->Momentum();
   for (int f = 0; f < 10; ++f) ASSERT_TRUE((*sim)->StepFrame().ok());
   EXPECT_LT(Norm((*sim)->Momentum() - P0), 1e-10 * Norm(P0));
@@ -181,7 +208,7 @@ TEST(SimPhysics, SpinningBodyConservesMomentumAndStaysWhole) {
   EXPECT_LT(smax, 2e-3);  // centrifugal strain only
 }
 
-TEST(SimPhysics, UniformStretchBreaksExactlyPastTheCriticalStretch) {
+TEST_P(SimPhysics, UniformStretchBreaksExactlyPastTheCriticalStretch) {
   Shape s;
   s.kind = Shape::Kind::Box;
   s.size = {0.2, 0.04, 0.04};
@@ -190,10 +217,11 @@ TEST(SimPhysics, UniformStretchBreaksExactlyPastTheCriticalStretch) {
     Model m = MakeModel({BodyDef{s, 0.01}}, {Soft(s0)});
     std::vector<Vec3d> x = m.X, v(m.X.size(), {0, 0, 0});
     for (auto& p : x) p = (1 + factor * s0) * p;
-    SimParams p;
+    SimParams p = Params();
     p.gravity = {0, 0, 0};
     auto sim = Simulator::Create(std::move(m), p);
     ASSERT_TRUE(sim.ok()) << sim.status();
+    CheckDevice(**sim);
     ASSERT_TRUE((*sim)->SetState(x, v).ok());
     if (factor < 1) {
       EXPECT_EQ((*sim)->num_broken(), 0);
@@ -207,7 +235,7 @@ TEST(SimPhysics, UniformStretchBreaksExactlyPastTheCriticalStretch) {
 // The two halves of a bar fly apart at +-v: the strain at the middle is about v / c with
 // c = sqrt(E / rho) the bar's wave speed. Below s0 c it holds, well above it breaks; and no
 // intact bond is ever left stretched past s0.
-TEST(SimPhysics, BarPulledApartBreaksAtTheCriticalStretchAndNotBefore) {
+TEST_P(SimPhysics, BarPulledApartBreaksAtTheCriticalStretchAndNotBefore) {
   Shape s;
   s.kind = Shape::Kind::Box;
   s.size = {0.3, 0.04, 0.04};
@@ -218,11 +246,12 @@ TEST(SimPhysics, BarPulledApartBreaksAtTheCriticalStretchAndNotBefore) {
     Model m = MakeModel({BodyDef{s, 0.01}}, {mat});
     const double v = ratio * s0 * c;
     for (size_t i = 0; i < m.X.size(); ++i) m.v0[i] = {m.X[i].x < 0 ? -v : v, 0, 0};
-    SimParams p;
+    SimParams p = Params();
     p.fps = 1000;
     p.gravity = {0, 0, 0};
     auto sim = Simulator::Create(std::move(m), p);
     ASSERT_TRUE(sim.ok()) << sim.status();
+    CheckDevice(**sim);
     // A bond breaks in the step whose positions first stretch it past s0: after every step
     // the intact bonds are at most s0 and the bonds broken in it are past s0.
     std::vector<uint8_t> before = (*sim)->broken();
@@ -248,12 +277,12 @@ TEST(SimPhysics, BarPulledApartBreaksAtTheCriticalStretchAndNotBefore) {
   }
 }
 
-TEST(SimPhysics, BodyRestingOnTheGroundSettlesWithoutGainingEnergy) {
+TEST_P(SimPhysics, BodyRestingOnTheGroundSettlesWithoutGainingEnergy) {
   Shape s;
   s.kind = Shape::Kind::Box;
   s.size = {0.1, 0.06, 0.1};
   const double h = 0.02;
-  SimParams p;
+  SimParams p = Params();
   p.fps = 100;
   p.damping = 5;
   p.contact_damping = 0.3;
@@ -262,6 +291,7 @@ TEST(SimPhysics, BodyRestingOnTheGroundSettlesWithoutGainingEnergy) {
   BodyDef d{s, h, {0, 0.03 + 0.45 * h, 0}};
   auto sim = Simulator::Create(MakeModel({d}, {Soft(0.05)}), p);
   ASSERT_TRUE(sim.ok()) << sim.status();
+  CheckDevice(**sim);
   const Energy e0 = (*sim)->ComputeEnergy();
   double mass = 0;
   for (int32_t i = 0; i < (*sim)->model().num_particles(); ++i) mass += 1000 * h * h * h;
@@ -283,7 +313,7 @@ TEST(SimPhysics, BodyRestingOnTheGroundSettlesWithoutGainingEnergy) {
 
 // A rigid ball thrown into a brittle slab: some bonds break; two runs, one on 1 thread and
 // one on 2, give the same bits and the same fragments.
-TEST(SimPhysics, SameFragmentsOnEveryRun) {
+TEST_P(SimPhysics, SameFragmentsOnEveryRun) {
   Shape slab;
   slab.kind = Shape::Kind::Box;
   slab.size = {0.16, 0.04, 0.16};
@@ -298,11 +328,12 @@ TEST(SimPhysics, SameFragmentsOnEveryRun) {
     omp_set_num_threads(threads);
     BodyDef a{slab, 0.01};
     BodyDef b{ball, 0.01, {0, 0.06, 0}, {0, -20, 0}, Motion::Rigid, 1};
-    SimParams p;
+    SimParams p = Params();
     p.fps = 500;
     p.gravity = {0, 0, 0};
     auto sim = Simulator::Create(MakeModel({a, b}, {stone, steel}), p);
     ASSERT_TRUE(sim.ok()) << sim.status();
+    CheckDevice(**sim);
     for (int f = 0; f < 6; ++f) {
       ASSERT_TRUE((*sim)->StepFrame().ok());
       for (auto e : (*sim)->broken_edges_last_frame()) {
@@ -333,21 +364,136 @@ TEST(SimPhysics, SameFragmentsOnEveryRun) {
   }
 }
 
-TEST(SimPhysics, WarnsWhenTheStepIsTooLarge) {
+TEST_P(SimPhysics, WarnsWhenTheStepIsTooLarge) {
   Shape s;
   s.kind = Shape::Kind::Sphere;
   s.radius = 0.05;
-  SimParams p;
+  SimParams p = Params();
   p.fps = 10;
   p.substeps = 1;
   auto sim = Simulator::Create(MakeModel({BodyDef{s, 0.02}}, {Soft()}), p);
   ASSERT_TRUE(sim.ok());
-  ASSERT_FALSE((*sim)->notes().empty());
-  EXPECT_NE((*sim)->notes()[0].find("exceeds the stable step"), std::string::npos);
+  CheckDevice(**sim);
+  int warnings = 0;
+  for (const auto& n : (*sim)->notes()) warnings += n.find("exceeds the stable step") != std::string::npos;
+  EXPECT_EQ(warnings, 1);
   p.substeps = 0;
   auto sim2 = Simulator::Create(MakeModel({BodyDef{s, 0.02}}, {Soft()}), p);
   ASSERT_TRUE(sim2.ok());
   EXPECT_LE((*sim2)->dt(), 0.5 * (*sim2)->stable_dt() * (1 + 1e-9));
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, SimPhysics, ::testing::Values(BackendChoice::Cpu, BackendChoice::Cuda),
+                         [](const ::testing::TestParamInfo<BackendChoice>& i) {
+                           return std::string(i.param == BackendChoice::Cuda ? "cuda" : "cpu");
+                         });
+
+// Every motion and force at once: a brittle slab on the ground, a rigid ball thrown into it, a
+// kinematic pusher sliding along it, a box collider, gravity and damping.
+Model ComparisonModel() {
+  Shape slab;
+  slab.kind = Shape::Kind::Box;
+  slab.size = {0.16, 0.04, 0.16};
+  Shape ball;
+  ball.kind = Shape::Kind::Sphere;
+  ball.radius = 0.03;
+  Shape pusher;
+  pusher.kind = Shape::Kind::Box;
+  pusher.size = {0.03, 0.03, 0.03};
+  Material stone = Soft(0.02);
+  Material steel = Soft(1);
+  steel.name = "steel";
+  steel.density = 8000;
+  BodyDef a{slab, 0.01, {0, 0.025, 0}};
+  BodyDef b{ball, 0.01, {0.02, 0.085, 0}, {0, -8, 0}, Motion::Rigid, 1};
+  BodyDef c{pusher, 0.01, {-0.1, 0.03, 0}, {0, 0, 0}, Motion::Kinematic, 1};
+  Model m = MakeModel({a, b, c}, {stone, steel});
+  Keyframe k0, k1;
+  k1.t = 0.02;
+  k1.offset = {0.04, 0, 0};
+  k1.rotation_deg = {0, 20, 0};
+  m.bodies[2].path = {k0, k1};
+  return m;
+}
+
+// The same scene on both backends: the same bonds break in the same frames, and positions and
+// velocities agree. Both use double and add in the same fixed order (kLanes, kRigidChunks),
+// without FMA contraction on the device, so they are expected to agree to the last bit; the
+// test allows 1e-9 m / 1e-6 m/s and prints how many values differ at all.
+TEST(SimBackends, CpuAndCudaAgree) {
+  std::string why;
+  if (!ChooseDevice(BackendChoice::Cuda, &why).ok()) GTEST_SKIP() << "cuda backend not available here: no device to compare with the cpu";
+  SimParams p;
+  p.fps = 500;
+  p.damping = 2;
+  p.colliders.push_back(Collider{});  // ground y = 0
+  Collider box;
+  box.kind = Collider::Kind::Box;
+  box.point = {0.12, 0.02, 0};
+  box.size = {0.04, 0.04, 0.2};
+  p.colliders.push_back(box);
+  std::unique_ptr<Simulator> sims[2];
+  for (int k = 0; k < 2; ++k) {
+    p.backend = k == 0 ? BackendChoice::Cpu : BackendChoice::Cuda;
+    auto s = Simulator::Create(ComparisonModel(), p);
+    ASSERT_TRUE(s.ok()) << s.status();
+    sims[k] = std::move(s).value();
+  }
+  ASSERT_EQ(sims[1]->device(), Device::Cuda);
+  const double dt = sims[0]->dt();
+  double ex = 0, ev = 0;
+  int64_t differ = 0;
+  const int frames = 4;
+  for (int f = 0; f < frames; ++f) {
+    for (auto& s : sims) ASSERT_TRUE(s->StepFrame().ok());
+    EXPECT_EQ(sims[0]->broken_bonds_last_frame(), sims[1]->broken_bonds_last_frame()) << "frame " << f + 1;
+    EXPECT_EQ(sims[0]->broken_edges_last_frame(), sims[1]->broken_edges_last_frame()) << "frame " << f + 1;
+    const auto &x0 = sims[0]->positions(), &x1 = sims[1]->positions();
+    const auto &v0 = sims[0]->velocities(), &v1 = sims[1]->velocities();
+    for (size_t i = 0; i < x0.size(); ++i) {
+      ex = std::max(ex, Norm(x0[i] - x1[i]));
+      ev = std::max(ev, Norm(v0[i] - v1[i]));
+      differ += std::memcmp(&x0[i], &x1[i], sizeof(Vec3d)) != 0;
+    }
+  }
+  EXPECT_GT(sims[0]->num_broken(), 0);
+  EXPECT_EQ(sims[0]->num_broken(), sims[1]->num_broken());
+  EXPECT_EQ(sims[0]->break_frame(), sims[1]->break_frame());
+  EXPECT_EQ(sims[0]->bond_updates(), sims[1]->bond_updates());
+  EXPECT_EQ(sims[0]->Fragments(), sims[1]->Fragments());
+  EXPECT_LE(ex, 1e-9);
+  EXPECT_LE(ev, 1e-6);
+  std::cout << "cpu vs cuda over " << frames << " frames (" << sims[0]->substeps() << " steps of " << dt << " s each): "
+            << sims[0]->num_broken() << " bonds broken on both; max |dx| " << ex << " m, max |dv| " << ev
+            << " m/s; positions not bit-identical: " << differ << " of " << 8 * sims[0]->positions().size()
+            << "; device memory " << sims[1]->device_bytes() << " bytes\n";
+  RecordProperty("positions_not_bit_identical", std::to_string(differ));
+}
+
+TEST(SimBackends, ChoiceIsReportedAndCudaWithoutADeviceIsAnError) {
+  Shape s;
+  s.kind = Shape::Kind::Sphere;
+  s.radius = 0.05;
+  SimParams p;
+  p.backend = BackendChoice::Auto;
+  auto a = Simulator::Create(MakeModel({BodyDef{s, 0.02}}, {Soft()}), p);
+  ASSERT_TRUE(a.ok()) << a.status();
+  std::string why;
+  EXPECT_EQ((*a)->device(), *ChooseDevice(BackendChoice::Auto, &why));
+  EXPECT_EQ((*a)->backend_reason(), why);
+  ASSERT_FALSE((*a)->notes().empty());
+  EXPECT_EQ((*a)->notes()[0], why);
+  p.backend = BackendChoice::Cuda;
+  auto c = Simulator::Create(MakeModel({BodyDef{s, 0.02}}, {Soft()}), p);
+  if (CudaDeviceCount() > 0) {
+    ASSERT_TRUE(c.ok()) << c.status();
+    EXPECT_EQ((*c)->device(), Device::Cuda);
+    // At least the bond CSR (2 slots per bond: neighbour, bond id, rest length).
+    EXPECT_GT((*c)->device_bytes(), size_t((*c)->model().num_bonds()) * 2 * 16);
+  } else {
+    EXPECT_EQ(c.status().code(), absl::StatusCode::kFailedPrecondition) << c.status();
+    EXPECT_NE(std::string(c.status().message()).find("cuda"), std::string::npos) << c.status();
+  }
 }
 
 }  // namespace

@@ -1,0 +1,429 @@
+// shardmesh sim: the CUDA backend of the simulator (CudaSim.h). The kernels are launchers
+// only: every piece of physics is a body of PeridynamicsImpl.h, the one the CPU loops call.
+#include "sim/CudaSim.h"
+
+#include <cub/device/device_radix_sort.cuh>
+#include <cuda_runtime.h>
+
+#include <algorithm>
+#include <climits>
+#include <string>
+#include <vector>
+
+namespace shardmesh::sim::cuda {
+namespace {
+
+constexpr int kBlock = 256;
+inline unsigned Blocks(int64_t n) { return unsigned(std::max<int64_t>(1, (n + kBlock - 1) / kBlock)); }
+
+/// Device pointers of the per-particle and per-body state.
+struct Dev {
+  int32_t N = 0;
+  Vec3d *x = nullptr, *v = nullptr, *f = nullptr;
+  const double* mass = nullptr;
+  const int32_t* body = nullptr;
+  const Vec3d* rest_offset = nullptr;
+  const BodyParams* bodies = nullptr;
+  RigidState* rigid = nullptr;
+  const int32_t* kin_slot = nullptr;
+  const KinematicPose* poses = nullptr;
+  int32_t num_kinematic = 0;
+  double dt = 0;
+};
+
+// First half of a step (mode 0): dynamic particles kick and drift, rigid ones take their
+// body's drifted pose (KRigidDrift ran before), kinematic ones their pose `pose_step`.
+// Mode 1: kinematic placement only (creation).
+__global__ void KBegin(Dev d, int32_t pose_step, int mode) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i >= d.N) return;
+  const int32_t b = d.body[i];
+  const int32_t motion = d.bodies[b].motion;
+  if (motion == 2) {
+    const KinematicPose& p = d.poses[int64_t(pose_step) * d.num_kinematic + d.kin_slot[b]];
+    PlaceKinematicParticle(p, d.rest_offset[i], d.dt, &d.x[i], &d.v[i]);
+  } else if (mode == 1) {
+    return;
+  } else if (motion == 0) {
+    KickDrift(&d.x[i], &d.v[i], d.f[i], d.mass[i], d.dt);
+  } else {
+    const RigidState& r = d.rigid[b];
+    const Vec3d x = RigidPosition(r, d.rest_offset[i]);
+    d.x[i] = x;
+    d.v[i] = RigidVelocity(r, RigidOmega(r), x);
+  }
+}
+
+__global__ void KRigidDrift(RigidState* rigid, const int32_t* ids, int32_t n, double dt) {
+  const int32_t k = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (k < n) RigidKickDrift(&rigid[ids[k]], dt);
+}
+__global__ void KRigidKick(RigidState* rigid, const int32_t* ids, int32_t n, double half) {
+  const int32_t k = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (k < n) RigidKick(&rigid[ids[k]], half);
+}
+
+// Closing half kick: dynamic particles; rigid particles take their body's velocity.
+__global__ void KEnd(Dev d) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i >= d.N) return;
+  const int32_t b = d.body[i];
+  const int32_t motion = d.bodies[b].motion;
+  if (motion == 0) {
+    Kick(&d.v[i], d.f[i], d.mass[i], d.dt);
+  } else if (motion == 1) {
+    const RigidState& r = d.rigid[b];
+    d.v[i] = RigidVelocity(r, RigidOmega(r), d.x[i]);
+  }
+}
+
+__global__ void KGridKeys(const Vec3d* x, int32_t N, double inv_cell, uint32_t mask, int64_t* key, uint32_t* hash,
+                          int32_t* ids) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i >= N) return;
+  GridCell(x[i], inv_cell, mask, &key[i], &hash[i]);
+  ids[i] = i;
+}
+// start[h] = first sorted position whose bucket is >= h, for h in [0, T].
+__global__ void KBucketStarts(const uint32_t* sorted, int32_t N, uint32_t T, int32_t* start) {
+  const int32_t k = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (k > N) return;
+  const uint32_t lo = k == 0 ? 0u : sorted[k - 1] + 1u;
+  const uint32_t hi = k == N ? T : sorted[k];
+  for (uint32_t h = lo; h <= hi; ++h) start[h] = k;
+}
+
+// One warp per particle: lane l evaluates ForceLane(i, l), the warp combines the partials in
+// LaneTreeSum's order (lane l adds lane l + s for s = 16, ..., 1), lane 0 finishes the force.
+// Bonds found broken are listed as (step << 32 | bond) for the commit and the host.
+__global__ void __launch_bounds__(kBlock) KForces(ForceArgs a, int32_t N, Vec3d* f, int64_t* list, int32_t* list_count,
+                                                  unsigned long long* intact_total, int64_t step) {
+  static_assert(kLanes == 32, "one warp per particle");
+  const int32_t i = int32_t((blockIdx.x * int64_t(blockDim.x) + threadIdx.x) / kLanes);
+  const int32_t lane = int32_t(threadIdx.x % kLanes);
+  if (i >= N) return;  // whole warps leave together
+  int32_t nb = 0, ni = 0;
+  Vec3d p = ForceLane(i, lane, a, &nb, &ni);
+  if (nb > 0)
+    ForEachNewBreakOfLane(i, lane, a.csr, a.broken, a.broken_new, [&](int32_t b) {
+      const int32_t k = atomicAdd(list_count, 1);
+      list[k] = (step << 32) | int64_t(b);
+    });
+  for (int s = kLanes / 2; s >= 1; s /= 2) {
+    p.x = p.x + __shfl_down_sync(0xffffffffu, p.x, s);
+    p.y = p.y + __shfl_down_sync(0xffffffffu, p.y, s);
+    p.z = p.z + __shfl_down_sync(0xffffffffu, p.z, s);
+  }
+  const int32_t nsum = __reduce_add_sync(0xffffffffu, ni);
+  if (lane == 0) {
+    f[i] = FinishForce(i, p, a);
+    if (nsum) atomicAdd(intact_total, (unsigned long long)nsum);
+  }
+}
+
+// Commits the bonds listed since the last commit: broken, and their new marks cleared.
+__global__ void KCommit(const int64_t* list, const int32_t* list_count, const int32_t* committed, uint8_t* broken,
+                        uint8_t* broken_new) {
+  const int32_t end = *list_count;
+  for (int32_t k = *committed + int32_t(blockIdx.x * blockDim.x + threadIdx.x); k < end;
+       k += int32_t(gridDim.x * blockDim.x)) {
+    const int32_t b = int32_t(list[k] & 0xffffffffll);
+    broken[b] = 1;
+    broken_new[b] = 0;
+  }
+}
+__global__ void KCommitted(const int32_t* list_count, int32_t* committed) { *committed = *list_count; }
+
+// Net force and torque of each rigid body: one block per body, a thread per chunk, the chunks
+// combined in ChunkTreeSum's order.
+__global__ void __launch_bounds__(kRigidChunks) KRigidSums(const Vec3d* x, const Vec3d* f, RigidState* rigid,
+                                                           const int32_t* ids, const int32_t* first,
+                                                           const int32_t* count) {
+  __shared__ Vec3d F[kRigidChunks], T[kRigidChunks];
+  const int32_t b = ids[blockIdx.x];
+  const int32_t c = int32_t(threadIdx.x);
+  RigidChunkSum(c, first[b], count[b], x, f, rigid[b].com, &F[c], &T[c]);
+  __syncthreads();
+  for (int32_t s = kRigidChunks / 2; s >= 1; s /= 2) {
+    if (c < s) {
+      F[c] = F[c] + F[c + s];
+      T[c] = T[c] + T[c + s];
+    }
+    __syncthreads();
+  }
+  if (c == 0) {
+    rigid[b].F = F[0];
+    rigid[b].tau = T[0];
+  }
+}
+
+__device__ bool FiniteVec(Vec3d a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
+__global__ void KFinite(const Vec3d* x, const Vec3d* v, int32_t N, int32_t* bad) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i < N && !(FiniteVec(x[i]) && FiniteVec(v[i]))) atomicMin(bad, i);
+}
+
+}  // namespace
+
+struct Session::Impl {
+  SimArrays a;
+  int code = kOk;
+  std::string err;
+  size_t bytes = 0;
+  cudaStream_t stream = nullptr;
+  Dev d;
+  ForceArgs fa{};
+  uint32_t T = 0;
+  int hash_bits = 1;
+  int32_t pose_cursor = 0, pose_cap = 0;
+  int64_t step = 0;  // force evaluations so far
+  int32_t downloaded = 0;
+  unsigned long long intact_seen = 0;
+  std::vector<int32_t> rigid_ids;
+  std::vector<void*> allocs;
+
+  // device arrays
+  Vec3d *x = nullptr, *v = nullptr, *f = nullptr, *rest_offset = nullptr;
+  double *mass = nullptr, *rest_len = nullptr;
+  int32_t *body = nullptr, *off = nullptr, *nbr = nullptr, *bond = nullptr, *kin_slot = nullptr, *first = nullptr,
+          *count = nullptr, *d_rigid_ids = nullptr;
+  BodyParams* bodies = nullptr;
+  RigidState* rigid = nullptr;
+  ColliderParams* colliders = nullptr;
+  KinematicPose* poses = nullptr;
+  uint8_t *broken = nullptr, *broken_new = nullptr;
+  int64_t *list = nullptr, *grid_key = nullptr;
+  int32_t* counters = nullptr;  // [0] list count, [1] committed, [2] first non-finite
+  unsigned long long* intact_total = nullptr;
+  uint32_t *hash = nullptr, *hash_sorted = nullptr;
+  int32_t *ids = nullptr, *items = nullptr, *start = nullptr;
+  void* cub_tmp = nullptr;
+  size_t cub_bytes = 0;
+
+  bool Fail(cudaError_t c, const char* what) {
+    if (code != kOk) return false;
+    code = c == cudaErrorMemoryAllocation ? kResourceExhausted : kInternal;
+    err = std::string("cuda sim: ") + what + ": " + cudaGetErrorString(c);
+    cudaGetLastError();
+    return false;
+  }
+  bool Check(const char* what) {
+    const cudaError_t c = cudaGetLastError();
+    return c == cudaSuccess ? true : Fail(c, what);
+  }
+  template <class T>
+  bool Alloc(T*& p, size_t n, const char* what) {
+    const size_t b = std::max<size_t>(n, 1) * sizeof(T);
+    void* q = nullptr;
+    const cudaError_t c = cudaMalloc(&q, b);
+    if (c != cudaSuccess) return Fail(c, what);
+    allocs.push_back(q);
+    bytes += b;
+    p = static_cast<T*>(q);
+    return true;
+  }
+  template <class T>
+  bool Upload(T*& p, const T* h, size_t n, const char* what) {
+    if (!Alloc(p, n, what)) return false;
+    if (n && h) {
+      const cudaError_t c = cudaMemcpy(p, h, n * sizeof(T), cudaMemcpyHostToDevice);
+      if (c != cudaSuccess) return Fail(c, what);
+    }
+    return true;
+  }
+
+  void BuildGrid() {
+    const int32_t N = a.N;
+    KGridKeys<<<Blocks(N), kBlock, 0, stream>>>(x, N, a.inv_cell, a.grid_mask, grid_key, hash, ids);
+    size_t tb = cub_bytes;
+    cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, N, 0, hash_bits, stream);
+    KBucketStarts<<<Blocks(int64_t(N) + 1), kBlock, 0, stream>>>(hash_sorted, N, T, start);
+  }
+  void ForcesNow() {
+    BuildGrid();
+    const int64_t threads = int64_t(a.N) * kLanes;
+    KForces<<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, intact_total, step);
+    KCommit<<<32, kBlock, 0, stream>>>(list, counters, counters + 1, broken, broken_new);
+    KCommitted<<<1, 1, 0, stream>>>(counters, counters + 1);
+    ++step;
+    const int32_t nr = int32_t(rigid_ids.size());
+    if (nr) KRigidSums<<<nr, kRigidChunks, 0, stream>>>(x, f, rigid, d_rigid_ids, first, count);
+  }
+};
+
+Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
+  auto* d = new Impl();
+  d->a = a;
+  const size_t N = size_t(a.N), A = size_t(2 * a.B), NB = size_t(a.NB), B = size_t(a.B);
+  cudaError_t c = cudaStreamCreateWithFlags(&d->stream, cudaStreamNonBlocking);
+  if (c != cudaSuccess) d->Fail(c, "stream");
+  for (int32_t b = 0; b < a.NB; ++b)
+    if (a.bodies[b].motion == 1) d->rigid_ids.push_back(b);
+  d->T = a.grid_mask + 1u;
+  while ((1u << d->hash_bits) < d->T) ++d->hash_bits;
+  d->pose_cap = 1;
+  bool ok = d->code == kOk && d->Upload(d->x, a.x, N, "positions") && d->Upload(d->v, a.v, N, "velocities") &&
+            d->Alloc(d->f, N, "forces") && d->Upload(d->rest_offset, a.rest_offset, N, "rest offsets") &&
+            d->Upload(d->mass, a.mass, N, "masses") && d->Upload(d->body, a.body, N, "body ids") &&
+            d->Upload(d->bodies, a.bodies, NB, "bodies") && d->Upload(d->rigid, a.rigid, NB, "rigid bodies") &&
+            d->Upload(d->first, a.first, NB, "body ranges") && d->Upload(d->count, a.count, NB, "body ranges") &&
+            d->Upload(d->kin_slot, a.kin_slot, NB, "kinematic slots") &&
+            d->Upload(d->d_rigid_ids, d->rigid_ids.data(), d->rigid_ids.size(), "rigid ids") &&
+            d->Upload(d->off, a.off, N + 1, "bond offsets") && d->Upload(d->nbr, a.nbr, A, "bond neighbours") &&
+            d->Upload(d->bond, a.bond, A, "bond ids") && d->Upload(d->rest_len, a.rest_len, A, "rest lengths") &&
+            d->Upload(d->colliders, a.colliders, size_t(a.num_colliders), "colliders") &&
+            d->Alloc(d->poses, size_t(std::max(1, a.num_kinematic)), "kinematic poses") &&
+            d->Alloc(d->broken, B, "broken flags") && d->Alloc(d->broken_new, B, "new broken flags") &&
+            d->Alloc(d->list, B, "broken bond list") && d->Alloc(d->counters, 3, "counters") &&
+            d->Alloc(d->intact_total, 1, "bond update counter") && d->Alloc(d->grid_key, N, "grid keys") &&
+            d->Alloc(d->hash, N, "grid buckets") && d->Alloc(d->hash_sorted, N, "grid buckets (sorted)") &&
+            d->Alloc(d->ids, N, "grid ids") && d->Alloc(d->items, N, "grid items") &&
+            d->Alloc(d->start, size_t(d->T) + 1, "grid starts");
+  if (ok) {
+    cub::DeviceRadixSort::SortPairs(nullptr, d->cub_bytes, d->hash, d->hash_sorted, d->ids, d->items, a.N, 0,
+                                    d->hash_bits, d->stream);
+    ok = d->Alloc(reinterpret_cast<uint8_t*&>(d->cub_tmp), d->cub_bytes, "radix sort scratch");
+  }
+  if (ok) {
+    cudaMemset(d->broken, 0, B ? B : 1);
+    cudaMemset(d->broken_new, 0, B ? B : 1);
+    cudaMemset(d->counters, 0, 3 * sizeof(int32_t));
+    cudaMemset(d->intact_total, 0, sizeof(unsigned long long));
+    ok = d->Check("initialise");
+  }
+  if (!ok) {
+    *code = d->code;
+    *err = d->err;
+    Session tmp(d);  // frees what was allocated
+    return nullptr;
+  }
+  d->d = Dev{a.N,         d->x,      d->v,        d->f,      d->mass,         d->body, d->rest_offset,
+             d->bodies,   d->rigid,  d->kin_slot, d->poses,  a.num_kinematic, a.dt};
+  d->fa = ForceArgs{d->x,  d->v,    d->body,       d->bodies,      BondCsr{d->off, d->nbr, d->bond, d->rest_len},
+                    d->broken, d->broken_new,
+                    GridView{a.inv_cell, a.grid_mask, d->start, d->items, d->grid_key},
+                    a.cp,  d->colliders, a.num_colliders, a.gravity, a.damping, a.dt};
+  *code = kOk;
+  return new Session(d);
+}
+
+Session::~Session() {
+  if (!d_) return;
+  cudaStreamSynchronize(d_->stream);
+  for (void* p : d_->allocs) cudaFree(p);
+  if (d_->stream) cudaStreamDestroy(d_->stream);
+  delete d_;
+}
+
+int Session::SetState(const Vec3d* x, const Vec3d* v) {
+  Impl& d = *d_;
+  if (d.code != kOk) return d.code;
+  cudaError_t c = cudaMemcpyAsync(d.x, x, size_t(d.a.N) * sizeof(Vec3d), cudaMemcpyHostToDevice, d.stream);
+  if (c == cudaSuccess) c = cudaMemcpyAsync(d.v, v, size_t(d.a.N) * sizeof(Vec3d), cudaMemcpyHostToDevice, d.stream);
+  if (c == cudaSuccess) c = cudaStreamSynchronize(d.stream);
+  if (c != cudaSuccess) d.Fail(c, "upload state");
+  return d.code;
+}
+
+int Session::SetKinematicPoses(const KinematicPose* poses, int32_t steps) {
+  Impl& d = *d_;
+  if (d.code != kOk) return d.code;
+  d.pose_cursor = 0;
+  const int32_t nk = d.a.num_kinematic;
+  if (nk == 0 || steps <= 0) return d.code;
+  if (steps > d.pose_cap) {
+    // The stream may still read the old poses: wait before replacing them.
+    cudaError_t c = cudaStreamSynchronize(d.stream);
+    if (c != cudaSuccess) return d.Fail(c, "poses"), d.code;
+    cudaFree(d.poses);
+    d.bytes -= size_t(d.pose_cap) * nk * sizeof(KinematicPose);
+    std::replace(d.allocs.begin(), d.allocs.end(), static_cast<void*>(d.poses), static_cast<void*>(nullptr));
+    d.poses = nullptr;
+    if (!d.Alloc(d.poses, size_t(steps) * nk, "kinematic poses")) return d.code;
+    d.pose_cap = steps;
+    d.d.poses = d.poses;
+  }
+  // Pageable source: the copy is done when the call returns, in stream order.
+  const cudaError_t c =
+      cudaMemcpyAsync(d.poses, poses, size_t(steps) * nk * sizeof(KinematicPose), cudaMemcpyHostToDevice, d.stream);
+  if (c == cudaSuccess) {
+    const cudaError_t s = cudaStreamSynchronize(d.stream);
+    if (s != cudaSuccess) d.Fail(s, "upload poses");
+  } else {
+    d.Fail(c, "upload poses");
+  }
+  return d.code;
+}
+
+int Session::Place() {
+  Impl& d = *d_;
+  if (d.code != kOk) return d.code;
+  if (d.a.num_kinematic) KBegin<<<Blocks(d.a.N), kBlock, 0, d.stream>>>(d.d, d.pose_cursor++, 1);
+  d.Check("place");
+  return d.code;
+}
+
+int Session::Forces() {
+  Impl& d = *d_;
+  if (d.code != kOk) return d.code;
+  d.ForcesNow();
+  d.Check("forces");
+  return d.code;
+}
+
+int Session::Step() {
+  Impl& d = *d_;
+  if (d.code != kOk) return d.code;
+  const int32_t nr = int32_t(d.rigid_ids.size());
+  if (nr) KRigidDrift<<<Blocks(nr), kBlock, 0, d.stream>>>(d.rigid, d.d_rigid_ids, nr, d.a.dt);
+  const int32_t pose = d.a.num_kinematic ? d.pose_cursor++ : 0;
+  KBegin<<<Blocks(d.a.N), kBlock, 0, d.stream>>>(d.d, pose, 0);
+  d.ForcesNow();
+  if (nr) KRigidKick<<<Blocks(nr), kBlock, 0, d.stream>>>(d.rigid, d.d_rigid_ids, nr, 0.5 * d.a.dt);
+  KEnd<<<Blocks(d.a.N), kBlock, 0, d.stream>>>(d.d);
+  d.Check("step");
+  return d.code;
+}
+
+int Session::Download(Vec3d* x, std::vector<BreakEvent>* breaks, int64_t* bond_updates, int32_t* first_bad) {
+  Impl& d = *d_;
+  if (d.code != kOk) return d.code;
+  cudaMemsetAsync(d.counters + 2, 0x7f, sizeof(int32_t), d.stream);
+  KFinite<<<Blocks(d.a.N), kBlock, 0, d.stream>>>(d.x, d.v, d.a.N, d.counters + 2);
+  int32_t h[3] = {0, 0, 0};
+  unsigned long long intact = 0;
+  cudaError_t c = cudaMemcpyAsync(h, d.counters, sizeof h, cudaMemcpyDeviceToHost, d.stream);
+  if (c == cudaSuccess) c = cudaMemcpyAsync(&intact, d.intact_total, sizeof intact, cudaMemcpyDeviceToHost, d.stream);
+  if (c == cudaSuccess && x)
+    c = cudaMemcpyAsync(x, d.x, size_t(d.a.N) * sizeof(Vec3d), cudaMemcpyDeviceToHost, d.stream);
+  if (c == cudaSuccess) c = cudaStreamSynchronize(d.stream);
+  if (c != cudaSuccess) return d.Fail(c, "download"), d.code;
+  const int32_t n = h[0] - d.downloaded;
+  std::vector<int64_t> raw(size_t(std::max(0, n)));
+  if (n > 0) {
+    c = cudaMemcpy(raw.data(), d.list + d.downloaded, size_t(n) * sizeof(int64_t), cudaMemcpyDeviceToHost);
+    if (c != cudaSuccess) return d.Fail(c, "download breaks"), d.code;
+  }
+  d.downloaded = h[0];
+  std::sort(raw.begin(), raw.end());
+  breaks->clear();
+  for (int64_t e : raw) breaks->push_back(BreakEvent{e >> 32, int32_t(e & 0xffffffffll)});
+  *bond_updates = int64_t((intact - d.intact_seen) / 2);
+  d.intact_seen = intact;
+  *first_bad = h[2] < d.a.N ? h[2] : -1;
+  return d.code;
+}
+
+int Session::DownloadVelocities(Vec3d* v) {
+  Impl& d = *d_;
+  if (d.code != kOk) return d.code;
+  cudaError_t c = cudaMemcpyAsync(v, d.v, size_t(d.a.N) * sizeof(Vec3d), cudaMemcpyDeviceToHost, d.stream);
+  if (c == cudaSuccess) c = cudaStreamSynchronize(d.stream);
+  if (c != cudaSuccess) d.Fail(c, "download velocities");
+  return d.code;
+}
+
+size_t Session::DeviceBytes() const { return d_->bytes; }
+const std::string& Session::error() const { return d_->err; }
+
+}  // namespace shardmesh::sim::cuda

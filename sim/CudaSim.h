@@ -1,0 +1,100 @@
+// shardmesh sim: the CUDA backend of the simulator, behind a plain C++ interface.
+//
+// Shared by CudaSim.cu and Simulator.cpp, so it includes only PeridynamicsImpl.h (plain structs
+// and the kernel bodies) and the standard library: no absl, spdlog, CGAL or gRPC. Errors come
+// back as a code (kOk, kResourceExhausted, kInternal) with a message (error()); Simulator turns
+// them into a Status.
+//
+// Device-resident state: positions, velocities and forces (double), per-particle body ids and
+// rest offsets, the body table, the bond CSR (offsets, neighbour, bond id, rest length), the
+// broken flags, the contact grid (cell keys, hash buckets of the particles sorted by bucket with
+// CUB's stable radix sort, bucket starts), the rigid-body states and the kinematic poses of the
+// steps to come. Each step runs the kernels of the CPU loop (Simulator.cpp) over the same bodies
+// (PeridynamicsImpl.h): kick and drift / rigid drift / kinematic placement, the grid, the forces
+// (one warp per particle, a lane per kLanes share), the commit of the bonds broken in the step,
+// the rigid sums (one block per rigid body) and the closing kick. Nothing goes to the host
+// during a step; Download fetches positions and the bonds broken since the last Download.
+#pragma once
+
+#include "sim/PeridynamicsImpl.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace shardmesh::sim::cuda {
+
+enum Code : int { kOk = 0, kResourceExhausted = 1, kInternal = 2 };
+
+/// Host views of what the device holds (N particles, B bonds, A = 2B slots, NB bodies).
+struct SimArrays {
+  int32_t N = 0, NB = 0, num_colliders = 0;
+  int64_t B = 0;
+  const Vec3d* x = nullptr;            ///< N, m
+  const Vec3d* v = nullptr;            ///< N, m/s
+  const double* mass = nullptr;        ///< N, kg
+  const int32_t* body = nullptr;       ///< N
+  const Vec3d* rest_offset = nullptr;  ///< N: X_i - rest centroid of its body
+  const BodyParams* bodies = nullptr;  ///< NB
+  const RigidState* rigid = nullptr;   ///< NB (used for Motion::Rigid bodies only)
+  const int32_t* first = nullptr;      ///< NB: first particle of each body
+  const int32_t* count = nullptr;      ///< NB: particles of each body
+  const int32_t* kin_slot = nullptr;   ///< NB: index among the kinematic bodies, or -1
+  int32_t num_kinematic = 0;
+  const int32_t* off = nullptr;        ///< N + 1 bond CSR offsets
+  const int32_t* nbr = nullptr;        ///< A
+  const int32_t* bond = nullptr;       ///< A
+  const double* rest_len = nullptr;    ///< A, m
+  const ColliderParams* colliders = nullptr;
+  ContactParams cp{};
+  Vec3d gravity{0, 0, 0};
+  double damping = 0, dt = 0;
+  double inv_cell = 0;     ///< 1 / contact cell side, 1/m
+  uint32_t grid_mask = 0;  ///< hash table size - 1 (a power of two >= 2N)
+};
+
+/// A bond that broke, as Download returns it: the step it broke in (counted from the
+/// session's creation, Forces() calls included) and its id.
+struct BreakEvent {
+  int64_t step;
+  int32_t bond;
+};
+
+class Session {
+ public:
+  /// Uploads everything. Returns null with *code / *err set on failure (no device, memory).
+  static Session* Create(const SimArrays& a, int* code, std::string* err);
+  ~Session();
+  Session(const Session&) = delete;
+  Session& operator=(const Session&) = delete;
+
+  /// Replaces positions and velocities (N each, host).
+  int SetState(const Vec3d* x, const Vec3d* v);
+  /// Poses of the kinematic bodies for the next `steps` steps ([steps][num_kinematic], host);
+  /// step k of them is used by the k-th Step (or Place) after this call.
+  int SetKinematicPoses(const KinematicPose* poses, int32_t steps);
+  /// Places the kinematic bodies at the next pose without stepping (creation).
+  int Place();
+  /// Evaluates the forces at the current state and commits the bonds found broken.
+  int Forces();
+  /// One velocity-Verlet step of dt (async on the session's stream).
+  int Step();
+  /// Waits for the stream and fetches: positions (N, host; null to skip), the bonds broken
+  /// since the last Download in (step, id) order, the bond updates done since the last
+  /// Download, and the lowest particle whose position or velocity is not finite (-1: none).
+  int Download(Vec3d* x, std::vector<BreakEvent>* breaks, int64_t* bond_updates, int32_t* first_bad);
+  /// Fetches velocities (N, host).
+  int DownloadVelocities(Vec3d* v);
+
+  /// Device memory held (bytes).
+  size_t DeviceBytes() const;
+  const std::string& error() const;
+
+ private:
+  struct Impl;
+  explicit Session(Impl* d) : d_(d) {}
+  Impl* d_;
+};
+
+}  // namespace shardmesh::sim::cuda
