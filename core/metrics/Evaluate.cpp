@@ -1,4 +1,5 @@
 #include "core/metrics/Evaluate.h"
+#include "core/common/CpuTime.h"
 #include "core/common/DisjointSets.h"
 
 #include "core/extract/BreakInference.h"
@@ -90,7 +91,7 @@ struct Runner {
   std::unique_ptr<Extractor> ex;
   std::vector<float> prev_vertices;
   bool has_prev = false;
-  double last_ms = 0;
+  double last_ms = 0, last_cpu_ms = 0;
 };
 
 }  // namespace
@@ -103,6 +104,9 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
   const double h = m.MeanEdgeLength();
   const bool truth = scene.motion && scene.piece.size() == size_t(N) &&
                      std::any_of(scene.piece.begin(), scene.piece.end(), [](int32_t p) { return p >= 0; });
+  // Without a ground truth, the per-particle surface is the reference (EvalOptions).
+  const bool ref_surface = !truth && opt.reference_without_truth && (opt.distances || opt.cracks);
+  const bool crack_test = opt.cracks && (truth || ref_surface);
   const int first = std::max(0, opt.first_frame);
   const int last = opt.num_frames < 0 ? scene.num_frames : std::min(scene.num_frames, first + opt.num_frames);
 
@@ -126,7 +130,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
     }
     runners.push_back(std::move(r));
   }
-  if (truth) {
+  if (truth || ref_surface) {
     SHARDMESH_ASSIGN_OR_RETURN(reference, make(TransformMethod::PerParticle, F3Set::Six));
   }
 
@@ -155,7 +159,9 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
     for (auto& r : runners)
       if (r.ex) {
         const auto t0 = Clock::now();
+        const double c0 = ProcessCpuMs();
         Status st = r.ex->Feed(x.data(), x.size(), broken);
+        r.last_cpu_ms = ProcessCpuMs() - c0;
         r.last_ms = Ms(t0, Clock::now());
         if (!st.ok()) return Internal("evaluate: method {} frame {}: {}", r.spec.label, k, std::string(st.message()));
       }
@@ -173,7 +179,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
       for (int e = 0; e < 6 && !a; ++e) a = bond_broken[m.edge_bond[m.tet_edges[t][e]]];
       active += a;
     }
-    // Ground truth: the reference topology moved rigidly.
+    // Ground truth: the reference topology moved rigidly; without truth, the reference surface.
     Surface gt;
     std::vector<uint8_t> gt_has;
     std::vector<std::array<int32_t, 2>> cracks;
@@ -203,22 +209,42 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
         const int32_t pa = scene.piece[m.bonds[b][0]], pb = scene.piece[m.bonds[b][1]];
         if (pa >= 0 && pb >= 0 && pa != pb) cracks.push_back({std::min(pa, pb), std::max(pa, pb)});
       }
-      std::sort(cracks.begin(), cracks.end());
-      cracks.erase(std::unique(cracks.begin(), cracks.end()), cracks.end());
-      if (opt.distances && !gt.indices.empty()) {
-        SHARDMESH_ASSIGN_OR_RETURN(DistanceField f, DistanceField::Build(gt.positions, gt.indices));
-        gt_field = std::make_unique<DistanceField>(std::move(f));
-        gt_samples = Strided(SurfaceSamples(gt.positions, gt.indices));
-      }
+    } else if (ref_surface) {
+      gt = reference->surface();
     }
     // Regions of shardmesh's solid: components of the intact mesh edges.
     std::vector<int32_t> sm_region;
-    if (truth && opt.cracks) {
+    if (crack_test) {
       DisjointSets d(N);
       for (int32_t e = 0; e < m.num_edges(); ++e)
         if (!bond_broken[m.edge_bond[e]]) d.Unite(m.edges[e][0], m.edges[e][1]);
       sm_region.resize(N);
       for (int32_t i = 0; i < N; ++i) sm_region[i] = d.Find(i);
+    }
+    // Without truth the pieces are the regions of at least min_piece_particles particles and
+    // the cracks the pairs of them that a broken mesh edge joins.
+    std::vector<int32_t> ref_piece;
+    if (ref_surface && crack_test) {
+      std::vector<int32_t> size(N, 0);
+      for (int32_t i = 0; i < N; ++i) ++size[sm_region[i]];
+      ref_piece.assign(N, -1);
+      for (int32_t i = 0; i < N; ++i)
+        if (size[sm_region[i]] >= opt.min_piece_particles) ref_piece[i] = sm_region[i];
+      for (int32_t e = 0; e < m.num_edges(); ++e) {
+        if (!bond_broken[m.edge_bond[e]]) continue;
+        const int32_t pa = ref_piece[m.edges[e][0]], pb = ref_piece[m.edges[e][1]];
+        if (pa >= 0 && pb >= 0 && pa != pb) cracks.push_back({std::min(pa, pb), std::max(pa, pb)});
+      }
+    }
+    const std::vector<int32_t>& crack_piece = truth ? scene.piece : ref_piece;
+    if (crack_test) {
+      std::sort(cracks.begin(), cracks.end());
+      cracks.erase(std::unique(cracks.begin(), cracks.end()), cracks.end());
+    }
+    if ((truth || ref_surface) && opt.distances && !gt.indices.empty()) {
+      SHARDMESH_ASSIGN_OR_RETURN(DistanceField f, DistanceField::Build(gt.positions, gt.indices));
+      gt_field = std::make_unique<DistanceField>(std::move(f));
+      gt_samples = Strided(SurfaceSamples(gt.positions, gt.indices));
     }
     double max_particle_jump = NAN;
     if (!prev_x.empty()) {
@@ -236,6 +262,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
       row.frame = k;
       row.active_tets = active;
       row.total_tets = m.num_tets();
+      row.reference = truth ? "truth" : (ref_surface ? "particle" : "");
       const Surface* s = nullptr;
       std::vector<float> surf_pos;
       std::vector<uint32_t> surf_idx;
@@ -243,14 +270,15 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
         SkinOptions so;
         so.voxel = r.spec.voxel_h * h;
         so.radius = r.spec.radius_h * h;
-        so.label_particles = truth && opt.cracks;
+        so.label_particles = crack_test;
         auto sk = SkinParticles(x.data(), x.size(), so);
         if (!sk.ok()) return Internal("evaluate: method {} frame {}: {}", r.spec.label, k, std::string(sk.status().message()));
         row.ms = sk->rasterize_ms + sk->mesh_ms;
+        row.cpu_ms = sk->cpu_ms;
         row.dropped_particles = sk->dropped_particles;
         row.closure = CheckClosure(sk->indices).matched_share();
-        if (truth && opt.cracks) {
-          const CrackReport c = CracksOpen(cracks, scene.piece, sk->particle_region);
+        if (crack_test) {
+          const CrackReport c = CracksOpen(cracks, crack_piece, sk->particle_region);
           row.cracks = c.cracks, row.cracks_open = c.open;
         }
         surf_pos = std::move(sk->positions);
@@ -260,6 +288,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
       } else {
         if (r.spec.kind == EvalMethod::Kind::Shardmesh) {
           row.ms = r.last_ms;  // the wall time of Feed
+          row.cpu_ms = r.last_cpu_ms;
           row.tets_rederived = r.ex->last_stats().tets_rederived;
           s = &r.ex->surface();
         } else {
@@ -295,10 +324,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
           }
           SHARDMESH_ASSIGN_OR_RETURN(VertexErrorStats ve, VertexError(s->positions, tv, has, h));
           row.vertex_rms = ve.rms, row.vertex_max = ve.max;
-          if (opt.cracks) {
-            const CrackReport c = CracksOpen(cracks, scene.piece, sm_region);
-            row.cracks = c.cracks, row.cracks_open = c.open;
-          }
+
           if (r.ex) {
             const Extractor::State st = r.ex->SaveState();
             if (st.rotations.size() == size_t(9) * N) {
@@ -312,6 +338,10 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
               if (cnt) row.rotation_error_deg = sum / double(cnt);
             }
           }
+        }
+        if (crack_test) {  // open by construction: the pieces are its own regions
+          const CrackReport c = CracksOpen(cracks, crack_piece, sm_region);
+          row.cracks = c.cracks, row.cracks_open = c.open;
         }
         surf_pos = s->positions;
         surf_idx = s->indices;
@@ -354,6 +384,7 @@ std::vector<FrameRow> Totals(const std::vector<FrameRow>& rows) {
     FrameRow& t = *it;
     frames[it - out.begin()]++;
     t.ms += r.ms;
+    t.cpu_ms += r.cpu_ms;
     t.triangles = std::max(t.triangles, r.triangles);
     t.vertices = std::max(t.vertices, r.vertices);
     t.vertex_rms = nanmax(t.vertex_rms, r.vertex_rms);
@@ -380,7 +411,7 @@ std::vector<FrameRow> Totals(const std::vector<FrameRow>& rows) {
     t.active_tets = std::max(t.active_tets, r.active_tets);
     if (r.tets_rederived >= 0) t.tets_rederived = std::max<int64_t>(0, t.tets_rederived) + r.tets_rederived;
   }
-  for (size_t i = 0; i < out.size(); ++i) out[i].ms /= frames[i];
+  for (size_t i = 0; i < out.size(); ++i) out[i].ms /= frames[i], out[i].cpu_ms /= frames[i];
   return out;
 }
 
@@ -420,19 +451,20 @@ std::string CsvHeader() {
   return "scene,method,frame,ms,triangles,vertices,vertex_rms_h,vertex_max_h,closure,self_intersections,"
          "volume_ratio_min,volume_ratio_max,pieces,jump_ratio,max_vertex_jump_h,flipped_normals,stretch,"
          "rotation_error_deg,to_truth_mean_h,to_truth_max_h,from_truth_mean_h,from_truth_max_h,cracks,cracks_open,"
-         "dropped_particles,active_tets,total_tets,tets_rederived";
+         "dropped_particles,active_tets,total_tets,tets_rederived,cpu_ms,reference";
 }
 
 std::string CsvLine(const FrameRow& r) {
   auto d = [](double v) { return std::isnan(v) ? std::string("") : fmt::format("{:.6g}", v); };
   auto i = [](int64_t v) { return v < 0 ? std::string("") : std::to_string(v); };
-  return fmt::format("{},{},{},{:.4f},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}", r.scene,
+  return fmt::format("{},{},{},{:.4f},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.4f},{}",
+                     r.scene,
                      r.method, r.frame, r.ms, r.triangles, r.vertices, d(r.vertex_rms), d(r.vertex_max), d(r.closure),
                      i(r.self_intersections), d(r.volume_ratio_min), d(r.volume_ratio_max), i(r.pieces),
                      d(r.jump_ratio), d(r.max_vertex_jump), i(r.flipped_normals), d(r.stretch),
                      d(r.rotation_error_deg), d(r.to_truth_mean), d(r.to_truth_max), d(r.from_truth_mean),
                      d(r.from_truth_max), i(r.cracks), i(r.cracks_open), i(r.dropped_particles), r.active_tets,
-                     r.total_tets, i(r.tets_rederived));
+                     r.total_tets, i(r.tets_rederived), r.cpu_ms, r.reference);
 }
 
 }  // namespace shardmesh

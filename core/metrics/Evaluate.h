@@ -46,6 +46,12 @@ struct EvalOptions {
   /// triangle centroids, at most 20000 of them (evenly strided).
   bool distances = true;
   bool cracks = true;                    ///< crack test (segments the skin's level set)
+  /// A scene without ground truth (a simulation) is judged against shardmesh's per-particle
+  /// surface: the distances are measured to it, and its cracks are the pairs of pieces (the
+  /// components of the intact mesh edges with at least `min_piece_particles` particles)
+  /// joined by a broken mesh edge. false: no distances and no crack test without truth.
+  bool reference_without_truth = true;
+  int32_t min_piece_particles = 8;
   double noise_h = 0;                    ///< Gaussian position noise added to every particle, in h
   uint32_t noise_seed = 1;
 };
@@ -53,7 +59,13 @@ struct EvalOptions {
 struct FrameRow {
   std::string scene, method;
   int frame = 0;
-  double ms = 0;  ///< the method's work for this frame (extractor Feed; skin rasterize+mesh)
+  double ms = 0;  ///< the method's work for this frame (extractor Feed; skin rasterize+mesh), wall clock
+  /// The same work's CPU time, all threads of the process (on a loaded machine the steadier
+  /// number for a single thread; with several threads it also counts their waiting).
+  double cpu_ms = 0;
+  /// What the distances and cracks are measured against: "truth" (the scene's rigid motions),
+  /// "particle" (shardmesh's per-particle surface, for scenes without truth) or "" (none).
+  std::string reference;
   int64_t triangles = 0, vertices = 0;
   double vertex_rms = NAN, vertex_max = NAN;  ///< against the ground truth, in h
   double closure = NAN;                       ///< share of directed edges matched
@@ -65,8 +77,8 @@ struct FrameRow {
   int64_t flipped_normals = -1;
   double stretch = NAN;          ///< largest |l / L - 1| over triangle edges
   double rotation_error_deg = NAN;  ///< mean angle between fitted and true rotations
-  double to_truth_mean = NAN, to_truth_max = NAN;      ///< surface samples -> ground truth, in h
-  double from_truth_mean = NAN, from_truth_max = NAN;  ///< ground-truth samples -> surface, in h
+  double to_truth_mean = NAN, to_truth_max = NAN;      ///< surface samples -> reference, in h
+  double from_truth_mean = NAN, from_truth_max = NAN;  ///< reference samples -> surface, in h
   int64_t cracks = -1, cracks_open = -1;
   int64_t dropped_particles = -1;  ///< skin: particles OpenVDB ignored
   int64_t active_tets = 0, total_tets = 0;  ///< tets with a broken edge or a boundary face
@@ -77,12 +89,14 @@ struct FrameRow {
 using RowCallback = std::function<void(const FrameRow&)>;
 
 /// Runs every method over the frames. `scene.motion` and `scene.piece` give the ground truth
-/// where piece >= 0; a scene without (a cache) gets NaN for the ground-truth metrics and no
-/// Truth rows. Errors name the method and frame.
+/// where piece >= 0; a scene without (a cache, a simulation) gets NaN for the vertex errors
+/// and no Truth rows, and its distances and cracks are taken against the per-particle surface
+/// (EvalOptions::reference_without_truth; the to_truth / from_truth fields then hold those).
+/// Errors name the method and frame.
 StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std::vector<EvalMethod>& methods,
                                          const EvalOptions& options, const RowCallback& on_row = {});
 
-/// One row per method (frame = -1): mean ms, largest errors, jump ratio, stretch and volume
+/// One row per method (frame = -1): mean ms and cpu_ms, largest errors, jump ratio, stretch and volume
 /// deviation, smallest closure, summed self-intersections and open cracks.
 std::vector<FrameRow> Totals(const std::vector<FrameRow>& rows);
 

@@ -1,5 +1,7 @@
 #include "core/skin/Skin.h"
 
+#include "core/common/CpuTime.h"
+
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/LevelSetUtil.h>
 #include <openvdb/tools/ParticlesToLevelSet.h>
@@ -47,6 +49,7 @@ StatusOr<SkinSurface> SkinParticles(const float* positions, size_t num_floats, c
   using Clock = std::chrono::steady_clock;
   SkinSurface s;
   const auto t0 = Clock::now();
+  const double c0 = ProcessCpuMs();
   auto grid = openvdb::createLevelSet<openvdb::FloatGrid>(o.voxel, o.half_width);
   {
     openvdb::tools::ParticlesToLevelSet<openvdb::FloatGrid> raster(*grid);
@@ -75,6 +78,7 @@ StatusOr<SkinSurface> SkinParticles(const float* positions, size_t num_floats, c
   // set): reverse them so that the surface is counter-clockwise like shardmesh's.
   for (size_t t = 0; t + 2 < s.indices.size(); t += 3) std::swap(s.indices[t + 1], s.indices[t + 2]);
   const auto t2 = Clock::now();
+  s.cpu_ms = ProcessCpuMs() - c0;
   s.rasterize_ms = Ms(t0, t1);
   s.mesh_ms = Ms(t1, t2);
 

@@ -38,7 +38,8 @@ struct SkinSurface {
   std::vector<int32_t> particle_region;
   int32_t num_regions = 0;
   int64_t dropped_particles = 0;  ///< ignored by OpenVDB for being under Rmin
-  double rasterize_ms = 0, mesh_ms = 0, label_ms = 0;
+  double rasterize_ms = 0, mesh_ms = 0, label_ms = 0;  ///< wall clock
+  double cpu_ms = 0;  ///< process CPU time (all threads) of rasterize + mesh
   size_t num_vertices() const { return positions.size() / 3; }
   size_t num_triangles() const { return indices.size() / 3; }
 };

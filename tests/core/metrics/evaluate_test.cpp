@@ -65,5 +65,53 @@ TEST(Evaluate, FragmentsPerParticleIsExactAndOpenTranslationIsNot) {
   EXPECT_EQ(std::count(line.begin(), line.end(), ','), std::count(header.begin(), header.end(), ','));
 }
 
+TEST(Evaluate, WithoutTruthThePerParticleSurfaceIsTheReference) {
+  // The same fragments judged twice: with their rigid truth, and as a simulation would come
+  // (no truth). Without truth the pieces are the intact components, here the fragments, so
+  // the cracks (adjacent fragment pairs) and which of them the skin opens must agree.
+  auto with = FragmentedBlock(5, 3, 4, 3);
+  ASSERT_TRUE(with.ok()) << with.status();
+  SyntheticScene without = *with;
+  without.piece.assign(without.piece.size(), -1);
+  std::vector<EvalMethod> ms;
+  for (const char* s : {"particle", "translation", "vdb:0.5:1.0"}) ms.push_back(*ParseEvalMethod(s));
+  EvalOptions o;
+  o.self_intersections = false;
+  o.min_piece_particles = 1;
+  auto a = Evaluate(*with, ms, o);
+  auto b = Evaluate(without, ms, o);
+  ASSERT_TRUE(a.ok()) << a.status();
+  ASSERT_TRUE(b.ok()) << b.status();
+  ASSERT_EQ(a->size(), b->size());
+  int64_t cracks = 0;
+  for (size_t i = 0; i < a->size(); ++i) {
+    const FrameRow &t = (*a)[i], &r = (*b)[i];
+    SCOPED_TRACE(r.method + " frame " + std::to_string(r.frame));
+    EXPECT_EQ(t.reference, "truth");
+    EXPECT_EQ(r.reference, "particle");
+    EXPECT_TRUE(std::isnan(r.vertex_rms));
+    EXPECT_EQ(r.cracks, t.cracks);
+    EXPECT_EQ(r.cracks_open, t.cracks_open);
+    cracks += r.cracks;
+    if (r.method == "particle") {
+      EXPECT_LT(r.to_truth_max, 1e-5);  // the reference itself (float rounding only)
+      EXPECT_LT(r.from_truth_max, 1e-5);
+    } else {
+      EXPECT_GT(r.from_truth_mean, 0.0);
+    }
+    EXPECT_GE(r.cpu_ms, 0.0);
+  }
+  EXPECT_GT(cracks, 0);
+  // Off: no reference, no distances, no cracks.
+  o.reference_without_truth = false;
+  auto c = Evaluate(without, ms, o);
+  ASSERT_TRUE(c.ok()) << c.status();
+  for (const FrameRow& r : *c) {
+    EXPECT_EQ(r.reference, "");
+    EXPECT_TRUE(std::isnan(r.to_truth_mean));
+    EXPECT_EQ(r.cracks, -1);
+  }
+}
+
 }  // namespace
 }  // namespace shardmesh
