@@ -1,7 +1,8 @@
 // shardmesh: extraction benchmarks, CPU vs CUDA on the same scenes in the same run (issue 4).
 //   BM_Roofline        device-to-device cudaMemcpy and a float4 streaming kernel (GB/s, read+write)
 //   BM_FullTopology    every emitter re-derived; G tets/s
-//   BM_IncrTopology    one frame breaking 0.1% of the edges (fresh edges every iteration)
+//   BM_IncrTopology    frames breaking 0.1% of the edges each (fresh edges every iteration),
+//                      on a scene with 1% already broken; 50 frames (1% -> 6% broken)
 //   BM_Transform       rotations (per particle) + vertex positions; GB/s over a minimal byte count
 //   BM_Frame           a whole Feed (host positions in, host surface out) with its split
 // Sizes: lattice of n^3 cells, 6 tets a cell: n=55 ~ 1.0M tets, n=110 ~ 8.0M tets (CUDA only;
@@ -131,42 +132,51 @@ BENCHMARK_CAPTURE(BM_FullTopology, CUDA, kCuda)->Args({55, 1})->Args({55, 10})->
 void BM_IncrTopology(benchmark::State& st, Dev d) {
   if (!NeedGpu(st, d)) return;
   auto m = Lattice(int(st.range(0)));
-  const auto pool = RandomEdges(*m, 0.5, 4);  // fresh 0.1% batches from here
-  const size_t batch = size_t(0.001 * m->num_edges());
-  size_t next = 0;
+  // A fractured scene (1% of the edges broken), then frames each breaking a fresh 0.1%.
+  const auto pool = RandomEdges(*m, 0.2, 4);
+  const size_t batch = size_t(0.001 * m->num_edges()), pre = size_t(0.01 * m->num_edges());
+  const std::vector<int32_t> first(pool.begin(), pool.begin() + int64_t(pre));
+  size_t next = pre;
   auto take = [&]() {
     std::vector<int32_t> b(pool.begin() + int64_t(next), pool.begin() + int64_t(std::min(pool.size(), next + batch)));
     next += batch;
     return b;
   };
+  double tris = 0;
   if (d == kCpu) {
     Topology topo(*m, F3Set::Six, {});
+    topo.BreakEdges(first);
     for (auto _ : st) {
       if (next + batch > pool.size()) break;
       topo.BreakEdges(take());
     }
+    tris = double(topo.num_triangles());
   } else {
 #ifdef SHARDMESH_HAVE_CUDA
     auto ex = Make(m, d);
     cuda::Session* s = CudaSessionOf(*ex);
+    int64_t r = 0;
+    s->BreakEdges(first.data(), int64_t(first.size()), &r);
     double ms = 0;
     for (auto _ : st) {
       if (next + batch > pool.size()) break;
       const auto b = take();
-      int64_t r = 0;
       s->BreakEdges(b.data(), int64_t(b.size()), &r);
       ms += s->times().topology_ms;
     }
     st.counters["device_ms"] = ms / double(std::max<int64_t>(1, st.iterations()));
+    tris = double(s->num_triangles());
 #endif
   }
   st.counters["edges_per_frame"] = double(batch);
   st.counters["tets"] = m->num_tets();
+  st.counters["triangles_after"] = tris;
 }
 BENCHMARK_CAPTURE(BM_IncrTopology, CPU, kCpu)->Arg(55)->Iterations(50)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_IncrTopology, CUDA, kCuda)->Arg(110)->Iterations(200)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_IncrTopology, CUDA, kCuda)->Arg(55)->Arg(110)->Iterations(50)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-// Transform step: scene n^3 cells with 10% of edges broken (many vertices). Minimal bytes:
+// Transform step: scene n^3 cells with range(1) % of edges broken (many vertices; 20% of n=99
+// gives the issue's 1M particles and about 4M output vertices). Minimal bytes:
 // per particle x (12) + rest X (24) + CSR offset (4) + rotation read+write (32), per bond slot
 // neighbour + id + flag (9), per vertex owner (4) + offset (12) + rest normal (12) + position
 // and normal written (24); the owner's rotation and anchor gathers are not counted.
@@ -175,23 +185,33 @@ void BM_Transform(benchmark::State& st, Dev d) {
   auto m = Lattice(int(st.range(0)));
   auto ex = Make(m, d);
   std::vector<float> x = Rest(*m);
-  (void)ex->Feed(x.data(), x.size(), BondsOf(*m, RandomEdges(*m, 0.1, 5)));
+  (void)ex->Feed(x.data(), x.size(), BondsOf(*m, RandomEdges(*m, 0.01 * double(st.range(1)), 5)));
   const double V = double(ex->surface().num_vertices());
   const double bytes = double(m->num_particles()) * (12 + 24 + 4 + 32) + double(m->bond_adj.size()) * 9 + V * 52;
-  double ms = 0;
+  double rot_ms = 0, pos_ms = 0;
   for (auto _ : st) {
     (void)ex->Feed(x.data(), x.size(), {});
     const FeedStats& f = ex->last_stats();
-    ms += f.rotations_ms + f.positions_ms;
+    rot_ms += f.rotations_ms;
+    pos_ms += f.positions_ms;
   }
-  ms /= double(st.iterations());
+  rot_ms /= double(st.iterations());
+  pos_ms /= double(st.iterations());
+  const double ms = rot_ms + pos_ms;
+  st.counters["rotations_ms"] = rot_ms;
+  st.counters["positions_ms"] = pos_ms;
   st.counters["particles"] = m->num_particles();
   st.counters["vertices"] = V;
   st.counters["xform_ms"] = ms;
   st.counters["xform_GBs"] = bytes * 1e-9 / (ms * 1e-3);
 }
-BENCHMARK_CAPTURE(BM_Transform, CPU, kCpu)->Arg(55)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.5);
-BENCHMARK_CAPTURE(BM_Transform, CUDA, kCuda)->Arg(55)->Arg(99)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Transform, CPU, kCpu)->Args({55, 10})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.5);
+BENCHMARK_CAPTURE(BM_Transform, CUDA, kCuda)
+    ->Args({55, 10})
+    ->Args({99, 10})
+    ->Args({99, 20})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // A whole frame: host positions in, host surface out, breaking 0.1% of the edges.
 void BM_Frame(benchmark::State& st, Dev d) {

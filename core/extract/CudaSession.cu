@@ -1,6 +1,12 @@
 // shardmesh: the CUDA topology and transform steps of one session (CudaSession.h).
 // Kernel bodies are the CPU's: EmitImpl.h (emission, key owner and rest point), TableImpl.h
 // (face topologies, packed case table), TransformImpl.h (rotations, vertex transform).
+//
+// Two streams per session: `topo` runs the topology step and the topology download, `xfer`
+// the positions upload, the rotations, the vertex positions and the frame download. A frame
+// (ExtractorCUDA) puts the upload and the rotations on `xfer` first, then runs the topology
+// step on `topo` meanwhile; the vertex transform waits for the topology (an event), and the
+// topology download overlaps it and the frame download.
 #include "core/extract/CudaSession.h"
 
 #include "core/cases/TableImpl.h"
@@ -10,6 +16,7 @@
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 #include <cub/device/device_select.cuh>
+#include <thrust/iterator/counting_iterator.h>
 #include <cuda_runtime.h>
 
 #include <algorithm>
@@ -22,6 +29,18 @@ namespace {
 
 constexpr int kBlock = 256;
 inline unsigned Grid(int64_t n) { return unsigned(std::max<int64_t>(1, (n + kBlock - 1) / kBlock)); }
+
+// First index in sorted a[0, n) with a[i] >= v.
+template <class T>
+__device__ int64_t LowerBound(const T* a, int64_t n, T v) {
+  int64_t lo = 0, hi = n;
+  while (lo < hi) {
+    const int64_t mid = (lo + hi) >> 1;
+    if (a[mid] < v) lo = mid + 1;
+    else hi = mid;
+  }
+  return lo;
+}
 
 // ---- kernels -------------------------------------------------------------------------------
 
@@ -44,7 +63,11 @@ __global__ void KClearFlags(uint8_t* flag, const int32_t* idx, int64_t n) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (i < n) flag[idx[i]] = 0;
 }
-__global__ void KPatterns(EmitMesh m, uint8_t* tet_pattern, const int32_t* changed, int64_t n) {
+// Per changed emitter c: its new pattern (tets), its new triangle count, where its old run
+// starts in the current triangle array (tri_em is ascending) and the change in its count.
+__global__ void KCountsAndRuns(EmitMesh m, uint8_t* tet_pattern, const int32_t* changed, int64_t n,
+                               const int32_t* tri_em, int64_t ntri, int64_t* cnt, int64_t* old_start, int64_t* old_end,
+                               int64_t* delta) {
   const int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (c >= n) return;
   const int32_t em = changed[c];
@@ -52,24 +75,37 @@ __global__ void KPatterns(EmitMesh m, uint8_t* tet_pattern, const int32_t* chang
     const int32_t t = em - m.num_boundary_faces;
     tet_pattern[t] = TetPatternOf(t, m.tet_edges, m.edge_broken);
   }
+  const int64_t k = EmitterCount(m, em);
+  const int64_t lo = LowerBound(tri_em, ntri, em);
+  int64_t hi = lo;  // a run is at most kMaxInteriorTris long
+  while (hi < ntri && tri_em[hi] == em) ++hi;
+  cnt[c] = k;
+  old_start[c] = lo;
+  old_end[c] = hi;
+  delta[c] = k - (hi - lo);
 }
-__global__ void KCounts(EmitMesh m, const int32_t* changed, int64_t n, int64_t* cnt) {
-  const int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (c < n) cnt[c] = EmitterCount(m, changed[c]);
+__global__ void KTwoScalars(const int64_t* a, const int64_t* b, int64_t* out) {
+  out[0] = *a;
+  out[1] = *b;
 }
 __global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t n, const int64_t* off, int64_t* keys, uint8_t* interior) {
   const int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (c < n) EmitEmitter(m, changed[c], keys + 3 * off[c], interior + off[c]);
 }
-__global__ void KFlagNew(const int64_t* keys, int64_t n, const int32_t* key_to_vid, uint8_t* flag) {
+// Keys with no vertex yet: the first thread to see one claims it (-1 -> -2), so each new key
+// is selected once; KAppend then writes its id.
+__global__ void KClaimNew(const int64_t* keys, int64_t n, int32_t* key_to_vid, uint8_t* flag) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (i < n) flag[i] = key_to_vid[keys[i]] < 0 ? 1 : 0;
+  if (i >= n) return;
+  const int64_t k = keys[i];
+  flag[i] = key_to_vid[k] == -1 && atomicCAS(&key_to_vid[k], -1, -2) == -1 ? 1 : 0;
 }
 struct VertexArrays {
   int64_t* key;
   int32_t* owner;
   float *offset, *rest, *normal, *pos, *nrm;
   double* rest_d;
+  double* nacc;  ///< running rest-normal sums: nx, ny, nz, doubled area, triangle count (5 a vertex)
 };
 __global__ void KAppend(const int64_t* fresh, int64_t n, int64_t v0, KeySpace ks, const double* X, const int32_t* tets,
                         const int32_t* edges, const int32_t* faces, const float* cut_t, double b0, double b1, double b2,
@@ -89,64 +125,97 @@ __global__ void KAppend(const int64_t* fresh, int64_t n, int64_t v0, KeySpace ks
     va.rest[3 * v + c] = float(p[c]);
     va.rest_d[3 * v + c] = p[c];
   }
+  for (int c = 0; c < 5; ++c) va.nacc[5 * v + c] = 0.0;
 }
-__global__ void KScatterCounts(const int32_t* changed, int64_t n, const int64_t* ch_off, uint8_t* emit_cnt, int32_t* chidx) {
-  const int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (c >= n) return;
-  emit_cnt[changed[c]] = uint8_t(ch_off[c + 1] - ch_off[c]);
-  chidx[changed[c]] = int32_t(c);
+// Unchanged runs move by the count change of the changed emitters before them: triangle t
+// moves by shift[g], g = the number of changed runs ending at or before t (old_end ascending).
+// One binary search per warp (for its first triangle), then a short walk per lane.
+__global__ void KCopyUnchanged(int64_t ntri, const uint32_t* tri, const uint8_t* tri_int, const int32_t* tri_em,
+                               const int64_t* old_start, const int64_t* old_end, int64_t nch, const int64_t* shift,
+                               uint32_t* tri2, uint8_t* int2, int32_t* em2) {
+  const int64_t t = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  const int64_t t_warp = t - (threadIdx.x & 31);
+  int64_t g = 0;
+  if ((threadIdx.x & 31) == 0) g = LowerBound(old_end, nch, t_warp + 1);  // runs with end <= t_warp
+  g = __shfl_sync(0xffffffffu, g, 0);
+  if (t >= ntri) return;
+  while (g < nch && old_end[g] <= t) ++g;
+  if (g < nch && old_start[g] <= t) return;  // inside changed run g: rewritten by KWriteChanged
+  const int64_t n = t + shift[g];
+  for (int j = 0; j < 3; ++j) tri2[3 * n + j] = tri[3 * t + j];
+  int2[n] = tri_int[t];
+  em2[n] = tri_em[t];
 }
-__global__ void KResetChidx(const int32_t* changed, int64_t n, int32_t* chidx) {
-  const int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (c < n) chidx[changed[c]] = -1;
+// One warp per changed emitter, one lane per triangle (a run is at most kMaxInteriorTris <= 32).
+constexpr int kWarpsPerBlock = kBlock / 32;
+inline unsigned WarpGrid(int64_t n) { return unsigned(std::max<int64_t>(1, (n + kWarpsPerBlock - 1) / kWarpsPerBlock)); }
+__device__ inline int64_t WarpIndex() { return blockIdx.x * int64_t(kWarpsPerBlock) + (threadIdx.x >> 5); }
+static_assert(kMaxInteriorTris <= 32 && kMaxFaceTris <= 32, "one lane per triangle of a run");
+
+__global__ void KWriteChanged(const int32_t* changed, int64_t nch, const int64_t* ch_off, const int64_t* old_start,
+                              const int64_t* shift, const int64_t* keys, const uint8_t* ch_int,
+                              const int32_t* key_to_vid, uint32_t* tri2, uint8_t* int2, int32_t* em2) {
+  const int64_t c = WarpIndex();
+  const int k = threadIdx.x & 31;
+  if (c >= nch) return;
+  const int64_t n0 = old_start[c] + shift[c], s0 = ch_off[c], cnt = ch_off[c + 1] - s0;
+  if (k >= cnt) return;
+  for (int j = 0; j < 3; ++j) tri2[3 * (n0 + k) + j] = uint32_t(key_to_vid[keys[3 * (s0 + k) + j]]);
+  int2[n0 + k] = ch_int[s0 + k];
+  em2[n0 + k] = changed[c];
 }
-__global__ void KWiden(const uint8_t* cnt, int64_t n, int64_t* out) {
-  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (i < n) out[i] = cnt[i];
-}
-__global__ void KWriteTris(int64_t nem, const int64_t* old_off, const int64_t* new_off, const int32_t* chidx,
-                           const int64_t* ch_off, const int64_t* ch_keys, const uint8_t* ch_int,
-                           const int32_t* key_to_vid, const uint32_t* old_tri, const uint8_t* old_int,
-                           uint32_t* new_tri, uint8_t* new_int) {
-  const int64_t e = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (e >= nem) return;
-  const int64_t n0 = new_off[e], n1 = new_off[e + 1];
-  if (n1 == n0) return;
-  const int32_t c = chidx[e];
-  if (c < 0) {
-    const int64_t o0 = old_off[e];
-    for (int64_t k = 0; k < n1 - n0; ++k) {
-      for (int j = 0; j < 3; ++j) new_tri[3 * (n0 + k) + j] = old_tri[3 * (o0 + k) + j];
-      new_int[n0 + k] = old_int[o0 + k];
-    }
-  } else {
-    const int64_t s0 = ch_off[c];
-    for (int64_t k = 0; k < n1 - n0; ++k) {
-      for (int j = 0; j < 3; ++j) new_tri[3 * (n0 + k) + j] = uint32_t(key_to_vid[ch_keys[3 * (s0 + k) + j]]);
-      new_int[n0 + k] = ch_int[s0 + k];
+// Adds sign x (area-weighted normal, area, 1) of triangles tri[t0, t1) to their vertices' sums.
+__device__ void AccumulateRun(const uint32_t* tri, int64_t t0, int64_t t1, const double* rest, double* acc, double sign) {
+  for (int64_t t = t0; t < t1; ++t) {
+    const uint32_t a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
+    const Vec3d pa{rest[3 * a], rest[3 * a + 1], rest[3 * a + 2]};
+    const Vec3d pb{rest[3 * b], rest[3 * b + 1], rest[3 * b + 2]};
+    const Vec3d pc{rest[3 * c], rest[3 * c + 1], rest[3 * c + 2]};
+    const Vec3d n = Cross(pb - pa, pc - pa);
+    const double area = Norm(n);
+    const uint32_t vs[3] = {a, b, c};
+    for (int i = 0; i < 3; ++i) {
+      for (int k = 0; k < 3; ++k) atomicAdd(&acc[5 * size_t(vs[i]) + k], sign * n[k]);
+      atomicAdd(&acc[5 * size_t(vs[i]) + 3], sign * area);
+      atomicAdd(&acc[5 * size_t(vs[i]) + 4], sign);
     }
   }
+}
+__device__ void FinishVertex(const double* acc, uint32_t v, float* normal) {
+  FinishRestNormal(&acc[5 * size_t(v)], acc[5 * size_t(v) + 3], int64_t(acc[5 * size_t(v) + 4]), &normal[3 * size_t(v)]);
+}
+// Running sums: the changed emitters' old triangles out, their new triangles in (a warp per
+// emitter, a lane per triangle).
+__global__ void KNormalDelta(int64_t nch, const int64_t* ch_off, const int64_t* old_start, const int64_t* old_end,
+                             const int64_t* shift, const uint32_t* old_tri, const uint32_t* new_tri,
+                             const double* rest, double* acc) {
+  const int64_t c = WarpIndex();
+  const int k = threadIdx.x & 31;
+  if (c >= nch) return;
+  const int64_t o0 = old_start[c], n0 = o0 + shift[c];
+  if (o0 + k < old_end[c]) AccumulateRun(old_tri, o0 + k, o0 + k + 1, rest, acc, -1.0);
+  if (k < ch_off[c + 1] - ch_off[c]) AccumulateRun(new_tri, n0 + k, n0 + k + 1, rest, acc, 1.0);
+}
+// The normals of every vertex the changed emitters touched (old or new triangles).
+__global__ void KNormalTouched(int64_t nch, const int64_t* ch_off, const int64_t* old_start, const int64_t* old_end,
+                               const int64_t* shift, const uint32_t* old_tri, const uint32_t* new_tri,
+                               const double* acc, float* normal) {
+  const int64_t c = WarpIndex();
+  const int k = threadIdx.x & 31;
+  if (c >= nch) return;
+  const int64_t o0 = old_start[c], n0 = o0 + shift[c];
+  if (o0 + k < old_end[c])
+    for (int j = 0; j < 3; ++j) FinishVertex(acc, old_tri[3 * (o0 + k) + j], normal);
+  if (k < ch_off[c + 1] - ch_off[c])
+    for (int j = 0; j < 3; ++j) FinishVertex(acc, new_tri[3 * (n0 + k) + j], normal);
 }
 __global__ void KNormalAcc(const uint32_t* tri, int64_t nt, const double* rest, double* acc) {
   const int64_t t = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (t >= nt) return;
-  const uint32_t a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
-  const Vec3d pa{rest[3 * a], rest[3 * a + 1], rest[3 * a + 2]};
-  const Vec3d pb{rest[3 * b], rest[3 * b + 1], rest[3 * b + 2]};
-  const Vec3d pc{rest[3 * c], rest[3 * c + 1], rest[3 * c + 2]};
-  const Vec3d n = Cross(pb - pa, pc - pa);
-  const double area = Norm(n);
-  const uint32_t vs[3] = {a, b, c};
-  for (int i = 0; i < 3; ++i) {
-    for (int k = 0; k < 3; ++k) atomicAdd(&acc[5 * size_t(vs[i]) + k], n[k]);
-    atomicAdd(&acc[5 * size_t(vs[i]) + 3], area);
-    atomicAdd(&acc[5 * size_t(vs[i]) + 4], 1.0);
-  }
+  if (t < nt) AccumulateRun(tri, t, t + 1, rest, acc, 1.0);
 }
 __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
   const int64_t v = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (v >= nv) return;
-  FinishRestNormal(&acc[5 * v], acc[5 * v + 3], int64_t(acc[5 * v + 4]), &normal[3 * v]);
+  if (v < nv) FinishVertex(acc, uint32_t(v), normal);
 }
 __global__ void KFitParticle(int32_t N, const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
                              const double* X, const float* x, Quatf* rot) {
@@ -180,8 +249,13 @@ struct Session::Impl {
   size_t max_bytes = 0, bytes = 0;
   int code = kOk;
   std::string err;
-  cudaStream_t stream = nullptr;
-  cudaEvent_t ev[6] = {};
+  cudaStream_t topo = nullptr, xfer = nullptr;
+  // Timing events: 0/1 upload, 2/3 rotations, 4/5 positions, 6/7 frame download (xfer);
+  // 8/9 topology, 10/11 topology download (topo). `recorded` has bit p for pair p (0..5).
+  static constexpr int kEvents = 12;
+  cudaEvent_t ev[kEvents] = {};
+  cudaEvent_t topo_done = nullptr, staged = nullptr;  // sync points (no timing)
+  unsigned recorded = 0;
   StepTimes times;
   uint64_t version = 0;
   int64_t V = 0, vcap = 0, Ttri = 0;
@@ -194,29 +268,28 @@ struct Session::Impl {
   float* cut_t = nullptr;
   PackedTable* table = nullptr;
   // state
-  uint8_t *edge_broken = nullptr, *tet_pattern = nullptr, *bond_broken = nullptr, *em_flag = nullptr,
-          *emit_cnt = nullptr;
-  int32_t *key_to_vid = nullptr, *chidx = nullptr;
+  uint8_t *edge_broken = nullptr, *tet_pattern = nullptr, *bond_broken = nullptr, *em_flag = nullptr;
+  int32_t* key_to_vid = nullptr;
   Quatf* rot = nullptr;
   float *x = nullptr, *anchor = nullptr;
+  const float* anchor_now = nullptr;  // x (per particle, translation) or anchor (SetTransforms)
   VertexArrays va{};
-  int64_t *emit_off = nullptr, *new_off = nullptr;
-  uint32_t* tri = nullptr;   // = t_tri.p
+  uint32_t* tri = nullptr;     // = t_tri.p: T x 3, in emitter order
   uint8_t* tri_int = nullptr;  // = t_trint.p
-  // per-frame uploads (device) and pinned host staging
-  int32_t *d_list = nullptr, *h_list = nullptr;
-  int64_t list_cap = 0;
+  int32_t* tri_em = nullptr;   // = t_trem.p: each triangle's emitter (ascending)
+  // per-frame uploads (device) and pinned host staging: edges (topo), bonds (xfer)
+  int32_t *d_elist = nullptr, *h_elist = nullptr, *d_blist = nullptr, *h_blist = nullptr;
+  int64_t elist_cap = 0, blist_cap = 0;
   float* h_x = nullptr;
-  float *h_pos = nullptr, *h_nrm = nullptr;
-  int64_t hv_cap = 0;
   int64_t* h_scalar = nullptr;  // pinned, 4 values
-  // temporaries (grown on demand)
+  // temporaries (grown on demand, with headroom)
   struct Tmp {
     void* p = nullptr;
     size_t bytes = 0;
-  } t_changed, t_choff, t_keys, t_int, t_flag, t_cand, t_sorted, t_fresh, t_nsel, t_cub, t_acc, t_tri, t_trint, t_tri2, t_int2;
+  } t_changed, t_cnt, t_choff, t_old, t_oend, t_delta, t_shift, t_keys, t_int, t_flag, t_cand, t_sorted, t_nsel, t_sc, t_cub,
+      t_tri, t_trint, t_trem, t_tri2, t_int2, t_em2;
 
-  // -- memory --
+  // -- errors --
   bool Fail(cudaError_t c, const char* what) {
     if (code != kOk) return false;
     code = c == cudaErrorMemoryAllocation ? kResourceExhausted : kInternal;
@@ -224,14 +297,17 @@ struct Session::Impl {
     cudaGetLastError();
     return false;
   }
-  bool SyncCheck(const char* what) {
-    const cudaError_t c = cudaStreamSynchronize(stream);
-    return c == cudaSuccess ? Check(what) : Fail(c, what);
-  }
   bool Check(const char* what) {
     const cudaError_t c = cudaGetLastError();
     return c == cudaSuccess ? true : Fail(c, what);
   }
+  bool SyncCheck(cudaStream_t s, const char* what) {
+    const cudaError_t c = cudaStreamSynchronize(s);
+    return c == cudaSuccess ? Check(what) : Fail(c, what);
+  }
+  bool SyncBoth(const char* what) { return SyncCheck(topo, what) && SyncCheck(xfer, what); }
+
+  // -- memory --
   template <class T>
   bool Alloc(T*& p, size_t count, const char* what) {
     const size_t b = std::max<size_t>(count, 1) * sizeof(T);
@@ -266,6 +342,8 @@ struct Session::Impl {
     }
     return true;
   }
+  // Grows t to at least b bytes (content not kept), with 50% headroom so that a session whose
+  // surface grows a little every frame reallocates rarely (cudaFree synchronises the device).
   bool Need(Tmp& t, size_t b, const char* what) {
     if (t.bytes >= b && t.p) return true;
     if (t.p) {
@@ -274,7 +352,7 @@ struct Session::Impl {
       t.p = nullptr;
       t.bytes = 0;
     }
-    const size_t nb = std::max<size_t>(b + b / 4, 256);
+    const size_t nb = std::max<size_t>(b + b / 2, 256);
     uint8_t* q = nullptr;
     if (!Alloc(q, nb, what)) return false;
     t.p = q;
@@ -286,41 +364,47 @@ struct Session::Impl {
 
   bool GrowVertices(int64_t need) {
     if (need <= vcap) return true;
-    const int64_t cap = std::max<int64_t>(need, vcap + vcap / 2 + 1024);
+    const int64_t cap = std::max<int64_t>(need + need / 2, vcap + vcap / 2 + 1024);
     VertexArrays n{};
+    auto free_all = [&](VertexArrays& a, int64_t c) {
+      Free(a.key, c); Free(a.owner, c); Free(a.offset, 3 * c); Free(a.rest, 3 * c); Free(a.normal, 3 * c);
+      Free(a.pos, 3 * c); Free(a.nrm, 3 * c); Free(a.rest_d, 3 * c); Free(a.nacc, 5 * c);
+    };
     if (!Alloc(n.key, cap, "vertex keys") || !Alloc(n.owner, cap, "vertex owners") ||
         !Alloc(n.offset, 3 * cap, "vertex offsets") || !Alloc(n.rest, 3 * cap, "vertex rest points") ||
         !Alloc(n.normal, 3 * cap, "vertex rest normals") || !Alloc(n.pos, 3 * cap, "vertex positions") ||
-        !Alloc(n.nrm, 3 * cap, "vertex normals") || !Alloc(n.rest_d, 3 * cap, "vertex rest points (double)")) {
-      Free(n.key, cap); Free(n.owner, cap); Free(n.offset, 3 * cap); Free(n.rest, 3 * cap); Free(n.normal, 3 * cap);
-      Free(n.pos, 3 * cap); Free(n.nrm, 3 * cap); Free(n.rest_d, 3 * cap);
+        !Alloc(n.nrm, 3 * cap, "vertex normals") || !Alloc(n.rest_d, 3 * cap, "vertex rest points (double)") ||
+        !Alloc(n.nacc, 5 * cap, "vertex normal sums")) {
+      free_all(n, cap);
       return false;
     }
     if (V) {
-      cudaMemcpyAsync(n.key, va.key, V * sizeof(int64_t), cudaMemcpyDeviceToDevice, stream);
-      cudaMemcpyAsync(n.owner, va.owner, V * sizeof(int32_t), cudaMemcpyDeviceToDevice, stream);
-      cudaMemcpyAsync(n.offset, va.offset, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, stream);
-      cudaMemcpyAsync(n.rest, va.rest, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, stream);
-      cudaMemcpyAsync(n.normal, va.normal, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, stream);
-      cudaMemcpyAsync(n.rest_d, va.rest_d, 3 * V * sizeof(double), cudaMemcpyDeviceToDevice, stream);
-      if (!SyncCheck("vertex growth copy")) return false;
+      cudaStream_t s = topo;
+      cudaMemcpyAsync(n.key, va.key, V * sizeof(int64_t), cudaMemcpyDeviceToDevice, s);
+      cudaMemcpyAsync(n.owner, va.owner, V * sizeof(int32_t), cudaMemcpyDeviceToDevice, s);
+      cudaMemcpyAsync(n.offset, va.offset, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, s);
+      cudaMemcpyAsync(n.rest, va.rest, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, s);
+      cudaMemcpyAsync(n.normal, va.normal, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, s);
+      cudaMemcpyAsync(n.rest_d, va.rest_d, 3 * V * sizeof(double), cudaMemcpyDeviceToDevice, s);
+      cudaMemcpyAsync(n.nacc, va.nacc, 5 * V * sizeof(double), cudaMemcpyDeviceToDevice, s);
+      if (!SyncCheck(s, "vertex growth copy")) return false;
     }
-    Free(va.key, vcap); Free(va.owner, vcap); Free(va.offset, 3 * vcap); Free(va.rest, 3 * vcap);
-    Free(va.normal, 3 * vcap); Free(va.pos, 3 * vcap); Free(va.nrm, 3 * vcap); Free(va.rest_d, 3 * vcap);
+    free_all(va, vcap);
     va = n;
     vcap = cap;
     return true;
   }
-  bool GrowList(int64_t n) {
-    if (n <= list_cap) return true;
-    const int64_t cap = std::max<int64_t>(n, 2 * list_cap + 1024);
-    Free(d_list, list_cap);
-    if (h_list) cudaFreeHost(h_list);
-    h_list = nullptr;
-    list_cap = 0;
-    if (!Alloc(d_list, cap, "break deltas")) return false;
-    if (cudaMallocHost(&h_list, cap * sizeof(int32_t)) != cudaSuccess) return Fail(cudaErrorMemoryAllocation, "pinned break deltas");
-    list_cap = cap;
+  // A device list and its pinned host staging, grown on demand.
+  bool GrowList(int32_t*& dl, int32_t*& hl, int64_t& cap_now, int64_t n, const char* what) {
+    if (n <= cap_now) return true;
+    const int64_t cap = std::max<int64_t>(n, 2 * cap_now + 1024);
+    Free(dl, size_t(cap_now));
+    if (hl) cudaFreeHost(hl);
+    hl = nullptr;
+    cap_now = 0;
+    if (!Alloc(dl, size_t(cap), what)) return false;
+    if (cudaMallocHost(&hl, size_t(cap) * sizeof(int32_t)) != cudaSuccess) return Fail(cudaErrorMemoryAllocation, what);
+    cap_now = cap;
     return true;
   }
 
@@ -342,110 +426,110 @@ struct Session::Impl {
     return e;
   }
 
-  bool ReadScalar(const int64_t* d, int64_t* h) {
-    cudaMemcpyAsync(h_scalar, d, sizeof(int64_t), cudaMemcpyDeviceToHost, stream);
-    if (!SyncCheck("reading a count")) return false;
-    *h = *h_scalar;
-    return true;
-  }
-  bool ReadInt(const int* d, int64_t* h) {
-    cudaMemcpyAsync(h_scalar, d, sizeof(int), cudaMemcpyDeviceToHost, stream);
-    if (!SyncCheck("reading a count")) return false;
-    int v;
-    std::memcpy(&v, h_scalar, sizeof(int));
-    *h = v;
+  // Reads `n` int64 device values (n <= 4) on the topology stream.
+  bool Read(const void* d, size_t b, void* h) {
+    cudaMemcpyAsync(h_scalar, d, b, cudaMemcpyDeviceToHost, topo);
+    if (!SyncCheck(topo, "reading a count")) return false;
+    std::memcpy(h, h_scalar, b);
     return true;
   }
   bool CubTemp(size_t b) { return Need(t_cub, b, "CUB temporary storage"); }
 
   // Scan: out[0] = 0, out[1..n] = inclusive sum of in[0..n-1].
   bool Scan(const int64_t* in, int64_t* out, int64_t n) {
-    cudaMemsetAsync(out, 0, sizeof(int64_t), stream);
+    cudaMemsetAsync(out, 0, sizeof(int64_t), topo);
     if (n == 0) return true;
     size_t tb = 0;
-    cub::DeviceScan::InclusiveSum(nullptr, tb, in, out + 1, n, stream);
+    cub::DeviceScan::InclusiveSum(nullptr, tb, in, out + 1, n, topo);
     if (!CubTemp(tb)) return false;
     tb = t_cub.bytes;
-    cub::DeviceScan::InclusiveSum(t_cub.p, tb, in, out + 1, n, stream);
+    cub::DeviceScan::InclusiveSum(t_cub.p, tb, in, out + 1, n, topo);
     return Check("scan");
   }
 
-  // The topology step over `changed` (device, nch ascending emitter ids).
+  // The topology step over `changed` (device, nch ascending emitter ids), on `topo`. Work and
+  // traffic follow the changed emitters, except one pass that moves the unchanged triangles
+  // into the new array (12 + 1 + 4 bytes a triangle, read and written) and the selection of
+  // the changed emitters (one byte per emitter, in BreakEdges).
   bool Rederive(const int32_t* changed, int64_t nch) {
     const EmitMesh em = View();
-    KPatterns<<<Grid(nch), kBlock, 0, stream>>>(em, tet_pattern, changed, nch);
-    // counts -> offsets
-    if (!Need(t_int, size_t(nch) * sizeof(int64_t), "emitter counts")) return false;  // reused below as flags
-    if (!Need(t_choff, size_t(nch + 1) * sizeof(int64_t), "emitter offsets")) return false;
-    int64_t* cnt = P<int64_t>(t_int);
-    KCounts<<<Grid(nch), kBlock, 0, stream>>>(em, changed, nch, cnt);
-    if (!Check("counts") || !Scan(cnt, P<int64_t>(t_choff), nch)) return false;
-    int64_t ntri = 0;
-    if (!ReadScalar(P<int64_t>(t_choff) + nch, &ntri)) return false;
-    const int64_t nk = 3 * ntri;
-    // emit keys
-    if (!Need(t_keys, size_t(std::max<int64_t>(nk, 1)) * sizeof(int64_t), "emitted keys") ||
-        !Need(t_int, size_t(std::max<int64_t>(ntri, 1)), "emitted flags") ||
-        !Need(t_flag, size_t(std::max<int64_t>(nk, 1)), "new-key flags") ||
-        !Need(t_cand, size_t(std::max<int64_t>(nk, 1)) * sizeof(int64_t), "new keys") ||
-        !Need(t_sorted, size_t(std::max<int64_t>(nk, 1)) * sizeof(int64_t), "sorted keys") ||
-        !Need(t_fresh, size_t(std::max<int64_t>(nk, 1)) * sizeof(int64_t), "fresh keys") ||
-        !Need(t_nsel, 2 * sizeof(int64_t), "selection count"))
+    const size_t n8 = size_t(std::max<int64_t>(nch, 1)) * sizeof(int64_t);
+    if (!Need(t_cnt, n8, "emitter counts") || !Need(t_choff, n8 + 8, "emitter offsets") ||
+        !Need(t_old, n8, "old runs") || !Need(t_oend, n8, "old run ends") || !Need(t_delta, n8, "count changes") || !Need(t_shift, n8 + 8, "run shifts") ||
+        !Need(t_sc, 4 * sizeof(int64_t), "scalars") || !Need(t_nsel, 2 * sizeof(int64_t), "selection count"))
       return false;
-    KEmit<<<Grid(nch), kBlock, 0, stream>>>(em, changed, nch, P<int64_t>(t_choff), P<int64_t>(t_keys), P<uint8_t>(t_int));
+    KCountsAndRuns<<<Grid(nch), kBlock, 0, topo>>>(em, tet_pattern, changed, nch, tri_em, Ttri, P<int64_t>(t_cnt),
+                                                   P<int64_t>(t_old), P<int64_t>(t_oend), P<int64_t>(t_delta));
+    if (!Check("counts") || !Scan(P<int64_t>(t_cnt), P<int64_t>(t_choff), nch) ||
+        !Scan(P<int64_t>(t_delta), P<int64_t>(t_shift), nch))
+      return false;
+    KTwoScalars<<<1, 1, 0, topo>>>(P<int64_t>(t_choff) + nch, P<int64_t>(t_shift) + nch, P<int64_t>(t_sc));
+    int64_t sc[2] = {0, 0};
+    if (!Check("counts") || !Read(t_sc.p, sizeof(sc), sc)) return false;
+    const int64_t ntri = sc[0], T2 = Ttri + sc[1], nk = 3 * ntri;
+    const size_t nk1 = size_t(std::max<int64_t>(nk, 1));
+    // emit keys
+    if (!Need(t_keys, nk1 * sizeof(int64_t), "emitted keys") || !Need(t_int, nk1, "emitted flags") ||
+        !Need(t_flag, nk1, "new-key flags") || !Need(t_cand, nk1 * sizeof(int64_t), "new keys") ||
+        !Need(t_sorted, nk1 * sizeof(int64_t), "sorted keys"))
+      return false;
+    KEmit<<<Grid(nch), kBlock, 0, topo>>>(em, changed, nch, P<int64_t>(t_choff), P<int64_t>(t_keys), P<uint8_t>(t_int));
     if (!Check("emit")) return false;
-    // keys not yet mapped, sorted, unique
-    int64_t nfresh = 0;
+    // keys not yet mapped: claimed once each, selected, sorted (ids in ascending key order)
     if (nk > 0) {
-      KFlagNew<<<Grid(nk), kBlock, 0, stream>>>(P<int64_t>(t_keys), nk, key_to_vid, P<uint8_t>(t_flag));
+      KClaimNew<<<Grid(nk), kBlock, 0, topo>>>(P<int64_t>(t_keys), nk, key_to_vid, P<uint8_t>(t_flag));
       size_t tb = 0;
       cub::DeviceSelect::Flagged(nullptr, tb, P<int64_t>(t_keys), P<uint8_t>(t_flag), P<int64_t>(t_cand),
-                                 P<int>(t_nsel), nk, stream);
+                                 P<int>(t_nsel), nk, topo);
       if (!CubTemp(tb)) return false;
       tb = t_cub.bytes;
       cub::DeviceSelect::Flagged(t_cub.p, tb, P<int64_t>(t_keys), P<uint8_t>(t_flag), P<int64_t>(t_cand),
-                                 P<int>(t_nsel), nk, stream);
-      int64_t ncand = 0;
-      if (!Check("select new keys") || !ReadInt(P<int>(t_nsel), &ncand)) return false;
-      if (ncand > 0) {
+                                 P<int>(t_nsel), nk, topo);
+      int nfresh = 0;
+      if (!Check("select new keys") || !Read(t_nsel.p, sizeof(int), &nfresh)) return false;
+      if (nfresh > 0) {
         const int bits = BitsFor(ks.size());
         tb = 0;
-        cub::DeviceRadixSort::SortKeys(nullptr, tb, P<uint64_t>(t_cand), P<uint64_t>(t_sorted), ncand, 0, bits, stream);
+        cub::DeviceRadixSort::SortKeys(nullptr, tb, P<uint64_t>(t_cand), P<uint64_t>(t_sorted), nfresh, 0, bits, topo);
         if (!CubTemp(tb)) return false;
         tb = t_cub.bytes;
-        cub::DeviceRadixSort::SortKeys(t_cub.p, tb, P<uint64_t>(t_cand), P<uint64_t>(t_sorted), ncand, 0, bits, stream);
-        tb = 0;
-        cub::DeviceSelect::Unique(nullptr, tb, P<int64_t>(t_sorted), P<int64_t>(t_fresh), P<int>(t_nsel), ncand, stream);
-        if (!CubTemp(tb)) return false;
-        tb = t_cub.bytes;
-        cub::DeviceSelect::Unique(t_cub.p, tb, P<int64_t>(t_sorted), P<int64_t>(t_fresh), P<int>(t_nsel), ncand, stream);
-        if (!Check("sort + unique new keys") || !ReadInt(P<int>(t_nsel), &nfresh)) return false;
+        cub::DeviceRadixSort::SortKeys(t_cub.p, tb, P<uint64_t>(t_cand), P<uint64_t>(t_sorted), nfresh, 0, bits, topo);
+        if (!Check("sort new keys") || !AppendDevice(P<int64_t>(t_sorted), nfresh)) return false;
       }
     }
-    if (nfresh > 0 && !AppendDevice(P<int64_t>(t_fresh), nfresh)) return false;
-    // new per-emitter offsets
-    KScatterCounts<<<Grid(nch), kBlock, 0, stream>>>(changed, nch, P<int64_t>(t_choff), emit_cnt, chidx);
-    if (!Need(t_acc, size_t(std::max<int64_t>(nem, 1)) * sizeof(int64_t), "emitter counts (all)")) return false;
-    KWiden<<<Grid(nem), kBlock, 0, stream>>>(emit_cnt, nem, P<int64_t>(t_acc));
-    if (!Check("offsets") || !Scan(P<int64_t>(t_acc), new_off, nem)) return false;
-    int64_t T2 = 0;
-    if (!ReadScalar(new_off + nem, &T2)) return false;
-    if (!Need(t_tri2, size_t(std::max<int64_t>(3 * T2, 1)) * sizeof(uint32_t), "triangles") ||
-        !Need(t_int2, size_t(std::max<int64_t>(T2, 1)), "triangle flags"))
+    // the new triangle array: unchanged runs moved, changed runs written
+    const size_t T1 = size_t(std::max<int64_t>(T2, 1));
+    if (!Need(t_tri2, 3 * T1 * sizeof(uint32_t), "triangles") || !Need(t_int2, T1, "triangle flags") ||
+        !Need(t_em2, T1 * sizeof(int32_t), "triangle emitters"))
       return false;
-    KWriteTris<<<Grid(nem), kBlock, 0, stream>>>(nem, emit_off, new_off, chidx, P<int64_t>(t_choff), P<int64_t>(t_keys),
-                                                 P<uint8_t>(t_int), key_to_vid, tri, tri_int, P<uint32_t>(t_tri2),
-                                                 P<uint8_t>(t_int2));
-    KResetChidx<<<Grid(nch), kBlock, 0, stream>>>(changed, nch, chidx);
+    uint32_t* tri2 = P<uint32_t>(t_tri2);
+    if (Ttri > 0)
+      KCopyUnchanged<<<Grid(Ttri), kBlock, 0, topo>>>(Ttri, tri, tri_int, tri_em, P<int64_t>(t_old), P<int64_t>(t_oend),
+                                                      nch, P<int64_t>(t_shift), tri2, P<uint8_t>(t_int2),
+                                                      P<int32_t>(t_em2));
+    KWriteChanged<<<WarpGrid(nch), kBlock, 0, topo>>>(changed, nch, P<int64_t>(t_choff), P<int64_t>(t_old),
+                                                  P<int64_t>(t_shift), P<int64_t>(t_keys), P<uint8_t>(t_int), key_to_vid,
+                                                  tri2, P<uint8_t>(t_int2), P<int32_t>(t_em2));
     if (!Check("write triangles")) return false;
+    // rest normals: a few changed emitters update the running sums; many, a full recompute
+    // (the CPU Topology's rule, so both round alike)
+    const bool incremental = nch * 8 < nem;
+    if (incremental && V > 0) {
+      KNormalDelta<<<WarpGrid(nch), kBlock, 0, topo>>>(nch, P<int64_t>(t_choff), P<int64_t>(t_old), P<int64_t>(t_oend),
+                                                       P<int64_t>(t_shift), tri, tri2, va.rest_d, va.nacc);
+      KNormalTouched<<<WarpGrid(nch), kBlock, 0, topo>>>(nch, P<int64_t>(t_choff), P<int64_t>(t_old), P<int64_t>(t_oend),
+                                                         P<int64_t>(t_shift), tri, tri2, va.nacc, va.normal);
+      if (!Check("rest normals")) return false;
+    }
     // swap in: the temporaries become the triangle arrays and vice versa
-    std::swap(emit_off, new_off);
     std::swap(t_tri, t_tri2);
     std::swap(t_trint, t_int2);
+    std::swap(t_trem, t_em2);
     tri = P<uint32_t>(t_tri);
     tri_int = P<uint8_t>(t_trint);
+    tri_em = P<int32_t>(t_trem);
     Ttri = T2;
-    if (!RestNormals()) return false;
+    if (!incremental && !RestNormals()) return false;
     ++version;
     return true;
   }
@@ -453,46 +537,54 @@ struct Session::Impl {
   bool AppendDevice(const int64_t* fresh, int64_t n) {
     if (!GrowVertices(V + n)) return false;
     const double* b = m.interior_bary;
-    KAppend<<<Grid(n), kBlock, 0, stream>>>(fresh, n, V, ks, X, tets, edges, faces, cut_t, b[0], b[1], b[2], b[3],
-                                            key_to_vid, va);
+    KAppend<<<Grid(n), kBlock, 0, topo>>>(fresh, n, V, ks, X, tets, edges, faces, cut_t, b[0], b[1], b[2], b[3],
+                                          key_to_vid, va);
     if (!Check("append vertices")) return false;
     V += n;
     return true;
   }
 
+  // Every rest normal from scratch.
   bool RestNormals() {
     if (V == 0) return true;
-    if (!Need(t_acc, size_t(5 * V) * sizeof(double), "normal sums")) return false;
-    cudaMemsetAsync(t_acc.p, 0, size_t(5 * V) * sizeof(double), stream);
-    if (Ttri) KNormalAcc<<<Grid(Ttri), kBlock, 0, stream>>>(tri, Ttri, va.rest_d, P<double>(t_acc));
-    KNormalFinish<<<Grid(V), kBlock, 0, stream>>>(P<double>(t_acc), V, va.normal);
+    cudaMemsetAsync(va.nacc, 0, size_t(5 * V) * sizeof(double), topo);
+    if (Ttri) KNormalAcc<<<Grid(Ttri), kBlock, 0, topo>>>(tri, Ttri, va.rest_d, va.nacc);
+    KNormalFinish<<<Grid(V), kBlock, 0, topo>>>(va.nacc, V, va.normal);
     return Check("rest normals");
   }
 
-  void Record(int i) { cudaEventRecord(ev[i], stream); }
-  double Between(int a, int b) {
+  void Record(int i) {
+    cudaEventRecord(ev[i], i < 8 ? xfer : topo);
+    if (i % 2) recorded |= 1u << (i / 2);
+  }
+  double Between(int a) {
     float ms = 0;
-    cudaEventElapsedTime(&ms, ev[a], ev[b]);
+    if (!(recorded & (1u << (a / 2)))) return 0.0;
+    cudaEventElapsedTime(&ms, ev[a], ev[a + 1]);
     return ms;
   }
 
   void Release() {
-    if (stream) cudaStreamSynchronize(stream);
-    for (Tmp* t : {&t_changed, &t_choff, &t_keys, &t_int, &t_flag, &t_cand, &t_sorted, &t_fresh, &t_nsel, &t_cub, &t_acc,
-                   &t_tri, &t_trint, &t_tri2, &t_int2})
+    if (topo) cudaStreamSynchronize(topo);
+    if (xfer) cudaStreamSynchronize(xfer);
+    for (Tmp* t : {&t_changed, &t_cnt, &t_choff, &t_old, &t_oend, &t_delta, &t_shift, &t_keys, &t_int, &t_flag, &t_cand,
+                   &t_sorted, &t_nsel, &t_sc, &t_cub, &t_tri, &t_trint, &t_trem, &t_tri2, &t_int2, &t_em2})
       if (t->p) cudaFree(t->p);
     for (void* p : {(void*)X, (void*)tets, (void*)tet_edges, (void*)tet_faces, (void*)edges, (void*)faces,
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
-                    (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)emit_cnt, (void*)key_to_vid,
-                    (void*)chidx, (void*)rot, (void*)x, (void*)anchor, (void*)emit_off, (void*)new_off, (void*)d_list, (void*)va.key, (void*)va.owner, (void*)va.offset, (void*)va.rest,
-                    (void*)va.normal, (void*)va.pos, (void*)va.nrm, (void*)va.rest_d})
+                    (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)key_to_vid, (void*)rot, (void*)x,
+                    (void*)anchor, (void*)d_elist, (void*)d_blist, (void*)va.key, (void*)va.owner, (void*)va.offset,
+                    (void*)va.rest, (void*)va.normal, (void*)va.pos, (void*)va.nrm, (void*)va.rest_d, (void*)va.nacc})
       if (p) cudaFree(p);
-    for (void* p : {(void*)h_list, (void*)h_x, (void*)h_pos, (void*)h_nrm, (void*)h_scalar})
+    for (void* p : {(void*)h_elist, (void*)h_blist, (void*)h_x, (void*)h_scalar})
       if (p) cudaFreeHost(p);
-    for (cudaEvent_t& e : ev)
+    for (cudaEvent_t e : ev)
       if (e) cudaEventDestroy(e);
-    if (stream) cudaStreamDestroy(stream);
+    if (topo_done) cudaEventDestroy(topo_done);
+    if (staged) cudaEventDestroy(staged);
+    if (topo) cudaStreamDestroy(topo);
+    if (xfer) cudaStreamDestroy(xfer);
   }
 };
 
@@ -511,8 +603,9 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
     delete d;
     return nullptr;
   };
-  if (cudaStreamCreateWithFlags(&d->stream, cudaStreamNonBlocking) != cudaSuccess) {
-    d->Fail(cudaGetLastError(), "stream");
+  if (cudaStreamCreateWithFlags(&d->topo, cudaStreamNonBlocking) != cudaSuccess ||
+      cudaStreamCreateWithFlags(&d->xfer, cudaStreamNonBlocking) != cudaSuccess) {
+    d->Fail(cudaGetLastError(), "streams");
     return fail();
   }
   for (cudaEvent_t& e : d->ev)
@@ -520,6 +613,11 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
       d->Fail(cudaGetLastError(), "events");
       return fail();
     }
+  if (cudaEventCreateWithFlags(&d->topo_done, cudaEventDisableTiming) != cudaSuccess ||
+      cudaEventCreateWithFlags(&d->staged, cudaEventDisableTiming) != cudaSuccess) {
+    d->Fail(cudaGetLastError(), "events");
+    return fail();
+  }
   const size_t N = size_t(m.N), T = size_t(m.T), E = size_t(m.E), F = size_t(m.F), A = size_t(m.bond_off[m.N]);
   const size_t nem = size_t(d->nem);
   bool ok = d->Upload(d->X, m.X, 3 * N, "rest positions") && d->Upload(d->tets, m.tets, 4 * T, "tets") &&
@@ -535,35 +633,34 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
             (m.cut_t == nullptr || d->Upload(d->cut_t, m.cut_t, E, "cut parameters")) &&
             d->Alloc(d->iota, nem, "emitter ids") && d->Alloc(d->edge_broken, E, "edge flags") &&
             d->Alloc(d->tet_pattern, T, "tet patterns") && d->Alloc(d->bond_broken, size_t(m.B), "bond flags") &&
-            d->Alloc(d->em_flag, nem, "emitter flags") && d->Alloc(d->emit_cnt, nem, "emitter counts") &&
-            d->Alloc(d->key_to_vid, size_t(d->ks.size()), "key -> vertex id map") &&
-            d->Alloc(d->chidx, nem, "changed-emitter index") && d->Alloc(d->rot, N, "rotations") &&
+            d->Alloc(d->em_flag, nem, "emitter flags") &&
+            d->Alloc(d->key_to_vid, size_t(d->ks.size()), "key -> vertex id map") && d->Alloc(d->rot, N, "rotations") &&
             d->Alloc(d->x, 3 * N, "positions") && d->Alloc(d->anchor, 3 * N, "anchors") &&
-            d->Alloc(d->emit_off, nem + 1, "emitter offsets") && d->Alloc(d->new_off, nem + 1, "emitter offsets (next)") &&
-            d->Need(d->t_tri, 3 * sizeof(uint32_t), "triangles") && d->Need(d->t_trint, 1, "triangle flags");
+            d->Need(d->t_tri, 3 * sizeof(uint32_t), "triangles") && d->Need(d->t_trint, 1, "triangle flags") &&
+            d->Need(d->t_trem, sizeof(int32_t), "triangle emitters");
   if (!ok) return fail();
   d->tri = d->P<uint32_t>(d->t_tri);
   d->tri_int = d->P<uint8_t>(d->t_trint);
+  d->tri_em = d->P<int32_t>(d->t_trem);
+  d->anchor_now = d->x;
   if (cudaMallocHost(&d->h_x, 3 * N * sizeof(float) + 16) != cudaSuccess ||
       cudaMallocHost(&d->h_scalar, 4 * sizeof(int64_t)) != cudaSuccess) {
     d->Fail(cudaErrorMemoryAllocation, "pinned host buffers");
     return fail();
   }
-  cudaStream_t s = d->stream;
+  cudaStream_t s = d->topo;
   cudaMemsetAsync(d->edge_broken, 0, E, s);
   cudaMemsetAsync(d->tet_pattern, 0, T, s);
   cudaMemsetAsync(d->bond_broken, 0, size_t(m.B), s);
   cudaMemsetAsync(d->em_flag, 0, nem, s);
-  cudaMemsetAsync(d->emit_cnt, 0, nem, s);
   cudaMemsetAsync(d->key_to_vid, 0xff, size_t(d->ks.size()) * sizeof(int32_t), s);  // -1
-  cudaMemsetAsync(d->chidx, 0xff, nem * sizeof(int32_t), s);
-  cudaMemsetAsync(d->emit_off, 0, (nem + 1) * sizeof(int64_t), s);
   KIota<<<Grid(int64_t(nem)), kBlock, 0, s>>>(d->iota, int64_t(nem));
   KIdentity<<<Grid(m.N), kBlock, 0, s>>>(m.N, d->rot);
   if (!d->Check("initialisation")) return fail();
   // The first derivation: every boundary face (the intact surface), as the CPU does.
   if (m.NBF > 0 && !d->Rederive(d->iota, m.NBF)) return fail();
-  if (!d->SyncCheck("initial topology")) return fail();
+  cudaEventRecord(d->topo_done, s);
+  if (!d->SyncCheck(s, "initial topology")) return fail();
   if (code) *code = kOk;
   return new Session(d);
 }
@@ -576,40 +673,44 @@ Session::~Session() {
 int Session::BreakEdges(const int32_t* edges, int64_t n, int64_t* rederived) {
   Impl& d = *d_;
   if (rederived) *rederived = 0;
+  d.times.topology_ms = 0;
   if (n == 0) return kOk;
-  d.Record(0);
-  if (!d.GrowList(n)) return d.code;
-  std::memcpy(d.h_list, edges, size_t(n) * sizeof(int32_t));
-  cudaMemcpyAsync(d.d_list, d.h_list, size_t(n) * sizeof(int32_t), cudaMemcpyHostToDevice, d.stream);
-  KSetFlags<<<Grid(n), kBlock, 0, d.stream>>>(d.edge_broken, d.d_list, n);
-  KFlagEmitters<<<Grid(n), kBlock, 0, d.stream>>>(d.d_list, n, d.edge_em_off, d.edge_em, d.em_flag);
+  d.Record(8);
+  if (!d.GrowList(d.d_elist, d.h_elist, d.elist_cap, n, "break deltas (edges)")) return d.code;
+  std::memcpy(d.h_elist, edges, size_t(n) * sizeof(int32_t));
+  cudaMemcpyAsync(d.d_elist, d.h_elist, size_t(n) * sizeof(int32_t), cudaMemcpyHostToDevice, d.topo);
+  KSetFlags<<<Grid(n), kBlock, 0, d.topo>>>(d.edge_broken, d.d_elist, n);
+  KFlagEmitters<<<Grid(n), kBlock, 0, d.topo>>>(d.d_elist, n, d.edge_em_off, d.edge_em, d.em_flag);
   if (!d.Need(d.t_changed, size_t(d.nem) * sizeof(int32_t), "changed emitters") ||
       !d.Need(d.t_nsel, 2 * sizeof(int64_t), "selection count"))
     return d.code;
+  const thrust::counting_iterator<int32_t> ids(0);
   size_t tb = 0;
-  cub::DeviceSelect::Flagged(nullptr, tb, d.iota, d.em_flag, d.P<int32_t>(d.t_changed), d.P<int>(d.t_nsel), d.nem, d.stream);
+  cub::DeviceSelect::Flagged(nullptr, tb, ids, d.em_flag, d.P<int32_t>(d.t_changed), d.P<int>(d.t_nsel), d.nem, d.topo);
   if (!d.CubTemp(tb)) return d.code;
   tb = d.t_cub.bytes;
-  cub::DeviceSelect::Flagged(d.t_cub.p, tb, d.iota, d.em_flag, d.P<int32_t>(d.t_changed), d.P<int>(d.t_nsel), d.nem,
-                             d.stream);
-  int64_t nch = 0;
-  if (!d.Check("changed emitters") || !d.ReadInt(d.P<int>(d.t_nsel), &nch)) return d.code;
-  KClearFlags<<<Grid(nch), kBlock, 0, d.stream>>>(d.em_flag, d.P<int32_t>(d.t_changed), nch);
+  cub::DeviceSelect::Flagged(d.t_cub.p, tb, ids, d.em_flag, d.P<int32_t>(d.t_changed), d.P<int>(d.t_nsel), d.nem,
+                             d.topo);
+  int nch = 0;
+  if (!d.Check("changed emitters") || !d.Read(d.t_nsel.p, sizeof(int), &nch)) return d.code;
+  KClearFlags<<<Grid(nch), kBlock, 0, d.topo>>>(d.em_flag, d.P<int32_t>(d.t_changed), nch);
   if (nch > 0 && !d.Rederive(d.P<int32_t>(d.t_changed), nch)) return d.code;
-  d.Record(1);
-  if (!d.SyncCheck("topology step")) return d.code;
-  d.times.topology_ms = d.Between(0, 1);
+  d.Record(9);
+  cudaEventRecord(d.topo_done, d.topo);
+  if (!d.SyncCheck(d.topo, "topology step")) return d.code;
+  d.times.topology_ms = d.Between(8);
   if (rederived) *rederived = nch;
   return kOk;
 }
 
 int Session::RederiveAll(int64_t* rederived) {
   Impl& d = *d_;
-  d.Record(0);
+  d.Record(8);
   if (!d.Rederive(d.iota, d.nem)) return d.code;
-  d.Record(1);
-  if (!d.SyncCheck("full topology step")) return d.code;
-  d.times.topology_ms = d.Between(0, 1);
+  d.Record(9);
+  cudaEventRecord(d.topo_done, d.topo);
+  if (!d.SyncCheck(d.topo, "full topology step")) return d.code;
+  d.times.topology_ms = d.Between(8);
   if (rederived) *rederived = d.nem;
   return kOk;
 }
@@ -617,33 +718,43 @@ int Session::RederiveAll(int64_t* rederived) {
 int Session::AppendKeys(const int64_t* keys, int64_t n) {
   Impl& d = *d_;
   if (n == 0) return kOk;
-  if (!d.Need(d.t_fresh, size_t(n) * sizeof(int64_t), "restored keys")) return d.code;
-  const cudaError_t c = cudaMemcpy(d.t_fresh.p, keys, size_t(n) * sizeof(int64_t), cudaMemcpyHostToDevice);
+  if (!d.SyncBoth("restored keys") || !d.Need(d.t_sorted, size_t(n) * sizeof(int64_t), "restored keys")) return d.code;
+  const cudaError_t c = cudaMemcpy(d.t_sorted.p, keys, size_t(n) * sizeof(int64_t), cudaMemcpyHostToDevice);
   if (c != cudaSuccess) {
     d.Fail(c, "restored keys");
     return d.code;
   }
-  if (!d.AppendDevice(d.P<int64_t>(d.t_fresh), n) || !d.RestNormals()) return d.code;
-  if (!d.SyncCheck("restored keys")) return d.code;
+  if (!d.AppendDevice(d.P<int64_t>(d.t_sorted), n) || !d.RestNormals()) return d.code;
+  cudaEventRecord(d.topo_done, d.topo);
+  if (!d.SyncCheck(d.topo, "restored keys")) return d.code;
   return kOk;
 }
 
 int Session::Upload(const float* x, const int32_t* bonds, int64_t nb) {
   Impl& d = *d_;
+  // The pinned staging buffers are those of the previous upload: wait until it has been read.
+  if (cudaEventSynchronize(d.staged) != cudaSuccess) {
+    d.Fail(cudaGetLastError(), "upload");
+    return d.code;
+  }
   d.Record(0);
-  std::memcpy(d.h_x, x, 3 * size_t(d.m.N) * sizeof(float));
-  cudaMemcpyAsync(d.x, d.h_x, 3 * size_t(d.m.N) * sizeof(float), cudaMemcpyHostToDevice, d.stream);
+  // Positions through pinned staging in chunks: the copy of chunk k overlaps the memcpy of k+1.
+  const size_t total = 3 * size_t(d.m.N) * sizeof(float), chunk = size_t(4) << 20;
+  for (size_t o = 0; o < total; o += chunk) {
+    const size_t b = std::min(chunk, total - o);
+    std::memcpy(reinterpret_cast<char*>(d.h_x) + o, reinterpret_cast<const char*>(x) + o, b);
+    cudaMemcpyAsync(reinterpret_cast<char*>(d.x) + o, reinterpret_cast<const char*>(d.h_x) + o, b,
+                    cudaMemcpyHostToDevice, d.xfer);
+  }
   if (nb > 0) {
-    if (!d.GrowList(nb)) return d.code;
-    std::memcpy(d.h_list, bonds, size_t(nb) * sizeof(int32_t));
-    cudaMemcpyAsync(d.d_list, d.h_list, size_t(nb) * sizeof(int32_t), cudaMemcpyHostToDevice, d.stream);
-    KSetFlags<<<Grid(nb), kBlock, 0, d.stream>>>(d.bond_broken, d.d_list, nb);
+    if (!d.GrowList(d.d_blist, d.h_blist, d.blist_cap, nb, "break deltas (bonds)")) return d.code;
+    std::memcpy(d.h_blist, bonds, size_t(nb) * sizeof(int32_t));
+    cudaMemcpyAsync(d.d_blist, d.h_blist, size_t(nb) * sizeof(int32_t), cudaMemcpyHostToDevice, d.xfer);
+    KSetFlags<<<Grid(nb), kBlock, 0, d.xfer>>>(d.bond_broken, d.d_blist, nb);
   }
   d.Record(1);
-  // The pinned staging buffers are reused by the next call: wait for the copies.
-  if (!d.SyncCheck("upload")) return d.code;
-  d.times.upload_ms = d.Between(0, 1);
-  return kOk;
+  cudaEventRecord(d.staged, d.xfer);
+  return d.Check("upload") ? kOk : d.code;
 }
 
 int Session::FitRotations(int method) {
@@ -651,10 +762,10 @@ int Session::FitRotations(int method) {
   d.Record(2);
   const int32_t N = d.m.N;
   if (method == 0)
-    KFitParticle<<<Grid(N), kBlock, 0, d.stream>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.X, d.x, d.rot);
+    KFitParticle<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.X, d.x, d.rot);
   else
-    KIdentity<<<Grid(N), kBlock, 0, d.stream>>>(N, d.rot);
-  cudaMemcpyAsync(d.anchor, d.x, 3 * size_t(N) * sizeof(float), cudaMemcpyDeviceToDevice, d.stream);
+    KIdentity<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.rot);
+  d.anchor_now = d.x;  // both methods anchor each particle's transform at its position
   d.Record(3);
   return d.Check("rotations") ? kOk : d.code;
 }
@@ -663,76 +774,61 @@ int Session::SetTransforms(const Quatf* rot, const float* anchor) {
   Impl& d = *d_;
   d.Record(2);
   const size_t N = size_t(d.m.N);
-  cudaMemcpyAsync(d.rot, rot, N * sizeof(Quatf), cudaMemcpyHostToDevice, d.stream);
-  cudaMemcpyAsync(d.anchor, anchor, 3 * N * sizeof(float), cudaMemcpyHostToDevice, d.stream);
+  cudaMemcpyAsync(d.rot, rot, N * sizeof(Quatf), cudaMemcpyHostToDevice, d.xfer);
+  cudaMemcpyAsync(d.anchor, anchor, 3 * N * sizeof(float), cudaMemcpyHostToDevice, d.xfer);
+  d.anchor_now = d.anchor;
   d.Record(3);
-  if (!d.SyncCheck("transforms")) return d.code;
+  // rot and anchor are the caller's (pageable) memory: done with them before returning
+  if (!d.SyncCheck(d.xfer, "transforms")) return d.code;
   return kOk;
 }
 
 int Session::TransformVertices() {
   Impl& d = *d_;
+  cudaStreamWaitEvent(d.xfer, d.topo_done, 0);  // the vertex table is the topology step's
   d.Record(4);
-  if (d.V) KTransform<<<Grid(d.V), kBlock, 0, d.stream>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot, d.anchor, d.va.pos, d.va.nrm);
+  if (d.V)
+    KTransform<<<Grid(d.V), kBlock, 0, d.xfer>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot, d.anchor_now,
+                                                d.va.pos, d.va.nrm);
   d.Record(5);
-  if (!d.SyncCheck("vertex positions")) return d.code;
-  d.times.rotations_ms = d.Between(2, 3);
-  d.times.positions_ms = d.Between(4, 5);
-  return kOk;
+  return d.Check("vertex positions") ? kOk : d.code;
 }
 
 int Session::DownloadFrame(float* pos, float* nrm) {
   Impl& d = *d_;
-  if (d.V > d.hv_cap) {
-    if (d.h_pos) cudaFreeHost(d.h_pos);
-    if (d.h_nrm) cudaFreeHost(d.h_nrm);
-    d.h_pos = d.h_nrm = nullptr;
-    d.hv_cap = 0;
-    const int64_t cap = d.V + d.V / 4;
-    if (cudaMallocHost(&d.h_pos, 3 * size_t(cap) * sizeof(float)) != cudaSuccess ||
-        cudaMallocHost(&d.h_nrm, 3 * size_t(cap) * sizeof(float)) != cudaSuccess) {
-      d.Fail(cudaErrorMemoryAllocation, "pinned output buffers");
-      return d.code;
-    }
-    d.hv_cap = cap;
-  }
-  d.Record(0);
+  d.Record(6);
   const size_t b = 3 * size_t(d.V) * sizeof(float);
   if (b) {
-    cudaMemcpyAsync(d.h_pos, d.va.pos, b, cudaMemcpyDeviceToHost, d.stream);
-    cudaMemcpyAsync(d.h_nrm, d.va.nrm, b, cudaMemcpyDeviceToHost, d.stream);
+    cudaMemcpyAsync(pos, d.va.pos, b, cudaMemcpyDeviceToHost, d.xfer);
+    cudaMemcpyAsync(nrm, d.va.nrm, b, cudaMemcpyDeviceToHost, d.xfer);
   }
-  d.Record(1);
-  if (!d.SyncCheck("download")) return d.code;
-  if (b) {
-    std::memcpy(pos, d.h_pos, b);
-    std::memcpy(nrm, d.h_nrm, b);
-  }
-  d.times.download_ms = d.Between(0, 1);
-  return kOk;
+  d.Record(7);
+  return d.Check("download") ? kOk : d.code;
 }
 
-int Session::DownloadTopology(uint32_t* indices, uint8_t* interior, int32_t* owner, float* rest, int64_t* keys) {
+int Session::DownloadTopology(uint32_t* indices, uint8_t* interior, int32_t* owner, float* rest, int64_t* keys,
+                              int64_t v_from, bool async) {
   Impl& d = *d_;
-  cudaStreamSynchronize(d.stream);
-  cudaError_t c = cudaSuccess;
+  if (!async && !d.SyncBoth("topology download")) return d.code;
+  const size_t v0 = size_t(std::min<int64_t>(std::max<int64_t>(v_from, 0), d.V)), nv = size_t(d.V) - v0;
+  d.Record(10);
   auto get = [&](void* h, const void* dv, size_t b) {
-    if (h && b && c == cudaSuccess) c = cudaMemcpy(h, dv, b, cudaMemcpyDeviceToHost);
+    if (h && b) cudaMemcpyAsync(h, dv, b, cudaMemcpyDeviceToHost, d.topo);
   };
   get(indices, d.tri, 3 * size_t(d.Ttri) * sizeof(uint32_t));
   get(interior, d.tri_int, size_t(d.Ttri));
-  get(owner, d.va.owner, size_t(d.V) * sizeof(int32_t));
-  get(rest, d.va.rest, 3 * size_t(d.V) * sizeof(float));
-  get(keys, d.va.key, size_t(d.V) * sizeof(int64_t));
-  if (c != cudaSuccess) {
-    d.Fail(c, "topology download");
-    return d.code;
-  }
+  get(owner ? owner + v0 : nullptr, d.va.owner + v0, nv * sizeof(int32_t));
+  get(rest ? rest + 3 * v0 : nullptr, d.va.rest + 3 * v0, 3 * nv * sizeof(float));
+  get(keys ? keys + v0 : nullptr, d.va.key + v0, nv * sizeof(int64_t));
+  d.Record(11);
+  if (!d.Check("topology download")) return d.code;
+  if (!async && !d.SyncCheck(d.topo, "topology download")) return d.code;
   return kOk;
 }
 
 int Session::DownloadRotations(Quatf* rot) {
   Impl& d = *d_;
+  if (!d.SyncBoth("rotation download")) return d.code;
   const cudaError_t c = cudaMemcpy(rot, d.rot, size_t(d.m.N) * sizeof(Quatf), cudaMemcpyDeviceToHost);
   if (c != cudaSuccess) {
     d.Fail(c, "rotation download");
@@ -743,8 +839,21 @@ int Session::DownloadRotations(Quatf* rot) {
 
 int Session::Sync() {
   Impl& d = *d_;
-  if (!d.SyncCheck("sync")) return d.code;
+  if (!d.SyncBoth("sync")) return d.code;
+  d.times.upload_ms = d.Between(0);
+  d.times.rotations_ms = d.Between(2);
+  d.times.positions_ms = d.Between(4);
+  d.times.download_ms = d.Between(6);
+  d.times.topology_download_ms = d.Between(10);
+  d.recorded &= 1u << 4;  // the topology pair is BreakEdges' own
   return kOk;
+}
+
+bool Session::RegisterHost(void* p, size_t bytes) {
+  return p && bytes && cudaHostRegister(p, bytes, cudaHostRegisterDefault) == cudaSuccess ? true : (cudaGetLastError(), false);
+}
+void Session::UnregisterHost(void* p) {
+  if (p && cudaHostUnregister(p) != cudaSuccess) cudaGetLastError();
 }
 
 int64_t Session::num_vertices() const { return d_->V; }

@@ -6,18 +6,29 @@
 // Status-returning wrapper is ExtractorCUDA (ExtractorCUDA.h).
 //
 // Device-resident state (docs/design.md): the rest mesh arrays, the broken flags of bonds and
-// mesh edges, tet patterns, per-particle rotations (Quatf) and anchors, the key -> vertex id
-// map, the vertex table (key, owner, rest offset, rest point, rest normal), the per-emitter
-// triangle runs and the triangles. Per frame only positions and break deltas go up (pinned
-// host buffers, one stream per session, async copies) and only the frame's output comes down.
+// mesh edges, tet patterns, per-particle rotations (Quatf), the key -> vertex id map, the
+// vertex table (key, owner, rest offset, rest point, rest normal and its running sums) and the
+// triangles with each one's emitter. Per frame only positions and break deltas go up and only
+// the frame's output comes down.
+//
+// Two streams: `topo` (topology step, topology download) and `xfer` (positions upload,
+// rotations, vertex positions, frame download). Upload, FitRotations / SetTransforms,
+// TransformVertices, DownloadFrame and DownloadTopology(async) only enqueue; BreakEdges runs
+// the topology step (the host waits for its counts) while `xfer` works; TransformVertices
+// waits on the device for the topology. Sync() ends a frame. Host buffers handed to the
+// downloads are best page-locked (RegisterHost): then the copies run asynchronously.
 //
 // Topology step on the device, the same numbering as the CPU Topology (design.md):
 //   changed emitters (flags from the new edges, compacted in ascending order)
-//   -> patterns -> counts -> exclusive scan (CUB) -> emit keys (EmitImpl.h, the CPU's body)
-//   -> keys not yet mapped -> radix sort + unique (CUB) -> ids appended in ascending key order
-//   -> new per-emitter offsets (scan) -> triangles (unchanged runs copied, changed mapped)
-//   -> rest normals (area-weighted, double atomics: the sum order differs from the CPU's
-//      serial loop, so normals agree to rounding, not bit for bit).
+//   -> patterns, counts, each one's old run (binary search in the triangles' emitter ids)
+//   -> scans (new runs, run shifts) -> emit keys (EmitImpl.h, the CPU's body)
+//   -> keys not yet mapped (claimed once each) -> radix sort (CUB) -> ids appended in
+//      ascending key order -> unchanged triangles moved by their shift, changed runs written
+//   -> rest normals: running double sums (the changed emitters' old triangles out, new ones
+//      in; a full recompute when many change, as on the CPU). Atomics make the sum order
+//      differ from the CPU's serial loop, so normals agree to rounding, not bit for bit.
+// Work follows the changed emitters except two passes: one byte per emitter (selecting the
+// changed ones) and 17 bytes per triangle read and written (moving the unchanged runs).
 #pragma once
 
 #include <cstddef>
@@ -57,6 +68,7 @@ struct MeshArrays {
 /// Device milliseconds of the last steps (CUDA events).
 struct StepTimes {
   double upload_ms = 0, topology_ms = 0, rotations_ms = 0, positions_ms = 0, download_ms = 0;
+  double topology_download_ms = 0;  ///< indices, flags and new vertices' owner and rest point
 };
 
 class Session {
@@ -77,24 +89,34 @@ class Session {
   int AppendKeys(const int64_t* keys, int64_t n);
 
   /// Positions (N x 3 float, host) and newly broken bonds (host ids, not yet broken, no
-  /// repeats) go up; async on the session's stream.
+  /// repeats) go up on `xfer`, through pinned staging (the caller's buffers are free on return).
   int Upload(const float* x, const int32_t* bonds, int64_t nb);
   /// Rotations and anchors on the device: method 0 per particle (FitParticleRotation),
   /// 2 translation only. Anchors are the uploaded positions.
   int FitRotations(int method);
-  /// Rotations and anchors computed elsewhere (the per-component fit, on the host): N each.
+  /// Rotations and anchors computed elsewhere (the per-component fit, on the host): N each;
+  /// copied before returning.
   int SetTransforms(const Quatf* rot, const float* anchor);
-  /// Vertex positions and normals on the device (TransformVertex).
+  /// Vertex positions and normals on the device (TransformVertex), after the topology step.
   int TransformVertices();
-  /// Downloads positions and normals (V x 3 each) into host buffers.
+  /// Enqueues the download of positions and normals (V x 3 each) into host buffers; they are
+  /// written by Sync().
   int DownloadFrame(float* pos, float* nrm);
   /// Downloads the rest-space surface: indices (T x 3), interior (T), owner (V), rest (V x 3),
-  /// keys (V); any may be null.
-  int DownloadTopology(uint32_t* indices, uint8_t* interior, int32_t* owner, float* rest, int64_t* keys);
+  /// keys (V); any may be null. owner, rest and keys are append-only: only vertices v_from..V-1
+  /// are copied (into the same places of the full arrays). async: enqueue on `topo` (complete
+  /// at Sync()); else wait for both streams, copy, and return when done.
+  int DownloadTopology(uint32_t* indices, uint8_t* interior, int32_t* owner, float* rest, int64_t* keys,
+                       int64_t v_from = 0, bool async = false);
   /// Downloads rotations (N).
   int DownloadRotations(Quatf* rot);
-  /// Waits for the stream.
+  /// Waits for both streams (the end of a frame) and updates times().
   int Sync();
+  /// Page-locks (pins) host memory so downloads into it run asynchronously at full speed;
+  /// false if the driver refuses (the copies still work, synchronously). Unregister before the
+  /// memory is freed.
+  static bool RegisterHost(void* p, size_t bytes);
+  static void UnregisterHost(void* p);
 
   int64_t num_vertices() const;
   int64_t num_triangles() const;

@@ -9,7 +9,6 @@
 
 #include <algorithm>
 
-#include <chrono>
 #include <cmath>
 #endif
 
@@ -189,64 +188,91 @@ class CudaExtractor final : public Extractor {
       xf_->mutable_rotations() = q;
     }
     if (st.ok()) st = CopyTopology();
+    if (st.ok()) st = FromCuda(sess_->Sync(), sess_->error());
     if (!st.ok()) sticky_ = st;
     frames_ = s.frames;
     return st;
   }
 
  private:
+  // One frame. The upload and the rotations (stream `xfer`) run while the host drives the
+  // topology step (stream `topo`); the vertex transform waits for the topology on the device;
+  // the topology download (when it changed) overlaps the transform and the frame download.
   Status Step(const float* x, const std::vector<int32_t>& new_bonds, const std::vector<int32_t>& new_edges) {
-    using Clock = std::chrono::steady_clock;
-    const auto t0 = Clock::now();
-    SHARDMESH_RETURN_IF_ERROR(FromCuda(sess_->Upload(x, new_bonds.data(), int64_t(new_bonds.size())), sess_->error()));
-    int64_t rd = 0;
-    SHARDMESH_RETURN_IF_ERROR(
-        FromCuda(sess_->BreakEdges(new_edges.data(), int64_t(new_edges.size()), &rd), sess_->error()));
-    stats_.tets_rederived = rd;
-    const auto t1 = Clock::now();
+    auto cu = [&](int code) { return FromCuda(code, sess_->error()); };
+    SHARDMESH_RETURN_IF_ERROR(cu(sess_->Upload(x, new_bonds.data(), int64_t(new_bonds.size()))));
     if (opt_.method == TransformMethod::PerComponent) {
       if (!new_bonds.empty()) xf_->BondsChanged(bond_broken_);
       xf_->Fit(x, bond_broken_);
-      SHARDMESH_RETURN_IF_ERROR(
-          FromCuda(sess_->SetTransforms(xf_->rotations().data(), xf_->anchors().data()), sess_->error()));
+      SHARDMESH_RETURN_IF_ERROR(cu(sess_->SetTransforms(xf_->rotations().data(), xf_->anchors().data())));
     } else {
-      SHARDMESH_RETURN_IF_ERROR(
-          FromCuda(sess_->FitRotations(opt_.method == TransformMethod::PerParticle ? 0 : 2), sess_->error()));
+      SHARDMESH_RETURN_IF_ERROR(cu(sess_->FitRotations(opt_.method == TransformMethod::PerParticle ? 0 : 2)));
     }
-    SHARDMESH_RETURN_IF_ERROR(FromCuda(sess_->TransformVertices(), sess_->error()));
-    const auto t2 = Clock::now();
+    int64_t rd = 0;
+    SHARDMESH_RETURN_IF_ERROR(cu(sess_->BreakEdges(new_edges.data(), int64_t(new_edges.size()), &rd)));
+    stats_.tets_rederived = rd;
+    SHARDMESH_RETURN_IF_ERROR(cu(sess_->TransformVertices()));
     if (sess_->version() != surface_.topology_version) {
-      SHARDMESH_RETURN_IF_ERROR(CopyTopology());
+      SHARDMESH_RETURN_IF_ERROR(CopyTopology(/*async=*/true));
       stats_.topology_changed = true;
     }
     const size_t V = size_t(sess_->num_vertices());
-    surface_.positions.resize(3 * V);
-    surface_.normals.resize(3 * V);
-    SHARDMESH_RETURN_IF_ERROR(FromCuda(sess_->DownloadFrame(surface_.positions.data(), surface_.normals.data()), sess_->error()));
+    pins_.Resize(surface_.positions, 3 * V);
+    pins_.Resize(surface_.normals, 3 * V);
+    SHARDMESH_RETURN_IF_ERROR(cu(sess_->DownloadFrame(surface_.positions.data(), surface_.normals.data())));
+    SHARDMESH_RETURN_IF_ERROR(cu(sess_->Sync()));
     surface_.frame = frames_++;
-    const auto t3 = Clock::now();
     const cuda::StepTimes& tm = sess_->times();
     stats_.upload_ms = tm.upload_ms;
     stats_.topology_ms = new_edges.empty() ? 0.0 : tm.topology_ms;
     stats_.rotations_ms = tm.rotations_ms;
     stats_.positions_ms = tm.positions_ms;
-    stats_.download_ms = std::chrono::duration<double, std::milli>(t3 - t2).count();
-    (void)t0;
-    (void)t1;
+    stats_.download_ms = tm.download_ms + tm.topology_download_ms;  // copy-engine time; overlaps compute
     return absl::OkStatus();
   }
 
-  Status CopyTopology() {
+  // The rest-space surface into surface_. Owner and rest point are append-only, so only the
+  // vertices new since the last copy come down.
+  Status CopyTopology(bool async = false) {
     const size_t V = size_t(sess_->num_vertices()), T = size_t(sess_->num_triangles());
+    const int64_t v_from = int64_t(std::min(surface_.owner.size(), V));
     surface_.topology_version = sess_->version();
-    surface_.owner.resize(V);
-    surface_.rest.resize(3 * V);
-    surface_.indices.resize(3 * T);
-    surface_.interior.resize(T);
+    pins_.Resize(surface_.owner, V);
+    pins_.Resize(surface_.rest, 3 * V);
+    pins_.Resize(surface_.indices, 3 * T);
+    pins_.Resize(surface_.interior, T);
     return FromCuda(sess_->DownloadTopology(surface_.indices.data(), surface_.interior.data(), surface_.owner.data(),
-                                            surface_.rest.data(), nullptr),
+                                            surface_.rest.data(), nullptr, v_from, async),
                     sess_->error());
   }
+
+  // Surface buffers the device writes into, page-locked so that the downloads are asynchronous
+  // DMA at full speed. They grow with 50% headroom; a buffer is unregistered before its vector
+  // reallocates (and on destruction, before the vectors are freed: declared after surface_).
+  class Pins {
+   public:
+    ~Pins() {
+      for (void* p : ptrs_) cuda::Session::UnregisterHost(p);
+    }
+    template <class T>
+    void Resize(std::vector<T>& v, size_t n) {
+      if (n > v.capacity()) {
+        Drop(v.data());
+        v.reserve(n + n / 2);
+        if (cuda::Session::RegisterHost(v.data(), v.capacity() * sizeof(T))) ptrs_.push_back(v.data());
+      }
+      v.resize(n);
+    }
+
+   private:
+    void Drop(void* p) {
+      auto it = std::find(ptrs_.begin(), ptrs_.end(), p);
+      if (it == ptrs_.end()) return;
+      cuda::Session::UnregisterHost(p);
+      ptrs_.erase(it);
+    }
+    std::vector<void*> ptrs_;
+  };
 
   std::shared_ptr<const RestMesh> mesh_;
   ExtractOptions opt_;
@@ -255,6 +281,7 @@ class CudaExtractor final : public Extractor {
   std::unique_ptr<cuda::Session> sess_;
   std::unique_ptr<Transformer> xf_;
   Surface surface_;
+  Pins pins_;  // after surface_: destroyed first
   FeedStats stats_;
   Status sticky_;
   int64_t frames_ = 0;
