@@ -1,15 +1,38 @@
-// Bond updates per second of the peridynamic simulator on the CPU (sim/Simulator.h): a
-// brittle-free elastic cube in free flight, so every bond stays intact and is evaluated each
-// step. One bond update = one intact bond's stretch and force, applied to both ends.
+// Bond updates per second of the peridynamic simulator (sim/Simulator.h) on each backend: an
+// elastic cube that never breaks (critical stretch 1) in free flight, so every bond is intact
+// and evaluated every step. One bond update = one intact bond's stretch and force, applied to
+// both ends (Simulator::bond_updates()). A benchmark iteration is one StepFrame of `substeps`
+// steps, so the CUDA numbers include the per-frame download of positions and break list.
+//
+//   sim_bench [--benchmark_filter=...]        CPU always; CUDA where a GPU is present
+//   SHARDMESH_SIM_BENCH_CPU_MAX=N             largest cube edge (particles) run on the CPU
+//
+// Memory traffic, printed as two models (not hardware counters):
+//   logical_GBps     what the force kernel asks for per bond update if nothing were cached:
+//                    per slot (both ends) neighbour id 4 B + bond id 4 B + rest length 8 B +
+//                    broken flag 1 B + neighbour position 24 B = 41 B, so 82 B per update;
+//   compulsory_GBps  what a step must move at least, each array once: the slot arrays
+//                    (16 B per slot, 32 B per bond), the broken flags (1 B per bond), and per
+//                    particle the state the step kernels read and write (positions,
+//                    velocities, forces, grid: kParticleBytes).
 #include "sim/Bodies.h"
 #include "sim/Simulator.h"
 
 #include <benchmark/benchmark.h>
 
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
 namespace shardmesh::sim {
 namespace {
 
-std::unique_ptr<Simulator> MakeCube(int n) {
+constexpr double kLogicalBytesPerUpdate = 2 * (4 + 4 + 8 + 1 + 24);
+// Kick/drift (x, v, f read; x, v written), forces (x, v read, f written), closing kick (v, f
+// read, v written): 11 x 24 B; grid keys, buckets, sort, items, starts: about 48 B.
+constexpr double kParticleBytes = 11 * 24 + 48;
+
+std::unique_ptr<Simulator> MakeCube(int n, BackendChoice backend, int substeps) {
   Shape s;
   s.kind = Shape::Kind::Box;
   const double h = 0.01;
@@ -17,7 +40,12 @@ std::unique_ptr<Simulator> MakeCube(int n) {
   LatticeOptions o;
   o.spacing = h;
   o.jitter = 0.02;
+  o.max_particles = int64_t(n + 1) * (n + 1) * (n + 1);
   auto lb = FillLattice(s, o);
+  if (!lb.ok()) {
+    std::fprintf(stderr, "cube %d: %s\n", n, std::string(lb.status().message()).c_str());
+    return nullptr;
+  }
   Model m;
   Material mat;
   mat.name = "cube";
@@ -38,24 +66,77 @@ std::unique_ptr<Simulator> MakeCube(int n) {
   m.bond_edge = lb->bond_edge;
   SimParams p;
   p.gravity = {0, 0, 0};
-  p.substeps = 10;
-  p.fps = 1e6;
-  return std::move(Simulator::Create(std::move(m), p)).value();
+  p.substeps = substeps;
+  p.fps = 1e6 / substeps;  // dt = 1 us, far below the stable step
+  p.backend = backend;
+  auto sim = Simulator::Create(std::move(m), p);
+  if (!sim.ok()) {
+    std::fprintf(stderr, "cube %d: %s\n", n, std::string(sim.status().message()).c_str());
+    return nullptr;
+  }
+  return std::move(sim).value();
 }
 
-void BM_SimStep(benchmark::State& state, int n) {
-  auto sim = MakeCube(n);
+void BM_SimFrame(benchmark::State& state, int n, BackendChoice backend, int substeps) {
+  auto sim = MakeCube(n, backend, substeps);
+  if (!sim) {
+    state.SkipWithError("could not build the cube (see stderr)");
+    return;
+  }
+  if (!sim->StepFrame().ok()) {  // warm-up (first launches, allocations)
+    state.SkipWithError("warm-up frame failed");
+    return;
+  }
   const int64_t before = sim->bond_updates();
-  for (auto _ : state) sim->Step();
-  const int64_t updates = sim->bond_updates() - before;
-  state.counters["particles"] = double(sim->model().num_particles());
-  state.counters["bonds"] = double(sim->model().num_bonds());
-  state.counters["bond_updates_per_s"] = benchmark::Counter(double(updates), benchmark::Counter::kIsRate);
+  int64_t steps = 0;
+  for (auto _ : state) {
+    if (!sim->StepFrame().ok()) {
+      state.SkipWithError("StepFrame failed");
+      return;
+    }
+    steps += substeps;
+  }
+  const double updates = double(sim->bond_updates() - before);
+  const double N = double(sim->model().num_particles()), B = double(sim->model().num_bonds());
+  state.counters["particles"] = N;
+  state.counters["bonds"] = B;
+  state.counters["bond_updates_per_s"] = benchmark::Counter(updates, benchmark::Counter::kIsRate);
+  state.counters["logical_GBps"] = benchmark::Counter(updates * kLogicalBytesPerUpdate / 1e9, benchmark::Counter::kIsRate);
+  state.counters["compulsory_GBps"] =
+      benchmark::Counter(double(steps) * (33 * B + kParticleBytes * N) / 1e9, benchmark::Counter::kIsRate);
+  state.counters["device_MiB"] = double(sim->device_bytes()) / (1 << 20);
 }
-BENCHMARK_CAPTURE(BM_SimStep, CPU_cube16, 16)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_SimStep, CPU_cube32, 32)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace shardmesh::sim
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  using namespace shardmesh;
+  using namespace shardmesh::sim;
+  benchmark::Initialize(&argc, argv);
+  // Cube edges (particles): 26^3 ~ 0.9 M bonds, 52^3 ~ 8 M, 102^3 ~ 63 M.
+  int cpu_max = 52;
+  if (const char* e = std::getenv("SHARDMESH_SIM_BENCH_CPU_MAX")) cpu_max = std::atoi(e);
+  for (int n : {26, 52, 102}) {
+    if (n > cpu_max) continue;
+    benchmark::RegisterBenchmark(("BM_SimFrame/cpu/cube" + std::to_string(n)).c_str(),
+                                 [n](benchmark::State& s) { BM_SimFrame(s, n, BackendChoice::Cpu, 5); })
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+  }
+  std::string why;
+  auto d = ChooseDevice(BackendChoice::Cuda, &why);
+  if (d.ok()) {
+    std::fprintf(stderr, "cuda: %s\n", why.c_str());
+    for (int n : {26, 52, 102, 128})
+      benchmark::RegisterBenchmark(("BM_SimFrame/cuda/cube" + std::to_string(n)).c_str(),
+                                   [n](benchmark::State& s) { BM_SimFrame(s, n, BackendChoice::Cuda, 50); })
+          ->Unit(benchmark::kMillisecond)
+          ->UseRealTime();
+  } else {
+    std::fprintf(stderr, "cuda benchmarks not run: %s\n", std::string(d.status().message()).c_str());
+  }
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

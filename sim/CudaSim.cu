@@ -97,7 +97,7 @@ __global__ void KBucketStarts(const uint32_t* sorted, int32_t N, uint32_t T, int
 // LaneTreeSum's order (lane l adds lane l + s for s = 16, ..., 1), lane 0 finishes the force.
 // Bonds found broken are listed as (step << 32 | bond) for the commit and the host.
 __global__ void __launch_bounds__(kBlock) KForces(ForceArgs a, int32_t N, Vec3d* f, int64_t* list, int32_t* list_count,
-                                                  unsigned long long* intact_total, int64_t step) {
+                                                  int64_t step) {
   static_assert(kLanes == 32, "one warp per particle");
   const int32_t i = int32_t((blockIdx.x * int64_t(blockDim.x) + threadIdx.x) / kLanes);
   const int32_t lane = int32_t(threadIdx.x % kLanes);
@@ -114,11 +114,7 @@ __global__ void __launch_bounds__(kBlock) KForces(ForceArgs a, int32_t N, Vec3d*
     p.y = p.y + __shfl_down_sync(0xffffffffu, p.y, s);
     p.z = p.z + __shfl_down_sync(0xffffffffu, p.z, s);
   }
-  const int32_t nsum = __reduce_add_sync(0xffffffffu, ni);
-  if (lane == 0) {
-    f[i] = FinishForce(i, p, a);
-    if (nsum) atomicAdd(intact_total, (unsigned long long)nsum);
-  }
+  if (lane == 0) f[i] = FinishForce(i, p, a);
 }
 
 // Commits the bonds listed since the last commit: broken, and their new marks cleared.
@@ -178,7 +174,7 @@ struct Session::Impl {
   int32_t pose_cursor = 0, pose_cap = 0;
   int64_t step = 0;  // force evaluations so far
   int32_t downloaded = 0;
-  unsigned long long intact_seen = 0;
+  int64_t steps_seen = 0, broken_seen = 0;
   std::vector<int32_t> rigid_ids;
   std::vector<void*> allocs;
 
@@ -194,7 +190,6 @@ struct Session::Impl {
   uint8_t *broken = nullptr, *broken_new = nullptr;
   int64_t *list = nullptr, *grid_key = nullptr;
   int32_t* counters = nullptr;  // [0] list count, [1] committed, [2] first non-finite
-  unsigned long long* intact_total = nullptr;
   uint32_t *hash = nullptr, *hash_sorted = nullptr;
   int32_t *ids = nullptr, *items = nullptr, *start = nullptr;
   void* cub_tmp = nullptr;
@@ -242,7 +237,7 @@ struct Session::Impl {
   void ForcesNow() {
     BuildGrid();
     const int64_t threads = int64_t(a.N) * kLanes;
-    KForces<<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, intact_total, step);
+    KForces<<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, step);
     KCommit<<<32, kBlock, 0, stream>>>(list, counters, counters + 1, broken, broken_new);
     KCommitted<<<1, 1, 0, stream>>>(counters, counters + 1);
     ++step;
@@ -275,7 +270,7 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
             d->Alloc(d->poses, size_t(std::max(1, a.num_kinematic)), "kinematic poses") &&
             d->Alloc(d->broken, B, "broken flags") && d->Alloc(d->broken_new, B, "new broken flags") &&
             d->Alloc(d->list, B, "broken bond list") && d->Alloc(d->counters, 3, "counters") &&
-            d->Alloc(d->intact_total, 1, "bond update counter") && d->Alloc(d->grid_key, N, "grid keys") &&
+d->Alloc(d->grid_key, N, "grid keys") &&
             d->Alloc(d->hash, N, "grid buckets") && d->Alloc(d->hash_sorted, N, "grid buckets (sorted)") &&
             d->Alloc(d->ids, N, "grid ids") && d->Alloc(d->items, N, "grid items") &&
             d->Alloc(d->start, size_t(d->T) + 1, "grid starts");
@@ -288,7 +283,6 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
     cudaMemset(d->broken, 0, B ? B : 1);
     cudaMemset(d->broken_new, 0, B ? B : 1);
     cudaMemset(d->counters, 0, 3 * sizeof(int32_t));
-    cudaMemset(d->intact_total, 0, sizeof(unsigned long long));
     ok = d->Check("initialise");
   }
   if (!ok) {
@@ -391,9 +385,7 @@ int Session::Download(Vec3d* x, std::vector<BreakEvent>* breaks, int64_t* bond_u
   cudaMemsetAsync(d.counters + 2, 0x7f, sizeof(int32_t), d.stream);
   KFinite<<<Blocks(d.a.N), kBlock, 0, d.stream>>>(d.x, d.v, d.a.N, d.counters + 2);
   int32_t h[3] = {0, 0, 0};
-  unsigned long long intact = 0;
   cudaError_t c = cudaMemcpyAsync(h, d.counters, sizeof h, cudaMemcpyDeviceToHost, d.stream);
-  if (c == cudaSuccess) c = cudaMemcpyAsync(&intact, d.intact_total, sizeof intact, cudaMemcpyDeviceToHost, d.stream);
   if (c == cudaSuccess && x)
     c = cudaMemcpyAsync(x, d.x, size_t(d.a.N) * sizeof(Vec3d), cudaMemcpyDeviceToHost, d.stream);
   if (c == cudaSuccess) c = cudaStreamSynchronize(d.stream);
@@ -408,8 +400,16 @@ int Session::Download(Vec3d* x, std::vector<BreakEvent>* breaks, int64_t* bond_u
   std::sort(raw.begin(), raw.end());
   breaks->clear();
   for (int64_t e : raw) breaks->push_back(BreakEvent{e >> 32, int32_t(e & 0xffffffffll)});
-  *bond_updates = int64_t((intact - d.intact_seen) / 2);
-  d.intact_seen = intact;
+  // Bond updates of the steps since the last Download (see the header).
+  int64_t updates = 0, broken = d.broken_seen;
+  size_t e = 0;
+  for (int64_t s = d.steps_seen; s < d.step; ++s) {
+    while (e < breaks->size() && (*breaks)[e].step == s) ++broken, ++e;
+    updates += d.a.dynamic_bonds - broken;
+  }
+  d.broken_seen = broken;
+  d.steps_seen = d.step;
+  *bond_updates = updates;
   *first_bad = h[2] < d.a.N ? h[2] : -1;
   return d.code;
 }

@@ -50,6 +50,7 @@ struct SimArrays {
   ContactParams cp{};
   Vec3d gravity{0, 0, 0};
   double damping = 0, dt = 0;
+  int64_t dynamic_bonds = 0;  ///< bonds of dynamic bodies (the ones a step evaluates)
   double inv_cell = 0;     ///< 1 / contact cell side, 1/m
   uint32_t grid_mask = 0;  ///< hash table size - 1 (a power of two >= 2N)
 };
@@ -83,6 +84,10 @@ class Session {
   /// Waits for the stream and fetches: positions (N, host; null to skip), the bonds broken
   /// since the last Download in (step, id) order, the bond updates done since the last
   /// Download, and the lowest particle whose position or velocity is not finite (-1: none).
+  /// Bond updates are not counted on the device (one counter hit by every particle would
+  /// serialise): a step evaluates every intact bond of the dynamic bodies except those that
+  /// break in it (both ends see the same stretch), so a step's count is dynamic_bonds minus
+  /// the bonds broken up to and including it, which the break list gives exactly.
   int Download(Vec3d* x, std::vector<BreakEvent>* breaks, int64_t* bond_updates, int32_t* first_bad);
   /// Fetches velocities (N, host).
   int DownloadVelocities(Vec3d* v);

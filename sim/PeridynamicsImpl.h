@@ -104,7 +104,8 @@ SHARDMESH_HD Vec3d BondForceLane(int32_t i, int32_t lane, const Vec3d* x, BondCs
   const bool breakable = bp.s0 > 0;
   const Vec3d xi = x[i];
   int32_t nb = 0, ni = 0;
-  for (int32_t k = csr.offsets[i] + lane; k < csr.offsets[i + 1]; k += kLanes) {
+  const int32_t end = csr.offsets[i + 1];
+  for (int32_t k = csr.offsets[i] + lane; k < end; k += kLanes) {
     const int32_t b = csr.bond[k];
     if (broken[b]) continue;
     const int32_t j = csr.nbr[k];

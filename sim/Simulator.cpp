@@ -339,6 +339,7 @@ Status Simulator::StartDevice() {
   a.gravity = params_.gravity;
   a.damping = params_.damping;
   a.dt = dt_;
+  for (const auto& e : model_.bonds) a.dynamic_bonds += bp_[size_t(model_.body[size_t(e[0])])].motion == 0;
   a.inv_cell = 1.0 / cell_;
   a.grid_mask = uint32_t(grid_start_.size() - 2);
   int code = 0;

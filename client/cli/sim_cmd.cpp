@@ -18,13 +18,15 @@ namespace shardmesh::cli {
 namespace {
 
 struct SimArgs {
-  std::string scene, variant, out, format = "ply", cache, server, set, method = "particle", f3 = "six";
+  std::string scene, variant, out, format = "ply", cache, server, set, method = "particle", f3 = "six",
+              backend = "auto";
   int64_t frames = 0;
   bool in_process = false, direct = false, no_mesh = false, quiet = false;
 };
 
 
 void Run(const SimArgs& a) {
+  const BackendChoice backend = OrDie(ParseBackend(a.backend));
   std::string overrides = a.set;
   if (a.frames > 0) {
     if (!overrides.empty()) throw CliError("--frames and --set together: put \"frames\" into --set", 2);
@@ -33,6 +35,7 @@ void Run(const SimArgs& a) {
   sim::Scene scene = OrDie(sim::LoadScene(a.scene, a.variant, overrides));
   std::fprintf(stderr, "scene %s%s%s: %s\n", scene.name.c_str(), a.variant.empty() ? "" : ":", a.variant.c_str(),
                scene.description.c_str());
+  scene.sim.backend = backend;
   sim::Model model = OrDie(sim::BuildModel(scene));
   for (const auto& b : model.bodies) {
     std::fprintf(stderr, "  body %-10s %-9s %7d particles, spacing %.4g m", b.name.c_str(), sim::MotionName(b.motion),
@@ -130,6 +133,8 @@ void Setup(CLI::App& app) {
   c->add_option("--f3", args->f3, "F3 face topology set: six | three (paper Sect. 5, Fig. 7)")->capture_default_str();
   c->add_flag("--no-mesh", args->no_mesh, "Simulate only (no meshing; with --cache, a cache to replay later)")
       ->excludes(srv);
+  c->add_option("--backend", args->backend, "Simulator backend: auto | cpu | cuda (auto: the GPU when present)")
+      ->capture_default_str();
   c->add_flag("-q,--quiet", args->quiet, "No progress line");
   c->callback([args] { Run(*args); });
 }
