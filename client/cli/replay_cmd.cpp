@@ -1,11 +1,16 @@
-// shardmesh replay CACHE [--server HOST:PORT | --in-process] --out DIR --format ply|obj|glb|vtp
+// shardmesh replay INPUT... [--server HOST:PORT | --in-process] --out DIR --format ply|obj|glb|vtp
 //                  [--method particle|component|translation] [--f3 six|three]
 //                  [--select both|boundary|interior] [--break-stretch S] [--max-edge L]
-// Streams a cache (docs/cache-format.md) through the service, frame by frame, and writes each
-// frame's surface (core/io/SurfaceWriter.h), with a progress bar and a summary.
+// Streams a run through the service, frame by frame, and writes each frame's surface
+// (core/io/SurfaceWriter.h), with a progress bar and a summary. INPUT is a cache
+// (docs/cache-format.md), a LAMMPS text dump (one or more files, a glob pattern or a folder)
+// or a folder of particles_<frame>.bin files; core/io/FrameSource.h detects which. Sources
+// without breaks need --break-stretch (the session infers breaks from stretch) and, having
+// no tets, get a Delaunay rest mesh carved at --max-edge (default: the server's,
+// kDefaultMaxEdgeFactor x the median nearest-neighbour spacing).
 #include "client/cli/Command.h"
 #include "client/lib/Client.h"
-#include "core/io/Cache.h"
+#include "core/io/FrameSource.h"
 #include "core/io/SurfaceWriter.h"
 #include "client/lib/Connection.h"
 
@@ -13,6 +18,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <thread>
 
@@ -20,7 +26,8 @@ namespace shardmesh::cli {
 namespace {
 
 struct ReplayArgs {
-  std::string cache, server, out, format = "ply", method = "particle", f3 = "six", select = "both";
+  std::vector<std::string> inputs;
+  std::string server, out, format = "ply", method = "particle", f3 = "six", select = "both";
   bool in_process = false, tls = false, soup = false, quiet = false;
   std::string ca;
   double break_stretch = -1, max_edge = 0;
@@ -40,9 +47,16 @@ void Run(const ReplayArgs& a) {
   auto fail = [](const Status& s) {
     if (!s.ok()) throw CliError(std::string(s.message()));
   };
-  auto reader = CacheReader::Open(a.cache);
+  auto reader = OpenFrameSource(a.inputs);
   fail(reader.status());
   const CacheRest& rest = (*reader)->rest();
+  const std::string what = a.inputs.size() == 1 ? a.inputs[0] : a.inputs[0] + " (+" + std::to_string(a.inputs.size() - 1) + " files)";
+  if (!(*reader)->lists_breaks() && !(rest.break_stretch > 0) && a.break_stretch < 0)
+    throw CliError(what + " is a " + (*reader)->kind() +
+                   " without bond breaks: pass --break-stretch S to infer them from stretch (S: strain "
+                   "threshold, e.g. 0.05; 0 = no breaks)");
+  if (!std::isfinite(a.break_stretch) || !std::isfinite(a.max_edge) || a.max_edge < 0)
+    throw CliError("--break-stretch and --max-edge must be finite, --max-edge >= 0");
   auto format = ParseSurfaceFormat(a.format);
   fail(format.status());
   auto method = ParseTransformMethod(a.method);
@@ -60,7 +74,7 @@ void Run(const ReplayArgs& a) {
   spec.options.set_output(a.soup ? v1::OUTPUT_SOUP : v1::OUTPUT_INDEXED);
   spec.options.set_send_rest(true);  // the writers store rest positions
   spec.options.set_break_stretch(a.break_stretch >= 0 ? a.break_stretch : rest.break_stretch);
-  spec.options.set_label("replay " + a.cache);
+  spec.options.set_label("replay " + what);
   // Selection is applied by the writer (every vertex is written, ids match the server's).
   SurfaceSelect select = SurfaceSelect::Both;
   if (a.select == "boundary") select = SurfaceSelect::BoundaryOnly;
@@ -79,8 +93,10 @@ void Run(const ReplayArgs& a) {
   auto next = (*session)->OpenStream();
   fail(next.status());
   const int64_t frames = (*reader)->num_frames();
-  spdlog::info("replay {}: {} particles, {} frames, session {} via {}", a.cache, rest.X.size(), frames,
-               (*session)->id(), local ? "in-process server" : a.server);
+  spdlog::info("replay {} ({}): {} particles, {} frames, session {} via {}", what, (*reader)->kind(), rest.X.size(),
+               frames, (*session)->id(), local ? "in-process server" : a.server);
+  if (auto created = (*session)->Info(); created.ok())
+    for (const auto& note : created->mesh_notes()) spdlog::info("rest mesh: {}", note);
 
   Status send_status;
   std::thread sender([&] {
@@ -119,7 +135,7 @@ void Run(const ReplayArgs& a) {
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf("replayed %lld frames of %s into %s (%s): %.2f s streaming (%.1f frames/s), %.2f s total\n",
-              (long long)done, a.cache.c_str(), a.out.c_str(), SurfaceFormatName(*format), secs,
+              (long long)done, what.c_str(), a.out.c_str(), SurfaceFormatName(*format), secs,
               secs > 0 ? double(done) / secs : 0.0, total);
   std::printf("last frame: %lld triangles; received %.1f MB (%.2f MB/frame)\n", (long long)tris, double(bytes) / 1e6,
               done ? double(bytes) / 1e6 / double(done) : 0.0);
@@ -136,8 +152,11 @@ void Run(const ReplayArgs& a) {
 
 void Setup(CLI::App& app) {
   auto a = std::make_shared<ReplayArgs>();
-  CLI::App* cmd = app.add_subcommand("replay", "Stream a cache through the service and write every frame");
-  cmd->add_option("cache", a->cache, "Cache file (docs/cache-format.md)")->required();
+  CLI::App* cmd = app.add_subcommand("replay", "Stream a cache or a LAMMPS dump through the service and write every frame");
+  cmd->add_option("input", a->inputs,
+                  "Cache file (docs/cache-format.md), LAMMPS dump file(s), glob or folder, or a folder of "
+                  "particles_<frame>.bin files")
+      ->required();
   auto* srv = cmd->add_option("--server", a->server, "HOST:PORT of a shardmesh-server");
   cmd->add_flag("--in-process", a->in_process, "Run the service inside this process (default)")->excludes(srv);
   cmd->add_option("--out", a->out, "Output folder")->required();
@@ -146,8 +165,12 @@ void Setup(CLI::App& app) {
   cmd->add_option("--f3", a->f3, "six|three")->capture_default_str();
   cmd->add_option("--select", a->select, "both|boundary|interior")->capture_default_str();
   cmd->add_flag("--soup", a->soup, "Ask for triangle soup instead of indexed output");
-  cmd->add_option("--break-stretch", a->break_stretch, "Infer breaks from stretch over S (default: the cache's)");
-  cmd->add_option("--max-edge", a->max_edge, "Carving bound when the cache has no tets");
+  cmd->add_option("--break-stretch", a->break_stretch,
+                  "Infer breaks where |x_i-x_j|/|X_i-X_j| - 1 > S (default: the cache's; required for dumps; 0 = none)");
+  cmd->add_option("--max-edge", a->max_edge,
+                  fmt::format("Delaunay carving bound (length unit) when the input has no tets (default: the "
+                              "cache's, else {} x the median nearest-neighbour spacing)",
+                              kDefaultMaxEdgeFactor));
   cmd->add_flag("--tls", a->tls, "TLS to the server");
   cmd->add_option("--ca", a->ca, "PEM CA of the server certificate (implies --tls)");
   cmd->add_flag("-q,--quiet", a->quiet, "No progress bar");
