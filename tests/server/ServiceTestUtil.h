@@ -7,7 +7,11 @@
 #include "core/scenes/Synthetic.h"
 #include "server/Server.h"
 
+#include <grpcpp/generic/generic_stub.h>
 #include <gtest/gtest.h>
+
+#include <condition_variable>
+#include <mutex>
 
 #include <memory>
 #include <string>
@@ -83,6 +87,42 @@ inline void ExpectSameSurface(const Surface& want, const Surface& got, const std
   EXPECT_EQ(want.owner, got.owner) << what;
   EXPECT_EQ(want.indices, got.indices) << what;
   EXPECT_EQ(want.interior, got.interior) << what;
+}
+
+/// grpc.health.v1.Health/Check for `service` over `channel` (generic call: the health
+/// protos are not installed by Debian). Returns the call status; `serving_status` gets the
+/// response's status field (1 = SERVING, 2 = NOT_SERVING).
+inline grpc::Status HealthCheck(const std::shared_ptr<grpc::Channel>& channel, const std::string& service,
+                                int* serving_status) {
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  // HealthCheckRequest{service}: field 1, length-delimited (names here are < 128 bytes).
+  const std::string req = std::string(1, '\x0a') + std::string(1, char(service.size())) + service;
+  grpc::Slice slice(req);
+  grpc::ByteBuffer req_buf(&slice, 1), resp_buf;
+  grpc::GenericStub stub(channel);
+  grpc::Status hs;
+  std::mutex mu;
+  std::condition_variable cv;
+  bool done = false;
+  stub.UnaryCall(&ctx, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &req_buf, &resp_buf,
+                 [&](grpc::Status st) {
+                   std::lock_guard<std::mutex> l(mu);
+                   hs = st;
+                   done = true;
+                   cv.notify_all();
+                 });
+  std::unique_lock<std::mutex> l(mu);
+  cv.wait(l, [&] { return done; });
+  *serving_status = -1;
+  if (!hs.ok()) return hs;
+  std::vector<grpc::Slice> out;
+  if (!resp_buf.Dump(&out).ok()) return grpc::Status(grpc::StatusCode::INTERNAL, "cannot read the response");
+  std::string resp;
+  for (auto& sl : out) resp.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
+  // HealthCheckResponse{status}: field 1, varint; absent = 0 (UNKNOWN).
+  *serving_status = resp.size() == 2 && resp[0] == '\x08' ? int(resp[1]) : resp.empty() ? 0 : -1;
+  return hs;
 }
 
 }  // namespace shardmesh::testing

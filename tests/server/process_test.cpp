@@ -3,8 +3,6 @@
 // shutdown by SIGTERM.
 #include "ServiceTestUtil.h"
 
-#include <grpcpp/generic/generic_stub.h>
-
 #include <csignal>
 #include <cstdio>
 #include <sys/wait.h>
@@ -73,33 +71,10 @@ TEST(ServiceProcess, LoopbackReplayMatchesLibraryAndShutsDownGracefully) {
   // Health service (grpc.health.v1) answers SERVING for the service name.
   {
     auto ch = grpc::CreateChannel("127.0.0.1:" + std::to_string(p.port), grpc::InsecureChannelCredentials());
-    grpc::ClientContext ctx;
-    grpc::ByteBuffer req_buf, resp_buf;
-    // HealthCheckRequest{service = "shardmesh.v1.Shardmesh"} encoded by hand: field 1, length 22.
-    const std::string svc = "shardmesh.v1.Shardmesh";
-    std::string req = std::string(1, '\x0a') + std::string(1, char(svc.size())) + svc;
-    grpc::Slice slice(req);
-    req_buf = grpc::ByteBuffer(&slice, 1);
-    grpc::GenericStub stub(ch);
-    grpc::Status hs;
-    std::mutex mu;
-    std::condition_variable cv;
-    bool done = false;
-    stub.UnaryCall(&ctx, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &req_buf, &resp_buf,
-                   [&](grpc::Status st) {
-                     std::lock_guard<std::mutex> l(mu);
-                     hs = st;
-                     done = true;
-                     cv.notify_all();
-                   });
-    std::unique_lock<std::mutex> l(mu);
-    cv.wait(l, [&] { return done; });
+    int serving = -1;
+    const grpc::Status hs = HealthCheck(ch, "shardmesh.v1.Shardmesh", &serving);
     ASSERT_TRUE(hs.ok()) << hs.error_message();
-    std::vector<grpc::Slice> out;
-    ASSERT_TRUE(resp_buf.Dump(&out).ok());
-    std::string resp;
-    for (auto& sl : out) resp.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
-    EXPECT_EQ(resp, std::string("\x08\x01", 2));  // status = SERVING
+    EXPECT_EQ(serving, 1);  // SERVING
   }
   // SIGTERM while the stream is open: the stream ends UNAVAILABLE naming the resume frame.
   EXPECT_EQ(p.Stop(), 0);
