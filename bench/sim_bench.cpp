@@ -15,6 +15,8 @@
 //                    (16 B per slot, 32 B per bond), the broken flags (1 B per bond), and per
 //                    particle the state the step kernels read and write (positions,
 //                    velocities, forces, grid: kParticleBytes).
+// On CUDA one more frame is timed step by step with CUDA events (step_ms, grid_ms, force_ms
+// per step) and the force kernel's own rate and compulsory GB/s are printed.
 #include "sim/Bodies.h"
 #include "sim/Simulator.h"
 
@@ -105,6 +107,24 @@ void BM_SimFrame(benchmark::State& state, int n, BackendChoice backend, int subs
   state.counters["compulsory_GBps"] =
       benchmark::Counter(double(steps) * (33 * B + kParticleBytes * N) / 1e9, benchmark::Counter::kIsRate);
   state.counters["device_MiB"] = double(sim->device_bytes()) / (1 << 20);
+  if (backend == BackendChoice::Cuda && steps > 0) {
+    // One more frame with every step timed by CUDA events: where the step's time goes, and
+    // the force kernel alone (it reads the slot arrays once: 33 B per bond, plus positions,
+    // velocities and forces, 3 x 24 B per particle).
+    sim->ProfileDevice(true);
+    if (!sim->StepFrame().ok()) {
+      state.SkipWithError("profiled frame failed");
+      return;
+    }
+    const DeviceStepTimes t = sim->device_step_times();
+    sim->ProfileDevice(false);
+    const double per_step = updates / double(steps);
+    state.counters["step_ms"] = t.step_ms;
+    state.counters["grid_ms"] = t.begin_grid_ms;
+    state.counters["force_ms"] = t.force_ms;
+    state.counters["force_kernel_bond_updates_per_s"] = per_step / (t.force_ms * 1e-3);
+    state.counters["force_kernel_compulsory_GBps"] = (33 * B + 72 * N) / (t.force_ms * 1e-3) / 1e9;
+  }
 }
 
 }  // namespace
@@ -128,11 +148,18 @@ int main(int argc, char** argv) {
   auto d = ChooseDevice(BackendChoice::Cuda, &why);
   if (d.ok()) {
     std::fprintf(stderr, "cuda: %s\n", why.c_str());
-    for (int n : {26, 52, 102, 128})
-      benchmark::RegisterBenchmark(("BM_SimFrame/cuda/cube" + std::to_string(n)).c_str(),
-                                   [n](benchmark::State& s) { BM_SimFrame(s, n, BackendChoice::Cuda, 50); })
-          ->Unit(benchmark::kMillisecond)
-          ->UseRealTime();
+    // The force kernel with ptxas's own register count, then capped for 4 blocks per SM
+    // (SHARDMESH_SIM_FORCE_MIN_BLOCKS, read when the simulator is created).
+    for (const char* variant : {"1", "4"})
+      for (int n : {26, 52, 102, 128})
+        benchmark::RegisterBenchmark(
+            ("BM_SimFrame/cuda/minblocks" + std::string(variant) + "/cube" + std::to_string(n)).c_str(),
+            [n, variant](benchmark::State& s) {
+              setenv("SHARDMESH_SIM_FORCE_MIN_BLOCKS", variant, 1);
+              BM_SimFrame(s, n, BackendChoice::Cuda, 50);
+            })
+            ->Unit(benchmark::kMillisecond)
+            ->UseRealTime();
   } else {
     std::fprintf(stderr, "cuda benchmarks not run: %s\n", std::string(d.status().message()).c_str());
   }

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <climits>
+#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -96,7 +97,11 @@ __global__ void KBucketStarts(const uint32_t* sorted, int32_t N, uint32_t T, int
 // One warp per particle: lane l evaluates ForceLane(i, l), the warp combines the partials in
 // LaneTreeSum's order (lane l adds lane l + s for s = 16, ..., 1), lane 0 finishes the force.
 // Bonds found broken are listed as (step << 32 | bond) for the commit and the host.
-__global__ void __launch_bounds__(kBlock) KForces(ForceArgs a, int32_t N, Vec3d* f, int64_t* list, int32_t* list_count,
+// kMinBlocks: 1 lets ptxas use the registers it wants (74 on sm_90, 3 blocks of 256 per SM);
+// 4 caps them at 64 (some spills) for more warps in flight. SHARDMESH_SIM_FORCE_MIN_BLOCKS=4
+// in the environment picks the second (a benchmark knob; both give the same bits).
+template <int kMinBlocks>
+__global__ void __launch_bounds__(kBlock, kMinBlocks) KForces(ForceArgs a, int32_t N, Vec3d* f, int64_t* list, int32_t* list_count,
                                                   int64_t step) {
   static_assert(kLanes == 32, "one warp per particle");
   const int32_t i = int32_t((blockIdx.x * int64_t(blockDim.x) + threadIdx.x) / kLanes);
@@ -194,6 +199,11 @@ struct Session::Impl {
   int32_t *ids = nullptr, *items = nullptr, *start = nullptr;
   void* cub_tmp = nullptr;
   size_t cub_bytes = 0;
+  // profiling (SetProfiling): events around the grid, the force kernel and the whole step
+  bool profile = false;
+  int force_min_blocks = 1;
+  cudaEvent_t ev[4] = {};
+  StepTimes times;
 
   bool Fail(cudaError_t c, const char* what) {
     if (code != kOk) return false;
@@ -236,8 +246,13 @@ struct Session::Impl {
   }
   void ForcesNow() {
     BuildGrid();
+    if (profile) cudaEventRecord(ev[1], stream);
     const int64_t threads = int64_t(a.N) * kLanes;
-    KForces<<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, step);
+    if (force_min_blocks == 4)
+      KForces<4><<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, step);
+    else
+      KForces<1><<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, step);
+    if (profile) cudaEventRecord(ev[2], stream);
     KCommit<<<32, kBlock, 0, stream>>>(list, counters, counters + 1, broken, broken_new);
     KCommitted<<<1, 1, 0, stream>>>(counters, counters + 1);
     ++step;
@@ -257,6 +272,7 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
   d->T = a.grid_mask + 1u;
   while ((1u << d->hash_bits) < d->T) ++d->hash_bits;
   d->pose_cap = 1;
+  if (const char* e = std::getenv("SHARDMESH_SIM_FORCE_MIN_BLOCKS")) d->force_min_blocks = std::atoi(e) == 4 ? 4 : 1;
   bool ok = d->code == kOk && d->Upload(d->x, a.x, N, "positions") && d->Upload(d->v, a.v, N, "velocities") &&
             d->Alloc(d->f, N, "forces") && d->Upload(d->rest_offset, a.rest_offset, N, "rest offsets") &&
             d->Upload(d->mass, a.mass, N, "masses") && d->Upload(d->body, a.body, N, "body ids") &&
@@ -280,10 +296,14 @@ d->Alloc(d->grid_key, N, "grid keys") &&
     ok = d->Alloc(reinterpret_cast<uint8_t*&>(d->cub_tmp), d->cub_bytes, "radix sort scratch");
   }
   if (ok) {
-    cudaMemset(d->broken, 0, B ? B : 1);
-    cudaMemset(d->broken_new, 0, B ? B : 1);
-    cudaMemset(d->counters, 0, 3 * sizeof(int32_t));
-    ok = d->Check("initialise");
+    cudaMemsetAsync(d->broken, 0, B ? B : 1, d->stream);
+    cudaMemsetAsync(d->broken_new, 0, B ? B : 1, d->stream);
+    cudaMemsetAsync(d->counters, 0, 3 * sizeof(int32_t), d->stream);
+    for (auto& e : d->ev)
+      if (ok && (c = cudaEventCreate(&e)) != cudaSuccess) ok = d->Fail(c, "events");
+    // The uploads ran on the legacy stream, the memsets on ours: wait for both.
+    if (ok && (c = cudaDeviceSynchronize()) != cudaSuccess) ok = d->Fail(c, "initialise");
+    ok = ok && d->Check("initialise");
   }
   if (!ok) {
     *code = d->code;
@@ -305,6 +325,8 @@ Session::~Session() {
   if (!d_) return;
   cudaStreamSynchronize(d_->stream);
   for (void* p : d_->allocs) cudaFree(p);
+  for (auto& e : d_->ev)
+    if (e) cudaEventDestroy(e);
   if (d_->stream) cudaStreamDestroy(d_->stream);
   delete d_;
 }
@@ -369,12 +391,26 @@ int Session::Step() {
   Impl& d = *d_;
   if (d.code != kOk) return d.code;
   const int32_t nr = int32_t(d.rigid_ids.size());
+  if (d.profile) cudaEventRecord(d.ev[0], d.stream);
   if (nr) KRigidDrift<<<Blocks(nr), kBlock, 0, d.stream>>>(d.rigid, d.d_rigid_ids, nr, d.a.dt);
   const int32_t pose = d.a.num_kinematic ? d.pose_cursor++ : 0;
   KBegin<<<Blocks(d.a.N), kBlock, 0, d.stream>>>(d.d, pose, 0);
   d.ForcesNow();
   if (nr) KRigidKick<<<Blocks(nr), kBlock, 0, d.stream>>>(d.rigid, d.d_rigid_ids, nr, 0.5 * d.a.dt);
   KEnd<<<Blocks(d.a.N), kBlock, 0, d.stream>>>(d.d);
+  if (d.profile) {
+    cudaEventRecord(d.ev[3], d.stream);
+    const cudaError_t c = cudaEventSynchronize(d.ev[3]);
+    if (c != cudaSuccess) return d.Fail(c, "profile"), d.code;
+    float ms[3] = {0, 0, 0};
+    cudaEventElapsedTime(&ms[0], d.ev[0], d.ev[1]);
+    cudaEventElapsedTime(&ms[1], d.ev[1], d.ev[2]);
+    cudaEventElapsedTime(&ms[2], d.ev[0], d.ev[3]);
+    d.times.steps += 1;
+    d.times.begin_grid_ms += ms[0];
+    d.times.force_ms += ms[1];
+    d.times.step_ms += ms[2];
+  }
   d.Check("step");
   return d.code;
 }
@@ -424,6 +460,11 @@ int Session::DownloadVelocities(Vec3d* v) {
 }
 
 size_t Session::DeviceBytes() const { return d_->bytes; }
+void Session::SetProfiling(bool on) {
+  d_->profile = on;
+  d_->times = StepTimes{};
+}
+StepTimes Session::Times() const { return d_->times; }
 const std::string& Session::error() const { return d_->err; }
 
 }  // namespace shardmesh::sim::cuda

@@ -62,6 +62,14 @@ struct BreakEvent {
   int32_t bond;
 };
 
+/// Device time of the profiled steps (CUDA events; SetProfiling), ms summed over `steps`.
+struct StepTimes {
+  int64_t steps = 0;
+  double begin_grid_ms = 0;  ///< kick/drift, placement and the contact grid
+  double force_ms = 0;       ///< the force kernel (KForces)
+  double step_ms = 0;        ///< the whole step
+};
+
 class Session {
  public:
   /// Uploads everything. Returns null with *code / *err set on failure (no device, memory).
@@ -94,6 +102,9 @@ class Session {
 
   /// Device memory held (bytes).
   size_t DeviceBytes() const;
+  /// Profiling on: every Step waits for the device and adds its times to Times() (reset here).
+  void SetProfiling(bool on);
+  StepTimes Times() const;
   const std::string& error() const;
 
  private:

@@ -303,6 +303,23 @@ Simulator::~Simulator() { delete gpu_; }
 
 size_t Simulator::device_bytes() const { return gpu_ ? gpu_->DeviceBytes() : 0; }
 
+void Simulator::ProfileDevice(bool on) {
+  if (gpu_) gpu_->SetProfiling(on);
+}
+
+DeviceStepTimes Simulator::device_step_times() const {
+  DeviceStepTimes t;
+  if (!gpu_) return t;
+  const cuda::StepTimes c = gpu_->Times();
+  t.steps = c.steps;
+  if (c.steps > 0) {
+    t.begin_grid_ms = c.begin_grid_ms / double(c.steps);
+    t.force_ms = c.force_ms / double(c.steps);
+    t.step_ms = c.step_ms / double(c.steps);
+  }
+  return t;
+}
+
 Status Simulator::StartDevice() {
   const int32_t N = model_.num_particles();
   const int32_t NB = int32_t(model_.bodies.size());
@@ -386,6 +403,8 @@ const std::vector<Vec3d>& Simulator::velocities() const {
 #else
 Simulator::~Simulator() = default;
 size_t Simulator::device_bytes() const { return 0; }
+void Simulator::ProfileDevice(bool) {}
+DeviceStepTimes Simulator::device_step_times() const { return {}; }
 Status Simulator::StartDevice() { return FailedPrecondition("this build has no CUDA"); }
 Status Simulator::SyncFromDevice() { return absl::OkStatus(); }
 const std::vector<Vec3d>& Simulator::velocities() const { return v_; }

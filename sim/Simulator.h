@@ -65,6 +65,14 @@ namespace cuda {
 class Session;
 }
 
+/// Device time per step of the CUDA backend, from CUDA events (Simulator::ProfileDevice).
+struct DeviceStepTimes {
+  int64_t steps = 0;         ///< steps profiled
+  double begin_grid_ms = 0;  ///< per step: kick/drift, placement, contact grid (sort on the device)
+  double force_ms = 0;       ///< per step: the force kernel
+  double step_ms = 0;        ///< per step: all of it
+};
+
 class Simulator {
  public:
   ~Simulator();
@@ -111,6 +119,10 @@ class Simulator {
   const std::string& backend_reason() const { return backend_reason_; }
   /// Device memory held by the CUDA backend, bytes (0 on the CPU).
   size_t device_bytes() const;
+  /// CUDA only: with profiling on, every step waits for the device and is timed (slower);
+  /// device_step_times() gives the means since it was turned on. No-op on the CPU.
+  void ProfileDevice(bool on);
+  DeviceStepTimes device_step_times() const;
 
   /// Connected components of the intact bonds: label per particle (0..count-1, numbered by
   /// their smallest particle), and the count.
