@@ -6,3 +6,8 @@ shardmesh_test(server_lammps_test SOURCES lammps_replay_test.cpp
   LIBS shardmesh_client shardmesh_server shardmesh_io shardmesh_metrics TIMEOUT 120)
 target_compile_definitions(server_lammps_test PRIVATE SHARDMESH_CLI_BIN="$<TARGET_FILE:shardmesh>")
 add_dependencies(server_lammps_test shardmesh)
+if(TARGET shardmesh_python)
+  add_test(NAME python_clients COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python_clients_test.sh
+    $<TARGET_FILE:shardmesh-server> $<TARGET_FILE:shardmesh> ${CMAKE_BINARY_DIR}/python ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python_clients PROPERTIES TIMEOUT 120)
+endif()
