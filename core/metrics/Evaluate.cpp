@@ -214,30 +214,27 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
     }
     // Regions of shardmesh's solid: components of the intact mesh edges.
     std::vector<int32_t> sm_region;
-    if (crack_test) {
+    if (truth && crack_test) {
       DisjointSets d(N);
       for (int32_t e = 0; e < m.num_edges(); ++e)
         if (!bond_broken[m.edge_bond[e]]) d.Unite(m.edges[e][0], m.edges[e][1]);
       sm_region.resize(N);
       for (int32_t i = 0; i < N; ++i) sm_region[i] = d.Find(i);
     }
-    // Without truth the pieces are the regions of at least min_piece_particles particles and
-    // the cracks the pairs of them that a broken mesh edge joins.
-    std::vector<int32_t> ref_piece;
+    // Without truth: crack sites (broken mesh edges opened by crack_width_h) and the midpoints
+    // of their particles, where the skins are probed.
+    std::vector<float> site_mid;
     if (ref_surface && crack_test) {
-      std::vector<int32_t> size(N, 0);
-      for (int32_t i = 0; i < N; ++i) ++size[sm_region[i]];
-      ref_piece.assign(N, -1);
-      for (int32_t i = 0; i < N; ++i)
-        if (size[sm_region[i]] >= opt.min_piece_particles) ref_piece[i] = sm_region[i];
       for (int32_t e = 0; e < m.num_edges(); ++e) {
         if (!bond_broken[m.edge_bond[e]]) continue;
-        const int32_t pa = ref_piece[m.edges[e][0]], pb = ref_piece[m.edges[e][1]];
-        if (pa >= 0 && pb >= 0 && pa != pb) cracks.push_back({std::min(pa, pb), std::max(pa, pb)});
+        const int32_t a = m.edges[e][0], b = m.edges[e][1];
+        const Vec3f xa{x[3 * a], x[3 * a + 1], x[3 * a + 2]}, xb{x[3 * b], x[3 * b + 1], x[3 * b + 2]};
+        if (double(Norm(xb - xa)) - Norm(m.X[b] - m.X[a]) < opt.crack_width_h * h) continue;
+        const Vec3f mid = 0.5f * (xa + xb);
+        site_mid.insert(site_mid.end(), {mid.x, mid.y, mid.z});
       }
     }
-    const std::vector<int32_t>& crack_piece = truth ? scene.piece : ref_piece;
-    if (crack_test) {
+    if (truth && crack_test) {
       std::sort(cracks.begin(), cracks.end());
       cracks.erase(std::unique(cracks.begin(), cracks.end()), cracks.end());
     }
@@ -270,16 +267,20 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
         SkinOptions so;
         so.voxel = r.spec.voxel_h * h;
         so.radius = r.spec.radius_h * h;
-        so.label_particles = crack_test;
+        so.label_particles = truth && crack_test;
+        if (ref_surface && crack_test) so.probe_points = site_mid;
         auto sk = SkinParticles(x.data(), x.size(), so);
         if (!sk.ok()) return Internal("evaluate: method {} frame {}: {}", r.spec.label, k, std::string(sk.status().message()));
         row.ms = sk->rasterize_ms + sk->mesh_ms;
         row.cpu_ms = sk->cpu_ms;
         row.dropped_particles = sk->dropped_particles;
         row.closure = CheckClosure(sk->indices).matched_share();
-        if (crack_test) {
-          const CrackReport c = CracksOpen(cracks, crack_piece, sk->particle_region);
+        if (truth && crack_test) {
+          const CrackReport c = CracksOpen(cracks, scene.piece, sk->particle_region);
           row.cracks = c.cracks, row.cracks_open = c.open;
+        } else if (crack_test) {
+          row.cracks = int64_t(sk->probe_inside.size());
+          row.cracks_open = row.cracks - std::count(sk->probe_inside.begin(), sk->probe_inside.end(), uint8_t(1));
         }
         surf_pos = std::move(sk->positions);
         surf_idx = std::move(sk->indices);
@@ -339,9 +340,12 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
             }
           }
         }
-        if (crack_test) {  // open by construction: the pieces are its own regions
-          const CrackReport c = CracksOpen(cracks, crack_piece, sm_region);
+        // Open by construction: the pieces are its own regions, every broken edge a crack.
+        if (truth && crack_test) {
+          const CrackReport c = CracksOpen(cracks, scene.piece, sm_region);
           row.cracks = c.cracks, row.cracks_open = c.open;
+        } else if (crack_test) {
+          row.cracks = row.cracks_open = int64_t(site_mid.size() / 3);
         }
         surf_pos = s->positions;
         surf_idx = s->indices;

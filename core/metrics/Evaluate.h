@@ -47,11 +47,15 @@ struct EvalOptions {
   bool distances = true;
   bool cracks = true;                    ///< crack test (segments the skin's level set)
   /// A scene without ground truth (a simulation) is judged against shardmesh's per-particle
-  /// surface: the distances are measured to it, and its cracks are the pairs of pieces (the
-  /// components of the intact mesh edges with at least `min_piece_particles` particles)
-  /// joined by a broken mesh edge. false: no distances and no crack test without truth.
+  /// surface: the distances are measured to it. Its cracks need not split the solid (a
+  /// simulated plate cracks but stays one piece), so they are counted where they have opened:
+  /// a *crack site* is a broken mesh edge whose particles have moved apart by at least
+  /// `crack_width_h` beyond its rest length, and it is open in a surface when the midpoint of
+  /// its particles lies outside the surface's solid (the skin's level set is probed there;
+  /// shardmesh's surfaces have every broken edge open by construction). false: no distances
+  /// and no crack test without truth.
   bool reference_without_truth = true;
-  int32_t min_piece_particles = 8;
+  double crack_width_h = 0.5;  ///< the issue's "crack 0.5h wide"
   double noise_h = 0;                    ///< Gaussian position noise added to every particle, in h
   uint32_t noise_seed = 1;
 };
@@ -79,6 +83,8 @@ struct FrameRow {
   double rotation_error_deg = NAN;  ///< mean angle between fitted and true rotations
   double to_truth_mean = NAN, to_truth_max = NAN;      ///< surface samples -> reference, in h
   double from_truth_mean = NAN, from_truth_max = NAN;  ///< reference samples -> surface, in h
+  /// With truth: ground-truth cracks (pairs of adjacent pieces that have broken apart) and
+  /// how many the surface separates; without: crack sites and how many are open (EvalOptions).
   int64_t cracks = -1, cracks_open = -1;
   int64_t dropped_particles = -1;  ///< skin: particles OpenVDB ignored
   int64_t active_tets = 0, total_tets = 0;  ///< tets with a broken edge or a boundary face

@@ -206,8 +206,14 @@ StatusOr<double> MaxEdgeStretch(const std::vector<float>& positions, const std::
 }
 
 std::vector<float> SurfaceSamples(const std::vector<float>& positions, const std::vector<uint32_t>& indices) {
-  std::vector<float> s(positions);
+  // Only the vertices a triangle uses: shardmesh's vertex list is append-only and keeps
+  // vertices whose triangles are gone (a particle's boundary corner once its faces broke).
+  std::vector<uint8_t> used(positions.size() / 3, 0);
+  for (uint32_t v : indices) used[v] = 1;
+  std::vector<float> s;
   s.reserve(positions.size() + indices.size());
+  for (size_t v = 0; v < used.size(); ++v)
+    if (used[v]) s.insert(s.end(), positions.begin() + 3 * v, positions.begin() + 3 * v + 3);
   for (size_t t = 0; t + 2 < indices.size(); t += 3)
     for (int c = 0; c < 3; ++c)
       s.push_back((positions[3 * indices[t] + c] + positions[3 * indices[t + 1] + c] + positions[3 * indices[t + 2] + c]) /

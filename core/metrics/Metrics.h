@@ -101,8 +101,9 @@ struct DistanceStats {
   int64_t count = 0;
   double mean = 0, rms = 0, max = 0;
 };
-/// The points sampled from a surface for distance metrics: its vertices and its triangles'
-/// centroids (V + T points, x y z interleaved).
+/// The points sampled from a surface for distance metrics: the vertices its triangles use
+/// (unused vertices are not part of the surface) and its triangles' centroids (x y z
+/// interleaved; `indices` must be in range).
 std::vector<float> SurfaceSamples(const std::vector<float>& positions, const std::vector<uint32_t>& indices);
 
 /// A triangle surface prepared for distance queries (AABB tree); build once, query often.

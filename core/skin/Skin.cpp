@@ -3,6 +3,7 @@
 #include "core/common/CpuTime.h"
 
 #include <openvdb/openvdb.h>
+#include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/LevelSetUtil.h>
 #include <openvdb/tools/ParticlesToLevelSet.h>
 #include <openvdb/tools/VolumeToMesh.h>
@@ -43,6 +44,10 @@ StatusOr<SkinSurface> SkinParticles(const float* positions, size_t num_floats, c
   const size_t n = num_floats / 3;
   for (size_t i = 0; i < num_floats; ++i)
     if (!std::isfinite(positions[i])) return InvalidArgument("skin: particle {} has a non-finite coordinate", i / 3);
+  if (o.probe_points.size() % 3)
+    return InvalidArgument("skin: probe_points holds {} floats, not a multiple of 3", o.probe_points.size());
+  for (size_t i = 0; i < o.probe_points.size(); ++i)
+    if (!std::isfinite(o.probe_points[i])) return InvalidArgument("skin: probe {} has a non-finite coordinate", i / 3);
   static std::once_flag init;
   std::call_once(init, [] { openvdb::initialize(); });
 
@@ -101,6 +106,17 @@ StatusOr<SkinSurface> SkinParticles(const float* positions, size_t num_floats, c
         }
     }
     s.label_ms = Ms(t2, Clock::now());
+  }
+  if (!o.probe_points.empty()) {
+    const size_t P = o.probe_points.size() / 3;
+    s.probe_inside.resize(P);
+    const openvdb::FloatGrid::ConstAccessor acc = grid->getConstAccessor();  // the sampler keeps a reference
+    openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler> phi(acc,
+                                                                                                  grid->transform());
+    for (size_t i = 0; i < P; ++i) {
+      const float* q = &o.probe_points[3 * i];
+      s.probe_inside[i] = phi.wsSample(openvdb::Vec3d(q[0], q[1], q[2])) < 0.f;
+    }
   }
   return s;
 }

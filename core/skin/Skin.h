@@ -28,14 +28,18 @@ struct SkinOptions {
   /// Also label each particle with the connected region of the solid (phi < 0) holding it,
   /// for the crack test (costs a segmentation; not part of the timed work).
   bool label_particles = false;
+  /// World points (P x 3) whose side of the surface is reported in SkinSurface::probe_inside
+  /// (the level set sampled trilinearly there; not part of the timed work).
+  std::vector<float> probe_points;
 };
 
 /// One skinned frame. Shapes: positions V x 3, indices T x 3 (counter-clockwise from
-/// outside), particle_region N (-1: the particle lies in no region).
+/// outside), particle_region N (-1: the particle lies in no region), probe_inside P.
 struct SkinSurface {
   std::vector<float> positions;
   std::vector<uint32_t> indices;
   std::vector<int32_t> particle_region;
+  std::vector<uint8_t> probe_inside;  ///< P: 1 where the probe point lies inside the solid (phi < 0)
   int32_t num_regions = 0;
   int64_t dropped_particles = 0;  ///< ignored by OpenVDB for being under Rmin
   double rasterize_ms = 0, mesh_ms = 0, label_ms = 0;  ///< wall clock
@@ -45,7 +49,7 @@ struct SkinSurface {
 };
 
 /// Skins `positions` (N x 3 float32). Errors: bad sizes or options (naming the option),
-/// a non-finite coordinate (naming the particle).
+/// a non-finite coordinate (naming the particle or probe).
 StatusOr<SkinSurface> SkinParticles(const float* positions, size_t num_floats, const SkinOptions& options);
 
 }  // namespace shardmesh

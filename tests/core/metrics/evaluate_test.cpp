@@ -66,45 +66,45 @@ TEST(Evaluate, FragmentsPerParticleIsExactAndOpenTranslationIsNot) {
 }
 
 TEST(Evaluate, WithoutTruthThePerParticleSurfaceIsTheReference) {
-  // The same fragments judged twice: with their rigid truth, and as a simulation would come
-  // (no truth). Without truth the pieces are the intact components, here the fragments, so
-  // the cracks (adjacent fragment pairs) and which of them the skin opens must agree.
-  auto with = FragmentedBlock(5, 3, 4, 3);
-  ASSERT_TRUE(with.ok()) << with.status();
-  SyntheticScene without = *with;
-  without.piece.assign(without.piece.size(), -1);
+  // The fragments as a simulation would give them (no truth): distances are measured to the
+  // per-particle surface, cracks where broken edges have opened by half an edge or more.
+  auto scene = FragmentedBlock(5, 3, 8, 3);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  scene->piece.assign(scene->piece.size(), -1);
   std::vector<EvalMethod> ms;
-  for (const char* s : {"particle", "translation", "vdb:0.5:1.0"}) ms.push_back(*ParseEvalMethod(s));
+  for (const char* s : {"particle", "translation", "vdb:0.5:1.0", "vdb:0.25:0.6"}) ms.push_back(*ParseEvalMethod(s));
   EvalOptions o;
   o.self_intersections = false;
-  o.min_piece_particles = 1;
-  auto a = Evaluate(*with, ms, o);
-  auto b = Evaluate(without, ms, o);
-  ASSERT_TRUE(a.ok()) << a.status();
-  ASSERT_TRUE(b.ok()) << b.status();
-  ASSERT_EQ(a->size(), b->size());
-  int64_t cracks = 0;
-  for (size_t i = 0; i < a->size(); ++i) {
-    const FrameRow &t = (*a)[i], &r = (*b)[i];
+  auto rows = Evaluate(*scene, ms, o);
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  ASSERT_EQ(rows->size(), 8u * 4u);
+  int64_t sites = 0, open_fine = 0, open_coarse = 0;
+  for (const FrameRow& r : *rows) {
     SCOPED_TRACE(r.method + " frame " + std::to_string(r.frame));
-    EXPECT_EQ(t.reference, "truth");
     EXPECT_EQ(r.reference, "particle");
     EXPECT_TRUE(std::isnan(r.vertex_rms));
-    EXPECT_EQ(r.cracks, t.cracks);
-    EXPECT_EQ(r.cracks_open, t.cracks_open);
-    cracks += r.cracks;
+    ASSERT_GE(r.cracks, 0);
+    EXPECT_LE(r.cracks_open, r.cracks);
+    EXPECT_GE(r.cpu_ms, 0.0);
     if (r.method == "particle") {
       EXPECT_LT(r.to_truth_max, 1e-5);  // the reference itself (float rounding only)
       EXPECT_LT(r.from_truth_max, 1e-5);
+      EXPECT_EQ(r.cracks_open, r.cracks);  // by construction
+      sites += r.cracks;
     } else {
       EXPECT_GT(r.from_truth_mean, 0.0);
     }
-    EXPECT_GE(r.cpu_ms, 0.0);
+    if (r.method == "vdb:0.5:1.0") open_coarse += r.cracks_open;
+    if (r.method == "vdb:0.25:0.6") open_fine += r.cracks_open;
   }
-  EXPECT_GT(cracks, 0);
+  // The fragments drift apart: sites appear, the finer skin opens more of them than the
+  // coarse one, and neither opens all (the youngest are narrower than its spheres).
+  EXPECT_GT(sites, 0);
+  EXPECT_LT(open_coarse, open_fine);
+  EXPECT_LT(open_fine, sites);
   // Off: no reference, no distances, no cracks.
   o.reference_without_truth = false;
-  auto c = Evaluate(without, ms, o);
+  auto c = Evaluate(*scene, ms, o);
   ASSERT_TRUE(c.ok()) << c.status();
   for (const FrameRow& r : *c) {
     EXPECT_EQ(r.reference, "");

@@ -77,6 +77,29 @@ TEST(Skin, RegionsSeparateTwoBallsAndJoinTouchingOnes) {
   EXPECT_EQ(CracksOpen({{0, 1}}, piece, s->particle_region).open, 0);
 }
 
+TEST(Skin, ProbesTellInsideFromOutside) {
+  // Balls about x = 0 and x = 1 (outermost particles 0.2 from the centre on the axes, spheres
+  // of 0.1, so surfaces about 0.3 out): the centres and x = 0.25 are inside; the middle of
+  // the gap (0.2 from both surfaces) and a point far away are outside.
+  std::vector<float> x;
+  Ball(x, 0.1, 0.3, 0);
+  Ball(x, 0.1, 0.3, 1.0);
+  SkinOptions o;
+  o.voxel = 0.05;
+  o.radius = 0.1;
+  o.probe_points = {0, 0, 0, 1, 0, 0, 0.25f, 0, 0, 0.5f, 0, 0, 5, 5, 5};
+  auto s = SkinParticles(x.data(), x.size(), o);
+  ASSERT_TRUE(s.ok()) << s.status();
+  ASSERT_EQ(s->probe_inside.size(), 5u);
+  EXPECT_EQ(s->probe_inside, (std::vector<uint8_t>{1, 1, 1, 0, 0}));
+  o.probe_points = {0, 0};
+  EXPECT_FALSE(SkinParticles(x.data(), x.size(), o).ok());
+  o.probe_points = {0, 0, NAN};
+  auto bad = SkinParticles(x.data(), x.size(), o);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("probe 0"), std::string::npos);
+}
+
 TEST(Skin, RejectsBadInput) {
   std::vector<float> x = {0, 0, 0, NAN, 0, 0};
   SkinOptions o;
