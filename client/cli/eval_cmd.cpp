@@ -11,6 +11,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -72,7 +73,13 @@ void Run(const EvalArgs& a) {
              m.num_particles(), m.num_tets(), scene.num_frames, m.MeanEdgeLength());
   fmt::print("columns: ms per frame; vertex error rms/max and surface distances in h; closed = share of edges "
              "matched; selfX = self-intersecting pairs; vol = smallest piece volume / rest volume; pop = largest "
-             "vertex jump / largest particle jump; flip = flipped normals; cracks = open / ground-truth cracks\n\n");
+             "vertex jump / largest particle jump; flip = flipped normals; cracks = open / ground-truth cracks\n");
+  const bool truth = std::any_of(scene.piece.begin(), scene.piece.end(), [](int32_t p) { return p >= 0; });
+  if (!truth)
+    fmt::print("no ground truth: to-gt / gt-to are distances to the per-particle surface, cracks = crack sites (broken "
+               "edges opened by >= {} h) whose midpoint lies outside the surface's solid\n",
+               o.crack_width_h);
+  fmt::print("\n");
   if (!a.quiet) PrintHeader();
   std::ofstream csv;
   if (!a.csv.empty()) {
