@@ -16,7 +16,9 @@
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 #include <cub/device/device_select.cuh>
+#include <cub/device/device_reduce.cuh>
 #include <thrust/iterator/counting_iterator.h>
+#include <thrust/iterator/transform_iterator.h>
 #include <cuda_runtime.h>
 
 #include <algorithm>
@@ -52,25 +54,24 @@ __global__ void KIota(int32_t* out, int64_t n) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (i < n) out[i] = int32_t(i);
 }
-// Emitters on the new edges (CSR edge -> emitters) get a flag.
-__global__ void KFlagEmitters(const int32_t* edges, int64_t n, const int32_t* off, const int32_t* em, uint8_t* flag) {
+// The new edges are marked broken and the emitters on them (CSR edge -> emitters) flagged.
+__global__ void KMarkEdges(const int32_t* edges, int64_t n, const int32_t* off, const int32_t* em,
+                           uint8_t* edge_broken, uint8_t* flag) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
   const int32_t e = edges[i];
+  edge_broken[e] = 1;
   for (int32_t k = off[e]; k < off[e + 1]; ++k) flag[em[k]] = 1;
-}
-__global__ void KClearFlags(uint8_t* flag, const int32_t* idx, int64_t n) {
-  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (i < n) flag[idx[i]] = 0;
 }
 // Per changed emitter c: its new pattern (tets), its new triangle count, where its old run
 // starts in the current triangle array (tri_em is ascending) and the change in its count.
-__global__ void KCountsAndRuns(EmitMesh m, uint8_t* tet_pattern, const int32_t* changed, int64_t n,
+__global__ void KCountsAndRuns(EmitMesh m, uint8_t* tet_pattern, uint8_t* em_flag, const int32_t* changed, int64_t n,
                                const int32_t* tri_em, int64_t ntri, int64_t* cnt, int64_t* old_start, int64_t* old_end,
                                int64_t* delta) {
   const int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (c >= n) return;
   const int32_t em = changed[c];
+  em_flag[em] = 0;  // selected (BreakEdges): ready for the next frame
   if (em >= m.num_boundary_faces) {
     const int32_t t = em - m.num_boundary_faces;
     tet_pattern[t] = TetPatternOf(t, m.tet_edges, m.edge_broken);
@@ -88,10 +89,7 @@ __global__ void KTwoScalars(const int64_t* a, const int64_t* b, int64_t* out) {
   out[0] = *a;
   out[1] = *b;
 }
-__global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t n, const int64_t* off, int64_t* keys, uint8_t* interior) {
-  const int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (c < n) EmitEmitter(m, changed[c], keys + 3 * off[c], interior + off[c]);
-}
+
 // Keys with no vertex yet: the first thread to see one claims it (-1 -> -2), so each new key
 // is selected once; KAppend then writes its id.
 __global__ void KClaimNew(const int64_t* keys, int64_t n, int32_t* key_to_vid, uint8_t* flag) {
@@ -152,6 +150,13 @@ inline unsigned WarpGrid(int64_t n) { return unsigned(std::max<int64_t>(1, (n + 
 __device__ inline int64_t WarpIndex() { return blockIdx.x * int64_t(kWarpsPerBlock) + (threadIdx.x >> 5); }
 static_assert(kMaxInteriorTris <= 32 && kMaxFaceTris <= 32, "one lane per triangle of a run");
 
+// The changed emitters' triangles, a lane each.
+__global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t n, const int64_t* off, int64_t* keys, uint8_t* interior) {
+  const int64_t c = WarpIndex();
+  const int k = threadIdx.x & 31;
+  if (c >= n || k >= off[c + 1] - off[c]) return;
+  EmitTriangle(m, changed[c], k, keys + 3 * (off[c] + k), interior + off[c] + k);
+}
 __global__ void KWriteChanged(const int32_t* changed, int64_t nch, const int64_t* ch_off, const int64_t* old_start,
                               const int64_t* shift, const int64_t* keys, const uint8_t* ch_int,
                               const int32_t* key_to_vid, uint32_t* tri2, uint8_t* int2, int32_t* em2) {
@@ -232,6 +237,123 @@ __global__ void KTransform(int64_t V, const int32_t* owner, const float* offset,
   if (v < V) TransformVertex(int32_t(v), owner, offset, rest_normal, rot, anchor, pos, nrm);
 }
 
+// ---- per-component transforms ---------------------------------------------------------------
+
+// Union-find over the intact bonds. A root is hooked under the smaller root, so every tree's
+// root is its smallest particle id: the labels equal the CPU's (BondComponents).
+__device__ int32_t FindRoot(const int32_t* parent, int32_t i) {
+  const volatile int32_t* p = parent;
+  while (p[i] != i) i = p[i];
+  return i;
+}
+__global__ void KHook(int32_t N, const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
+                      int32_t* parent) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i >= N) return;
+  for (int32_t k = off[i]; k < off[i + 1]; ++k) {
+    const int32_t j = nbr[k];
+    if (j <= i || br[bid[k]]) continue;
+    int32_t a = i, b = j;
+    while (true) {
+      a = FindRoot(parent, a);
+      b = FindRoot(parent, b);
+      if (a == b) break;
+      if (a > b) {
+        const int32_t t = a;
+        a = b;
+        b = t;
+      }
+      if (atomicCAS(&parent[b], b, a) == b) break;  // else b was hooked meanwhile: retry
+    }
+  }
+}
+__global__ void KLabel(int32_t N, const int32_t* parent, int32_t* label, int32_t* ids) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i >= N) return;
+  label[i] = FindRoot(parent, i);
+  ids[i] = i;
+}
+__global__ void KHeads(int32_t N, const int32_t* lab_sorted, int32_t* head) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i < N) head[i] = i == 0 || lab_sorted[i] != lab_sorted[i - 1] ? 1 : 0;
+}
+// Segment s = the s-th component in label order; particles sorted by (label, id).
+__global__ void KSegments(int32_t N, const int32_t* lab_sorted, const int32_t* perm, int32_t* segid, int32_t* seg_of,
+                          int32_t* seg_root) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i >= N) return;
+  const int32_t s = segid[i] - 1;  // segid holds the inclusive scan of the heads
+  segid[i] = s;
+  seg_of[perm[i]] = s;
+  if (i == 0 || lab_sorted[i] != lab_sorted[i - 1]) seg_root[s] = lab_sorted[i];
+}
+struct CompSum {
+  double v[9];
+};
+struct CompAdd {
+  __host__ __device__ CompSum operator()(const CompSum& a, const CompSum& b) const {
+    CompSum r;
+    for (int k = 0; k < 9; ++k) r.v[k] = a.v[k] + b.v[k];
+    return r;
+  }
+};
+// Pass 1 term of sorted position `pos`: X (3), x (3), 1.
+struct CentroidTerm {
+  const int32_t* perm;
+  const double* X;
+  const float* x;
+  __host__ __device__ CompSum operator()(int32_t pos) const {
+    const int32_t i = perm[pos];
+    CompSum r;
+    for (int k = 0; k < 3; ++k) {
+      r.v[k] = X[3 * i + k];
+      r.v[3 + k] = double(x[3 * i + k]);
+    }
+    r.v[6] = 1.0;
+    r.v[7] = r.v[8] = 0.0;
+    return r;
+  }
+};
+// Pass 2 term: q p^T about the component's centroids (cent: X centroid, x centroid, count).
+struct CovarianceTerm {
+  const int32_t* perm;
+  const int32_t* segid;
+  const double* X;
+  const float* x;
+  const CompSum* cent;
+  __host__ __device__ CompSum operator()(int32_t pos) const {
+    const int32_t i = perm[pos];
+    const CompSum& c = cent[segid[pos]];
+    double q[3], p[3];
+    for (int k = 0; k < 3; ++k) {
+      q[k] = double(x[3 * i + k]) - c.v[3 + k];
+      p[k] = X[3 * i + k] - c.v[k];
+    }
+    CompSum r;
+    for (int k = 0; k < 9; ++k) r.v[k] = 0.0;
+    AddCovariance(q, p, r.v);
+    return r;
+  }
+};
+__global__ void KCentroids(int32_t nseg, CompSum* sums) {
+  const int32_t s = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (s >= nseg) return;
+  for (int k = 0; k < 6; ++k) sums[s].v[k] /= sums[s].v[6];
+}
+__global__ void KCompRotation(int32_t nseg, const CompSum* cov, const CompSum* cent, const int32_t* seg_root,
+                              const Quatf* rot, Quatf* crot) {
+  const int32_t s = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (s < nseg) crot[s] = ComponentRotation(cov[s].v, int64_t(cent[s].v[6]), rot[seg_root[s]]);
+}
+__global__ void KCompApply(int32_t N, const int32_t* seg_of, const Quatf* crot, const CompSum* cent, const double* X,
+                           Quatf* rot, float* anchor) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i >= N) return;
+  const int32_t s = seg_of[i];
+  rot[i] = crot[s];
+  ComponentAnchor(crot[s], &X[3 * i], &cent[s].v[0], &cent[s].v[3], &anchor[3 * i]);
+}
+
 int BitsFor(int64_t n) {  // bits needed for keys in [0, n)
   int b = 1;
   while (b < 63 && (int64_t(1) << b) < n) ++b;
@@ -272,6 +394,11 @@ struct Session::Impl {
   int32_t* key_to_vid = nullptr;
   Quatf* rot = nullptr;
   float *x = nullptr, *anchor = nullptr;
+  // per-component state (allocated by the first FitComponents)
+  int32_t *c_parent = nullptr, *c_label = nullptr, *c_ids = nullptr, *c_lab_sorted = nullptr, *c_perm = nullptr,
+          *c_segid = nullptr, *c_seg_of = nullptr, *c_seg_root = nullptr;
+  Quatf* c_rot = nullptr;
+  int32_t c_nseg = -1;  // -1: components not computed yet
   const float* anchor_now = nullptr;  // x (per particle, translation) or anchor (SetTransforms)
   VertexArrays va{};
   uint32_t* tri = nullptr;     // = t_tri.p: T x 3, in emitter order
@@ -287,7 +414,7 @@ struct Session::Impl {
     void* p = nullptr;
     size_t bytes = 0;
   } t_changed, t_cnt, t_choff, t_old, t_oend, t_delta, t_shift, t_keys, t_int, t_flag, t_cand, t_sorted, t_nsel, t_sc, t_cub,
-      t_tri, t_trint, t_trem, t_tri2, t_int2, t_em2;
+      t_tri, t_trint, t_trem, t_tri2, t_int2, t_em2, t_csum, t_ccov, t_cnruns, t_xcub;
 
   // -- errors --
   bool Fail(cudaError_t c, const char* what) {
@@ -427,9 +554,10 @@ struct Session::Impl {
   }
 
   // Reads `n` int64 device values (n <= 4) on the topology stream.
-  bool Read(const void* d, size_t b, void* h) {
-    cudaMemcpyAsync(h_scalar, d, b, cudaMemcpyDeviceToHost, topo);
-    if (!SyncCheck(topo, "reading a count")) return false;
+  bool Read(const void* d, size_t b, void* h, cudaStream_t s = nullptr) {
+    s = s ? s : topo;
+    cudaMemcpyAsync(h_scalar, d, b, cudaMemcpyDeviceToHost, s);
+    if (!SyncCheck(s, "reading a count")) return false;
     std::memcpy(h, h_scalar, b);
     return true;
   }
@@ -458,7 +586,7 @@ struct Session::Impl {
         !Need(t_old, n8, "old runs") || !Need(t_oend, n8, "old run ends") || !Need(t_delta, n8, "count changes") || !Need(t_shift, n8 + 8, "run shifts") ||
         !Need(t_sc, 4 * sizeof(int64_t), "scalars") || !Need(t_nsel, 2 * sizeof(int64_t), "selection count"))
       return false;
-    KCountsAndRuns<<<Grid(nch), kBlock, 0, topo>>>(em, tet_pattern, changed, nch, tri_em, Ttri, P<int64_t>(t_cnt),
+    KCountsAndRuns<<<Grid(nch), kBlock, 0, topo>>>(em, tet_pattern, em_flag, changed, nch, tri_em, Ttri, P<int64_t>(t_cnt),
                                                    P<int64_t>(t_old), P<int64_t>(t_oend), P<int64_t>(t_delta));
     if (!Check("counts") || !Scan(P<int64_t>(t_cnt), P<int64_t>(t_choff), nch) ||
         !Scan(P<int64_t>(t_delta), P<int64_t>(t_shift), nch))
@@ -473,7 +601,7 @@ struct Session::Impl {
         !Need(t_flag, nk1, "new-key flags") || !Need(t_cand, nk1 * sizeof(int64_t), "new keys") ||
         !Need(t_sorted, nk1 * sizeof(int64_t), "sorted keys"))
       return false;
-    KEmit<<<Grid(nch), kBlock, 0, topo>>>(em, changed, nch, P<int64_t>(t_choff), P<int64_t>(t_keys), P<uint8_t>(t_int));
+    KEmit<<<WarpGrid(nch), kBlock, 0, topo>>>(em, changed, nch, P<int64_t>(t_choff), P<int64_t>(t_keys), P<uint8_t>(t_int));
     if (!Check("emit")) return false;
     // keys not yet mapped: claimed once each, selected, sorted (ids in ascending key order)
     if (nk > 0) {
@@ -553,6 +681,64 @@ struct Session::Impl {
     return Check("rest normals");
   }
 
+  // The per-component fit on `xfer`: relabel when the bonds changed, then two segmented sums
+  // over the particles sorted by component (centroids, covariances; CUB ReduceByKey), one
+  // rotation per component and the anchors (TransformImpl.h bodies, as on the CPU).
+  bool FitComponents(bool relabel) {
+    const int32_t N = m.N;
+    cudaStream_t s = xfer;
+    if (!c_parent && (!Alloc(c_parent, N, "component parents") || !Alloc(c_label, N, "component labels") ||
+                      !Alloc(c_ids, N, "particle ids") || !Alloc(c_lab_sorted, N, "sorted labels") ||
+                      !Alloc(c_perm, N, "particles by component") || !Alloc(c_segid, N, "segment ids") ||
+                      !Alloc(c_seg_of, N, "particle segments") || !Alloc(c_seg_root, N, "segment roots") ||
+                      !Alloc(c_rot, N, "component rotations")))
+      return false;
+    if (relabel || c_nseg < 0) {
+      KIota<<<Grid(N), kBlock, 0, s>>>(c_parent, N);
+      KHook<<<Grid(N), kBlock, 0, s>>>(N, bond_off, bond_nbr, bond_id, bond_broken, c_parent);
+      KLabel<<<Grid(N), kBlock, 0, s>>>(N, c_parent, c_label, c_ids);
+      size_t tb = 0;
+      const int bits = BitsFor(N);
+      cub::DeviceRadixSort::SortPairs(nullptr, tb, c_label, c_lab_sorted, c_ids, c_perm, N, 0, bits, s);
+      if (!Need(t_xcub, tb, "CUB temporary storage (components)")) return false;
+      tb = t_xcub.bytes;
+      cub::DeviceRadixSort::SortPairs(t_xcub.p, tb, c_label, c_lab_sorted, c_ids, c_perm, N, 0, bits, s);
+      KHeads<<<Grid(N), kBlock, 0, s>>>(N, c_lab_sorted, c_segid);
+      tb = 0;
+      cub::DeviceScan::InclusiveSum(nullptr, tb, c_segid, c_segid, N, s);
+      if (!Need(t_xcub, tb, "CUB temporary storage (components)")) return false;
+      tb = t_xcub.bytes;
+      cub::DeviceScan::InclusiveSum(t_xcub.p, tb, c_segid, c_segid, N, s);
+      KSegments<<<Grid(N), kBlock, 0, s>>>(N, c_lab_sorted, c_perm, c_segid, c_seg_of, c_seg_root);
+      int32_t last = 0;
+      if (!Check("components") || !Read(c_segid + (N - 1), sizeof(int32_t), &last, s)) return false;
+      c_nseg = last + 1;
+      if (!Need(t_csum, size_t(c_nseg) * sizeof(CompSum), "component sums") ||
+          !Need(t_ccov, size_t(c_nseg) * sizeof(CompSum), "component covariances") ||
+          !Need(t_cnruns, sizeof(int64_t), "component count"))
+        return false;
+    }
+    CompSum* cent = P<CompSum>(t_csum);
+    CompSum* cov = P<CompSum>(t_ccov);
+    // c_label (free after the sort) receives the reductions' unique keys, which are not needed
+    auto reduce = [&](auto values, CompSum* out) {
+      size_t tb = 0;
+      cub::DeviceReduce::ReduceByKey(nullptr, tb, c_segid, c_label, values, out, P<int>(t_cnruns), CompAdd{}, N, s);
+      if (!Need(t_xcub, tb, "CUB temporary storage (components)")) return false;
+      tb = t_xcub.bytes;
+      cub::DeviceReduce::ReduceByKey(t_xcub.p, tb, c_segid, c_label, values, out, P<int>(t_cnruns), CompAdd{}, N, s);
+      return Check("component sums");
+    };
+    const thrust::counting_iterator<int32_t> pos(0);
+    if (!reduce(thrust::make_transform_iterator(pos, CentroidTerm{c_perm, X, x}), cent)) return false;
+    KCentroids<<<Grid(c_nseg), kBlock, 0, s>>>(c_nseg, cent);
+    if (!reduce(thrust::make_transform_iterator(pos, CovarianceTerm{c_perm, c_segid, X, x, cent}), cov)) return false;
+    KCompRotation<<<Grid(c_nseg), kBlock, 0, s>>>(c_nseg, cov, cent, c_seg_root, rot, c_rot);
+    KCompApply<<<Grid(N), kBlock, 0, s>>>(N, c_seg_of, c_rot, cent, X, rot, anchor);
+    anchor_now = anchor;
+    return Check("component transforms");
+  }
+
   void Record(int i) {
     cudaEventRecord(ev[i], i < 8 ? xfer : topo);
     if (i % 2) recorded |= 1u << (i / 2);
@@ -568,14 +754,17 @@ struct Session::Impl {
     if (topo) cudaStreamSynchronize(topo);
     if (xfer) cudaStreamSynchronize(xfer);
     for (Tmp* t : {&t_changed, &t_cnt, &t_choff, &t_old, &t_oend, &t_delta, &t_shift, &t_keys, &t_int, &t_flag, &t_cand,
-                   &t_sorted, &t_nsel, &t_sc, &t_cub, &t_tri, &t_trint, &t_trem, &t_tri2, &t_int2, &t_em2})
+                   &t_sorted, &t_nsel, &t_sc, &t_cub, &t_tri, &t_trint, &t_trem, &t_tri2, &t_int2, &t_em2, &t_csum,
+                   &t_ccov, &t_cnruns, &t_xcub})
       if (t->p) cudaFree(t->p);
     for (void* p : {(void*)X, (void*)tets, (void*)tet_edges, (void*)tet_faces, (void*)edges, (void*)faces,
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
                     (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)key_to_vid, (void*)rot, (void*)x,
                     (void*)anchor, (void*)d_elist, (void*)d_blist, (void*)va.key, (void*)va.owner, (void*)va.offset,
-                    (void*)va.rest, (void*)va.normal, (void*)va.pos, (void*)va.nrm, (void*)va.rest_d, (void*)va.nacc})
+                    (void*)va.rest, (void*)va.normal, (void*)va.pos, (void*)va.nrm, (void*)va.rest_d, (void*)va.nacc,
+                    (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
+                    (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot})
       if (p) cudaFree(p);
     for (void* p : {(void*)h_elist, (void*)h_blist, (void*)h_x, (void*)h_scalar})
       if (p) cudaFreeHost(p);
@@ -679,8 +868,7 @@ int Session::BreakEdges(const int32_t* edges, int64_t n, int64_t* rederived) {
   if (!d.GrowList(d.d_elist, d.h_elist, d.elist_cap, n, "break deltas (edges)")) return d.code;
   std::memcpy(d.h_elist, edges, size_t(n) * sizeof(int32_t));
   cudaMemcpyAsync(d.d_elist, d.h_elist, size_t(n) * sizeof(int32_t), cudaMemcpyHostToDevice, d.topo);
-  KSetFlags<<<Grid(n), kBlock, 0, d.topo>>>(d.edge_broken, d.d_elist, n);
-  KFlagEmitters<<<Grid(n), kBlock, 0, d.topo>>>(d.d_elist, n, d.edge_em_off, d.edge_em, d.em_flag);
+  KMarkEdges<<<Grid(n), kBlock, 0, d.topo>>>(d.d_elist, n, d.edge_em_off, d.edge_em, d.edge_broken, d.em_flag);
   if (!d.Need(d.t_changed, size_t(d.nem) * sizeof(int32_t), "changed emitters") ||
       !d.Need(d.t_nsel, 2 * sizeof(int64_t), "selection count"))
     return d.code;
@@ -693,7 +881,6 @@ int Session::BreakEdges(const int32_t* edges, int64_t n, int64_t* rederived) {
                              d.topo);
   int nch = 0;
   if (!d.Check("changed emitters") || !d.Read(d.t_nsel.p, sizeof(int), &nch)) return d.code;
-  KClearFlags<<<Grid(nch), kBlock, 0, d.topo>>>(d.em_flag, d.P<int32_t>(d.t_changed), nch);
   if (nch > 0 && !d.Rederive(d.P<int32_t>(d.t_changed), nch)) return d.code;
   d.Record(9);
   cudaEventRecord(d.topo_done, d.topo);
@@ -768,6 +955,14 @@ int Session::FitRotations(int method) {
   d.anchor_now = d.x;  // both methods anchor each particle's transform at its position
   d.Record(3);
   return d.Check("rotations") ? kOk : d.code;
+}
+
+int Session::FitComponents(bool bonds_changed) {
+  Impl& d = *d_;
+  d.Record(2);
+  if (!d.FitComponents(bonds_changed)) return d.code;
+  d.Record(3);
+  return kOk;
 }
 
 int Session::SetTransforms(const Quatf* rot, const float* anchor) {

@@ -94,6 +94,10 @@ class Session {
   /// Rotations and anchors on the device: method 0 per particle (FitParticleRotation),
   /// 2 translation only. Anchors are the uploaded positions.
   int FitRotations(int method);
+  /// The per-component method on the device (on `xfer`): the components of the intact bonds
+  /// (union-find; labels = smallest particle id, as BondComponents) when `bonds_changed` or
+  /// the first time, then one Kabsch fit per component about its centroids and the anchors.
+  int FitComponents(bool bonds_changed);
   /// Rotations and anchors computed elsewhere (the per-component fit, on the host): N each;
   /// copied before returning.
   int SetTransforms(const Quatf* rot, const float* anchor);

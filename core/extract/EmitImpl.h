@@ -75,9 +75,10 @@ SHARDMESH_HD int EmitterCount(const EmitMesh& m, int32_t emitter) {
   return PackedInteriorCount(*m.table, m.set, m.tet_pattern[emitter - m.num_boundary_faces]);
 }
 
-/// Writes the triangles of `emitter`: keys (count x 3 vertex keys) and interior (count flags,
-/// 1 = fracture triangle). Returns the count (at most kMaxInteriorTris).
-SHARDMESH_HD int EmitEmitter(const EmitMesh& m, int32_t emitter, int64_t* keys, uint8_t* interior) {
+/// Writes triangle k (0 <= k < EmitterCount) of `emitter`: its three vertex keys and its
+/// interior flag (0 = boundary-face triangle, 1 = fracture triangle). Triangles of one emitter
+/// are independent, so a backend may emit them in parallel (the CUDA one: a lane each).
+SHARDMESH_HD void EmitTriangle(const EmitMesh& m, int32_t emitter, int k, int64_t* keys, uint8_t* interior) {
   const PackedTable& tab = *m.table;
   if (emitter < m.num_boundary_faces) {
     int32_t t;
@@ -86,24 +87,25 @@ SHARDMESH_HD int EmitEmitter(const EmitMesh& m, int32_t emitter, int64_t* keys, 
     int64_t gid[3];
     for (int i = 0; i < 3; ++i) gid[i] = m.tets[4 * t + tab.face_corner[local][i]];
     FaceTri ft[kMaxFaceTris];
-    const int n = FaceTrianglesImpl(BoundaryFaceBroken(m, t, local), gid, m.set, ft);
-    for (int k = 0; k < n; ++k) {
-      for (int c = 0; c < 3; ++c)
-        keys[3 * k + c] = LocalPointKey(m.ks, t, PackedFacePointToLocal(tab, local, ft[k].v[c]), m.tets,
-                                        m.tet_edges, m.tet_faces, m.edges, m.faces);
-      interior[k] = 0;
-    }
-    return n;
+    FaceTrianglesImpl(BoundaryFaceBroken(m, t, local), gid, m.set, ft);
+    for (int c = 0; c < 3; ++c)
+      keys[c] = LocalPointKey(m.ks, t, PackedFacePointToLocal(tab, local, ft[k].v[c]), m.tets, m.tet_edges,
+                              m.tet_faces, m.edges, m.faces);
+    *interior = 0;
+    return;
   }
   const int32_t t = emitter - m.num_boundary_faces;
-  const int pattern = m.tet_pattern[t];
-  const int n = PackedInteriorCount(tab, m.set, pattern);
-  for (int k = 0; k < n; ++k) {
-    const LocalTri lt = PackedInteriorTri(tab, m.set, pattern, k);
-    for (int c = 0; c < 3; ++c)
-      keys[3 * k + c] = LocalPointKey(m.ks, t, lt.v[c], m.tets, m.tet_edges, m.tet_faces, m.edges, m.faces);
-    interior[k] = 1;
-  }
+  const LocalTri lt = PackedInteriorTri(tab, m.set, m.tet_pattern[t], k);
+  for (int c = 0; c < 3; ++c)
+    keys[c] = LocalPointKey(m.ks, t, lt.v[c], m.tets, m.tet_edges, m.tet_faces, m.edges, m.faces);
+  *interior = 1;
+}
+
+/// Writes the triangles of `emitter`: keys (count x 3 vertex keys) and interior (count flags).
+/// Returns the count (at most kMaxInteriorTris).
+SHARDMESH_HD int EmitEmitter(const EmitMesh& m, int32_t emitter, int64_t* keys, uint8_t* interior) {
+  const int n = EmitterCount(m, emitter);
+  for (int k = 0; k < n; ++k) EmitTriangle(m, emitter, k, keys + 3 * k, interior + k);
   return n;
 }
 

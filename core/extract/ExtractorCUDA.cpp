@@ -93,7 +93,6 @@ class CudaExtractor final : public Extractor {
     std::string err;
     sess_.reset(cuda::Session::Create(a, max_bytes, &code, &err));
     if (!sess_) return FromCuda(code, err);
-    if (opt_.method == TransformMethod::PerComponent) xf_ = std::make_unique<Transformer>(m, opt_.method);
     return CopyTopology();
   }
 
@@ -183,10 +182,7 @@ class CudaExtractor final : public Extractor {
       for (int k = 0; k < 3; ++k) xr[3 * size_t(i) + k] = float(mesh_->X[i][k]);
     if (st.ok()) st = FromCuda(sess_->Upload(xr.data(), bonds.data(), int64_t(bonds.size())), sess_->error());
     if (st.ok()) st = FromCuda(sess_->SetTransforms(q.data(), xr.data()), sess_->error());
-    if (st.ok() && xf_) {
-      xf_->BondsChanged(bond_broken_);
-      xf_->mutable_rotations() = q;
-    }
+    relabel_ = true;  // the components follow the restored bonds at the next frame
     if (st.ok()) st = CopyTopology();
     if (st.ok()) st = FromCuda(sess_->Sync(), sess_->error());
     if (!st.ok()) sticky_ = st;
@@ -202,9 +198,8 @@ class CudaExtractor final : public Extractor {
     auto cu = [&](int code) { return FromCuda(code, sess_->error()); };
     SHARDMESH_RETURN_IF_ERROR(cu(sess_->Upload(x, new_bonds.data(), int64_t(new_bonds.size()))));
     if (opt_.method == TransformMethod::PerComponent) {
-      if (!new_bonds.empty()) xf_->BondsChanged(bond_broken_);
-      xf_->Fit(x, bond_broken_);
-      SHARDMESH_RETURN_IF_ERROR(cu(sess_->SetTransforms(xf_->rotations().data(), xf_->anchors().data())));
+      SHARDMESH_RETURN_IF_ERROR(cu(sess_->FitComponents(relabel_ || !new_bonds.empty())));
+      relabel_ = false;
     } else {
       SHARDMESH_RETURN_IF_ERROR(cu(sess_->FitRotations(opt_.method == TransformMethod::PerParticle ? 0 : 2)));
     }
@@ -279,7 +274,7 @@ class CudaExtractor final : public Extractor {
   std::vector<uint8_t> bond_broken_, edge_broken_;
   std::vector<int32_t> bfaces_, edge_em_off_, edge_em_;
   std::unique_ptr<cuda::Session> sess_;
-  std::unique_ptr<Transformer> xf_;
+  bool relabel_ = true;  // per-component: recompute the components at the next frame
   Surface surface_;
   Pins pins_;  // after surface_: destroyed first
   FeedStats stats_;

@@ -64,27 +64,17 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken) {
       q[k] = double(x[3 * i + k]) - cx[3 * c + k];
       p[k] = X[3 * i + k] - cX[3 * c + k];
     }
-    for (int r = 0; r < 3; ++r)
-      for (int s = 0; s < 3; ++s) A[9 * size_t(c) + 3 * r + s] += q[r] * p[s];
+    AddCovariance(q, p, &A[9 * size_t(c)]);
   }
   std::vector<Quatf> crot(N);
 #pragma omp parallel for schedule(dynamic, 256)
-  for (int32_t c = 0; c < N; ++c) {
-    if (!cnt[c]) continue;
-    Mat3d M;
-    for (int k = 0; k < 9; ++k) M.m[k] = A[9 * size_t(c) + k];
-    crot[c] = cnt[c] > 1 ? ExtractRotation(M, rot_[c]) : rot_[c];
-  }
+  for (int32_t c = 0; c < N; ++c)
+    if (cnt[c]) crot[c] = ComponentRotation(&A[9 * size_t(c)], cnt[c], rot_[c]);
 #pragma omp parallel for schedule(static)
   for (int32_t i = 0; i < N; ++i) {
     const int32_t c = comp_[i];
     rot_[i] = crot[c];
-    const Mat3f Rf = QuatToMat(crot[c]);
-    Mat3d R;
-    for (int k = 0; k < 9; ++k) R.m[k] = Rf.m[k];
-    const Vec3d d{X[3 * i] - cX[3 * c], X[3 * i + 1] - cX[3 * c + 1], X[3 * i + 2] - cX[3 * c + 2]};
-    const Vec3d w = R * d;
-    for (int k = 0; k < 3; ++k) anchor_[3 * size_t(i) + k] = float(w[k] + cx[3 * c + k]);
+    ComponentAnchor(crot[c], &X[3 * i], &cX[3 * c], &cx[3 * c], &anchor_[3 * size_t(i)]);
   }
 }
 

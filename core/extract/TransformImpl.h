@@ -234,6 +234,29 @@ SHARDMESH_HD Quatf FitParticleRotation(int32_t i, const int32_t* bond_off, const
   return ExtractRotation(M, prev);
 }
 
+/// The per-component method (one Kabsch fit per connected component of intact bonds), in
+/// three shared steps: each particle adds q p^T to its component's covariance A (row-major),
+/// q = x_i - centroid(x), p = X_i - centroid(X); the component's rotation is the rotational
+/// part of A, warm-started from `prev` (kept for a single particle); each particle's anchor is
+/// where that transform takes its rest position: R (X_i - cX) + cx.
+SHARDMESH_HD void AddCovariance(const double q[3], const double p[3], double A[9]) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) A[3 * r + c] += q[r] * p[c];
+}
+SHARDMESH_HD Quatf ComponentRotation(const double A[9], int64_t count, Quatf prev) {
+  if (count < 2) return prev;
+  Mat3d M;
+  for (int k = 0; k < 9; ++k) M.m[k] = A[k];
+  return ExtractRotation(M, prev);
+}
+SHARDMESH_HD void ComponentAnchor(Quatf r, const double Xi[3], const double cX[3], const double cx[3], float out[3]) {
+  const Mat3f Rf = QuatToMat(r);
+  Mat3d R;
+  for (int k = 0; k < 9; ++k) R.m[k] = Rf.m[k];
+  const Vec3d w = R * Vec3d{Xi[0] - cX[0], Xi[1] - cX[1], Xi[2] - cX[2]};
+  for (int k = 0; k < 3; ++k) out[k] = float(w[k] + cx[k]);
+}
+
 /// World position and normal of vertex v: x = R_owner d_v + w_owner, where d_v is the rest
 /// offset p_rest - X_owner (float, V x 3) and w_owner the world position the owner's
 /// transform gives the owner's rest position (x_owner for the per-particle method).
