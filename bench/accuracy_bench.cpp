@@ -2,6 +2,12 @@
 // on stdout; bench/charts/make-all runs every mode and plots the results.
 //
 //   accuracy_bench speed      totals per method and scene resolution (fragments, hinge)
+//   accuracy_bench scale [N..] fragments at N cells a side (default 16 32 58: 4913 to 205379
+//                             particles), shardmesh's methods against the peer, with a
+//                             threads column (run it once per SHARDMESH_BENCH_THREADS)
+//   accuracy_bench glass [SCENE.json]  the simulated glass plate (default
+//                             scenes/glass-plate.json, CPU simulator), no ground truth:
+//                             distances and cracks against the per-particle surface
 //   accuracy_bench frames     per-frame rows of the fragments scene (active set, popping)
 //   accuracy_bench noise      rotation and vertex error against position noise
 //   accuracy_bench split      vertex jumps around a component split (hinge bridge breaks)
@@ -16,6 +22,9 @@
 #include "core/metrics/Evaluate.h"
 #include "core/metrics/Metrics.h"
 #include "core/scenes/Synthetic.h"
+#include "sim/Scene.h"
+#include "sim/Simulator.h"
+#include "sim/Stream.h"
 
 #include <fmt/format.h>
 #include <omp.h>
@@ -50,14 +59,18 @@ void PrintTotals(const std::string& prefix, const std::vector<FrameRow>& rows) {
   for (const FrameRow& t : Totals(rows)) fmt::print("{},{}\n", prefix, CsvLine(t));
 }
 
+int Threads() {
+  const char* th = std::getenv("SHARDMESH_BENCH_THREADS");
+  return th ? std::max(1, std::atoi(th)) : 1;
+}
+
 void Speed() {
   fmt::print("n,particles,{}\n", CsvHeader());
   const auto all = DefaultEvalMethods();
   for (int n : {8, 12, 16}) {
     auto s = OrDie(FragmentedBlock(n, 8, 6, 7));
     EvalOptions o;
-    o.first_frame = 2;             // after the break, pieces moving
-    o.self_intersections = false;  // the ductile mode counts them; here they cost minutes
+    o.first_frame = 2;  // after the break, pieces moving
     PrintTotals(fmt::format("{},{}", n, s.mesh->num_particles()), OrDie(Evaluate(s, all, o)));
     std::fflush(stdout);
   }
@@ -65,11 +78,77 @@ void Speed() {
     auto s = OrDie(HingedScene(n, 6, 1.2));
     EvalOptions o;
     o.first_frame = 2;
-    o.self_intersections = false;
     o.cracks = false;  // the hinge has no crack
     PrintTotals(fmt::format("{},{}", n, s.mesh->num_particles()), OrDie(Evaluate(s, all, o)));
     std::fflush(stdout);
   }
+}
+
+// The fragments at realistic sizes (the issue author measured 200k particles): per-frame cost
+// of each method against the peer's cheapest closed setting (h/2) and the one that opens
+// cracks (h/4). Self-intersections are left out (the speed mode has them).
+void Scale(const std::vector<int>& sizes) {
+  fmt::print("threads,n,particles,{}\n", CsvHeader());
+  for (int n : sizes) {
+    auto s = OrDie(FragmentedBlock(n, 8, 5, 7));
+    EvalOptions o;
+    o.first_frame = 2;
+    o.self_intersections = false;
+    PrintTotals(fmt::format("{},{},{}", Threads(), n, s.mesh->num_particles()),
+                OrDie(Evaluate(s, Methods({"particle", "component", "translation", "vdb:0.5:1.0", "vdb:0.25:0.6"}), o)));
+    std::fflush(stdout);
+  }
+}
+
+// The glass plate simulated on the CPU (sim/), every frame kept in memory, then judged like a
+// cache: no ground truth, so against the per-particle surface. Every bond the simulator broke
+// is fed (not only the mesh edges), so the per-particle fit uses exactly the intact bonds.
+void Glass(const std::string& path) {
+  auto scene = OrDie(sim::LoadScene(path));
+  auto model = OrDie(sim::BuildModel(scene));
+  scene.sim.backend = BackendChoice::Cpu;
+  auto mesh = OrDie(sim::MakeRestMesh(model));
+  auto simulator = OrDie(sim::Simulator::Create(std::move(model), scene.sim));
+  struct Frames {
+    std::vector<std::vector<float>> x;
+    std::vector<std::vector<int32_t>> broken;
+  };
+  auto frames = std::make_shared<Frames>();
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int64_t k = 0; k < scene.frames; ++k) {
+    if (k > 0) {
+      const Status st = simulator->StepFrame();
+      if (!st.ok()) {
+        fmt::print(stderr, "accuracy_bench glass: frame {}: {}\n", k, std::string(st.message()));
+        std::exit(1);
+      }
+    }
+    frames->x.emplace_back();
+    simulator->PositionsFloat(&frames->x.back());
+    frames->broken.push_back(k > 0 ? simulator->broken_bonds_last_frame() : std::vector<int32_t>{});
+  }
+  fmt::print(stderr, "glass: {} particles, {} frames simulated in {:.1f} s, {} bonds broken, {} fragments\n",
+             mesh->num_particles(), scene.frames,
+             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), simulator->num_broken(),
+             simulator->Fragments());
+  SyntheticScene s;
+  s.name = scene.name;
+  s.mesh = std::const_pointer_cast<RestMesh>(mesh);
+  s.num_frames = int(scene.frames);
+  s.piece.assign(mesh->num_particles(), -1);
+  s.frame = [frames](int k, std::vector<float>& x, std::vector<int32_t>& broken) {
+    x = frames->x[k];
+    broken = frames->broken[k];
+  };
+  EvalOptions o;
+  o.first_frame = 1;
+  fmt::print("particles,{}\n", CsvHeader());
+  const std::string prefix = std::to_string(mesh->num_particles());
+  const auto rows = OrDie(Evaluate(s, DefaultEvalMethods(), o, [&](const FrameRow& r) {
+    fmt::print("{},{}\n", prefix, CsvLine(r));
+    std::fflush(stdout);
+  }));
+  PrintTotals(prefix, rows);
 }
 
 void Frames() {
@@ -220,19 +299,38 @@ void F3() {
 
 int main(int argc, char** argv) {
   const std::string mode = argc > 1 ? argv[1] : "speed";
-  const char* th = std::getenv("SHARDMESH_BENCH_THREADS");
-  const int threads = th ? std::max(1, std::atoi(th)) : 1;
+  const int threads = Threads();
   omp_set_num_threads(threads);
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
-  if (mode == "speed") Speed();
-  else if (mode == "frames") Frames();
-  else if (mode == "noise") Noise();
-  else if (mode == "split") Split();
-  else if (mode == "ductile") Ductile();
-  else if (mode == "particles") Particles();
-  else if (mode == "f3") F3();
-  else {
-    fmt::print(stderr, "accuracy_bench: unknown mode '{}' (speed|frames|noise|split|ductile|particles|f3)\n", mode);
+  if (mode == "speed") {
+    Speed();
+  } else if (mode == "scale") {
+    std::vector<int> sizes;
+    for (int i = 2; i < argc; ++i) {
+      sizes.push_back(std::atoi(argv[i]));
+      if (sizes.back() < 2) {
+        fmt::print(stderr, "accuracy_bench scale: size '{}' must be an integer >= 2\n", argv[i]);
+        return 2;
+      }
+    }
+    if (sizes.empty()) sizes = {16, 32, 58};
+    Scale(sizes);
+  } else if (mode == "glass") {
+    Glass(argc > 2 ? argv[2] : "scenes/glass-plate.json");
+  } else if (mode == "frames") {
+    Frames();
+  } else if (mode == "noise") {
+    Noise();
+  } else if (mode == "split") {
+    Split();
+  } else if (mode == "ductile") {
+    Ductile();
+  } else if (mode == "particles") {
+    Particles();
+  } else if (mode == "f3") {
+    F3();
+  } else {
+    fmt::print(stderr, "accuracy_bench: unknown mode '{}' (speed|scale|glass|frames|noise|split|ductile|particles|f3)\n", mode);
     return 2;
   }
   return 0;

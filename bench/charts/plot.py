@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """Plots bench/results/*.csv (from accuracy_bench) into PNGs next to them. Debian matplotlib."""
 import csv
+import os
 import sys
 from collections import defaultdict
 
@@ -33,31 +34,68 @@ def style(m):
     return STYLE.get(m, (VDB.get(m, "tab:red"), "D"))
 
 
-# 1. Speed against accuracy.
-fig, axes = plt.subplots(1, 2, figsize=(12, 5))
-for ax, scene in zip(axes, ["fragmented-block", "hinged"]):
-    rs = [r for r in rows("speed") if r["scene"] == scene and r["method"] != "truth"]
+def cpu(r):
+    """CPU ms per frame where the CSV has it (steadier on a loaded machine), else wall ms."""
+    v = num(r, "cpu_ms")
+    return v if v == v else num(r, "ms")
+
+
+# 1. Speed against accuracy: the two ground-truth scenes and the simulated glass plate.
+glass = [r for r in rows("glass") if r["frame"] == "-1"] if os.path.exists(f"{out}/glass.csv") else []
+panels = [("fragmented-block", rows("speed")), ("hinged", rows("speed"))]
+if glass:
+    panels.append(("glass-plate", glass))
+fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 5))
+for ax, (scene, table) in zip(axes, panels):
+    rs = [r for r in table if r["scene"] == scene and r["method"] != "truth"]
     by = defaultdict(list)
     for r in rs:
         by[r["method"]].append(r)
+    floor = 1e-8
     for m, lst in by.items():
         c, mk = style(m)
-        xs = [num(r, "ms") for r in lst]
-        ys = [max(1e-8, 0.5 * (num(r, "to_truth_mean_h") + num(r, "from_truth_mean_h"))) for r in lst]
+        xs = [cpu(r) for r in lst]
+        ys = [max(floor, 0.5 * (num(r, "to_truth_mean_h") + num(r, "from_truth_mean_h"))) for r in lst]
         ax.plot(xs, ys, marker=mk, color=c, label=m, linestyle="-" if m.startswith("vdb") else ":")
         for r, x, y in zip(lst, xs, ys):
             lab = f"{r['particles']}p"
             if r["cracks"]:
                 lab += f" {r['cracks_open']}/{r['cracks']}"
+            if r.get("reference") == "particle" and m == "particle":
+                lab += " (the reference)"
             ax.annotate(lab, (x, y), fontsize=6, xytext=(2, 2), textcoords="offset points")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("ms per frame (CPU, 1 thread)")
-    ax.set_ylabel("mean distance to ground truth, both ways [h]")
-    ax.set_title(f"{scene} (labels: particles, cracks open/total)", fontsize=9)
+    ax.set_xlabel("CPU ms per frame (1 thread)")
+    if scene == "glass-plate":
+        ax.set_ylabel("mean distance to the per-particle surface, both ways [h]")
+        ax.set_title("glass plate, simulated (no truth; labels: particles, crack sites open/total)", fontsize=9)
+    else:
+        ax.set_ylabel("mean distance to ground truth, both ways [h]")
+        ax.set_title(f"{scene} (labels: particles, cracks open/total)", fontsize=9)
     ax.legend(fontsize=7)
 fig.tight_layout()
 fig.savefig(f"{out}/speed_accuracy.png", dpi=110)
+
+# 1b. Per-frame cost against particle count (fragments), 1 and 2 threads.
+if os.path.exists(f"{out}/scale.csv"):
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    by = defaultdict(list)
+    for r in rows("scale"):
+        by[(r["method"], r["threads"])].append(r)
+    for (m, th), lst in sorted(by.items()):
+        c, mk = style(m)
+        lst.sort(key=lambda r: num(r, "particles"))
+        ax.plot([num(r, "particles") for r in lst], [num(r, "ms") for r in lst], marker=mk, color=c,
+                linestyle="-" if th == "1" else "--", label=f"{m}, {th} thread{'s' if th != '1' else ''}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("particles (fragments scene)")
+    ax.set_ylabel("wall ms per frame")
+    ax.set_title("Per-frame cost against size (solid: 1 thread, dashed: 2 threads)", fontsize=9)
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(f"{out}/scale.png", dpi=110)
 
 # 2a. Rotation error against position noise.
 fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))

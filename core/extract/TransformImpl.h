@@ -136,11 +136,11 @@ SHARDMESH_HD Quatf HornRotation(const double A[9], Quatf prev) {
 /// the exact angle |w| and no trig.
 /// The result is accepted when the error left after a step, about |w|^2 / lambda_min(W)
 /// (Newton's quadratic bound; the Hessian changes at a rate of order |A| = 1), is below
-/// 1e-10 rad, far under float32's 6e-8, and W is well positive definite there (smallest
-/// eigenvalue > kNewtonMinCurvature, bounded from below by det W / (tr W / 2)^2; every step
-/// must pass the same test). W = R P R^T with P = tr(M) I - M, M = R^T A, whose eigenvalues
-/// are the pair sums lambda_i + lambda_j of the symmetric M, so W positive definite where
-/// g = 0 is the global optimum (no half-turn improves it; f is Horn's Rayleigh quotient on
+/// 1e-8 rad, under the 6e-8 resolution of the float32 result, and W is well positive
+/// definite there (smallest eigenvalue > kNewtonMinCurvature, bounded from below by
+/// det W / (tr W / 2)^2; every step must pass the same test). W = R P R^T with
+/// P = tr(M) I - M, M = R^T A, whose eigenvalues are the pair sums lambda_i + lambda_j of the
+/// symmetric M, so W positive definite where g = 0 is the global optimum (no half-turn improves it; f is Horn's Rayleigh quotient on
 /// unit quaternions, whose only local maxima are global). Otherwise (far from the optimum,
 /// more than about 90 degrees in a frame, or a rank-deficient or nearly rank-deficient A: one
 /// neighbour, collinear neighbours) the closed form HornRotation decides, which keeps the
@@ -199,8 +199,8 @@ SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
     const double nz = qz + dx * qy - dy * qx + dz * qw;
     const double s = 1.0 / std::sqrt(nw * nw + nx * nx + ny * ny + nz * nz);
     qw = nw * s; qx = nx * s; qy = ny * s; qz = nz * s;
-    // Converged: the error left after this step, about |w|^2 / lambda_min, is below 1e-10.
-    if (w2 * half_tr * half_tr < 1e-10 * det) {
+    // Converged: the error left after this step, about |w|^2 / lambda_min, is below 1e-8.
+    if (w2 * half_tr * half_tr < 1e-8 * det) {
       if (qw < 0) { qw = -qw; qx = -qx; qy = -qy; qz = -qz; }
       return {float(qw), float(qx), float(qy), float(qz)};
     }
