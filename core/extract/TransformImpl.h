@@ -134,17 +134,17 @@ SHARDMESH_HD Quatf HornRotation(const double A[9], Quatf prev) {
 /// quadratically, in two or three steps from the previous frame's rotation. The step is the
 /// unit quaternion (1, w/2)/|.|: a rotation by 2 atan(|w|/2) about w, the same fixed points as
 /// the exact angle |w| and no trig.
-/// The result is accepted when the error left after a step, about |w|^2 / lambda_min(W)
-/// (Newton's quadratic bound; the Hessian changes at a rate of order |A| = 1), is below
-/// 1e-8 rad, under the 6e-8 resolution of the float32 result, and W is well positive
-/// definite there (smallest eigenvalue > kNewtonMinCurvature, bounded from below by
-/// det W / (tr W / 2)^2; every step must pass the same test). W = R P R^T with
-/// P = tr(M) I - M, M = R^T A, whose eigenvalues are the pair sums lambda_i + lambda_j of the
-/// symmetric M, so W positive definite where g = 0 is the global optimum (no half-turn improves it; f is Horn's Rayleigh quotient on
-/// unit quaternions, whose only local maxima are global). Otherwise (far from the optimum,
-/// more than about 90 degrees in a frame, or a rank-deficient or nearly rank-deficient A: one
-/// neighbour, collinear neighbours) the closed form HornRotation decides, which keeps the
-/// free rotation of a rank-deficient A where `prev` had it.
+/// The result is accepted when the error left after a step, about |w|^2 / lambda_min(W) (Newton's
+/// quadratic bound; the Hessian changes at a rate of order |A| = 1), is below 1e-8 rad, under the
+/// 6e-8 resolution of the float32 result, and W is well positive definite there (smallest
+/// eigenvalue > kNewtonMinCurvature, bounded from below by det W / (tr W / 2)^2; every step must
+/// pass the same test). W = R P R^T with P = tr(M) I - M, M = R^T A, whose eigenvalues are the pair
+/// sums lambda_i + lambda_j of the symmetric M, so W positive definite where g = 0 is the global
+/// optimum (no half-turn improves it; f is Horn's Rayleigh quotient on unit quaternions, whose only
+/// local maxima are global). Otherwise (far from the optimum, more than about 90 degrees in a
+/// frame, or a rank-deficient or nearly rank-deficient A: one neighbour, collinear neighbours) the
+/// closed form HornRotation decides, which keeps the free rotation of a rank-deficient A where
+/// `prev` had it.
 constexpr double kNewtonMinCurvature = 1e-4;  ///< on the normalised A (eigenvalues of W in [0, 2])
 constexpr int kNewtonMaxSteps = 8;
 
