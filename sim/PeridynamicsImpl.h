@@ -106,12 +106,13 @@ SHARDMESH_HD Vec3d BondForceLane(int32_t i, int32_t lane, const Vec3d* x, BondCs
   int32_t nb = 0, ni = 0;
   const int32_t end = csr.offsets[i + 1];
   for (int32_t k = csr.offsets[i] + lane; k < end; k += kLanes) {
+    // The slot's three words first (independent loads), then the dependent ones.
     const int32_t b = csr.bond[k];
-    if (broken[b]) continue;
     const int32_t j = csr.nbr[k];
+    const double L = csr.rest_len[k];
+    if (broken[b]) continue;
     const Vec3d d = x[j] - xi;
     const double r = Norm(d);
-    const double L = csr.rest_len[k];
     const double s = (r - L) / L;
     if (breakable && s > bp.s0) {
       if (i < j) {

@@ -76,6 +76,8 @@ struct DeviceStepTimes {
 class Simulator {
  public:
   ~Simulator();
+  Simulator(const Simulator&) = delete;
+  Simulator& operator=(const Simulator&) = delete;
   static StatusOr<std::unique_ptr<Simulator>> Create(Model model, SimParams params);
 
   /// Advances one frame. Internal error (naming the particle) if the state stops being finite.
