@@ -137,7 +137,7 @@ int main(int argc, char** argv) {
   // Cube edges (particles): 26^3 ~ 0.9 M bonds, 52^3 ~ 8 M, 102^3 ~ 63 M.
   int cpu_max = 52;
   if (const char* e = std::getenv("SHARDMESH_SIM_BENCH_CPU_MAX")) cpu_max = std::atoi(e);
-  for (int n : {26, 52, 102}) {
+  for (int n : {26, 32, 52, 102}) {
     if (n > cpu_max) continue;
     benchmark::RegisterBenchmark(("BM_SimFrame/cpu/cube" + std::to_string(n)).c_str(),
                                  [n](benchmark::State& s) { BM_SimFrame(s, n, BackendChoice::Cpu, 5); })

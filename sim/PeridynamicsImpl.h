@@ -91,39 +91,46 @@ SHARDMESH_HD uint32_t HashCell(int64_t cx, int64_t cy, int64_t cz, uint32_t mask
 /// the fixed tree of LaneTreeSum. The CPU loop runs the lanes one after another; the CUDA
 /// kernel gives each particle one warp, a lane per thread, and combines with shuffles in the
 /// same tree order. So both backends add the same numbers in the same order.
-constexpr int32_t kLanes = 32;
+constexpr int32_t kLanes = 32;  // a power of two
+
+/// One bond slot k of particle i: adds its force to *f unless the bond is broken (skipped)
+/// or found past its critical stretch (then its lower endpoint marks broken_new[bond] = 1, so
+/// each byte has one writer, and counts it in *breaks); intact bonds count in *intact.
+/// cvv = c V^2 of i's body; breakable = s0 > 0.
+SHARDMESH_HD void BondSlot(int32_t i, int32_t k, Vec3d xi, const Vec3d* x, BondCsr csr, const uint8_t* broken,
+                           double cvv, bool breakable, double s0, uint8_t* broken_new, Vec3d* f, int32_t* breaks,
+                           int32_t* intact) {
+  // The slot's three words first (independent loads), then the dependent ones.
+  const int32_t b = csr.bond[k];
+  const int32_t j = csr.nbr[k];
+  const double L = csr.rest_len[k];
+  if (broken[b]) return;
+  const Vec3d d = x[j] - xi;
+  const double r = Norm(d);
+  const double s = (r - L) / L;
+  if (breakable && s > s0) {
+    if (i < j) {
+      broken_new[b] = 1;
+      ++*breaks;
+    }
+    return;
+  }
+  ++*intact;
+  if (r > 0) *f = *f + (cvv * s / r) * d;
+}
 
 /// Lane `lane`'s share of the bond forces on particle i (dynamic bodies only): slots
-/// offsets[i] + lane, + kLanes, ... A bond found past its critical stretch contributes
-/// nothing, and its lower endpoint marks broken_new[bond] = 1 (so each byte has one writer);
-/// `*breaks` counts those marks. `*intact` counts the intact bonds evaluated.
+/// offsets[i] + lane, + kLanes, ... in ascending order (BondSlot each). `*breaks` and
+/// `*intact` count as BondSlot does.
 SHARDMESH_HD Vec3d BondForceLane(int32_t i, int32_t lane, const Vec3d* x, BondCsr csr, const uint8_t* broken,
                                  BodyParams bp, uint8_t* broken_new, int32_t* breaks, int32_t* intact) {
   Vec3d f{0, 0, 0};
   const double cvv = bp.c * bp.volume * bp.volume;
-  const bool breakable = bp.s0 > 0;
   const Vec3d xi = x[i];
   int32_t nb = 0, ni = 0;
   const int32_t end = csr.offsets[i + 1];
-  for (int32_t k = csr.offsets[i] + lane; k < end; k += kLanes) {
-    // The slot's three words first (independent loads), then the dependent ones.
-    const int32_t b = csr.bond[k];
-    const int32_t j = csr.nbr[k];
-    const double L = csr.rest_len[k];
-    if (broken[b]) continue;
-    const Vec3d d = x[j] - xi;
-    const double r = Norm(d);
-    const double s = (r - L) / L;
-    if (breakable && s > bp.s0) {
-      if (i < j) {
-        broken_new[b] = 1;
-        ++nb;
-      }
-      continue;
-    }
-    ++ni;
-    if (r > 0) f = f + (cvv * s / r) * d;
-  }
+  for (int32_t k = csr.offsets[i] + lane; k < end; k += kLanes)
+    BondSlot(i, k, xi, x, csr, broken, cvv, bp.s0 > 0, bp.s0, broken_new, &f, &nb, &ni);
   *breaks = nb;
   *intact = ni;
   return f;
@@ -282,6 +289,29 @@ SHARDMESH_HD Vec3d ForceLane(int32_t i, int32_t lane, const ForceArgs& a, int32_
   if (p.motion == 0) f = BondForceLane(i, lane, a.x, a.csr, a.broken, p, a.broken_new, breaks, intact);
   if (lane < 27) f = f + ContactForceCell(i, lane, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
   return f;
+}
+
+/// All kLanes lanes of particle i at once, as the CPU runs them: one pass over the slots in
+/// ascending order, slot offsets[i] + l + kLanes t adding into lanes[l] (so each lane adds the
+/// same terms in the same order as ForceLane(i, l)), then contact cell c into lanes[c]. The
+/// result equals ForceLane(i, l) for every l bit for bit (tested), with one loop instead of
+/// kLanes strided ones. *breaks, *intact: the lanes' totals.
+SHARDMESH_HD void ForceLanesInOrder(int32_t i, const ForceArgs& a, Vec3d* lanes, int32_t* breaks, int32_t* intact) {
+  const BodyParams p = a.bodies[a.body[i]];
+  for (int32_t l = 0; l < kLanes; ++l) lanes[l] = Vec3d{0, 0, 0};
+  *breaks = 0;
+  *intact = 0;
+  if (p.motion == 2) return;
+  if (p.motion == 0) {
+    const double cvv = p.c * p.volume * p.volume;
+    const Vec3d xi = a.x[i];
+    const int32_t k0 = a.csr.offsets[i], end = a.csr.offsets[i + 1];
+    for (int32_t k = k0; k < end; ++k)
+      BondSlot(i, k, xi, a.x, a.csr, a.broken, cvv, p.s0 > 0, p.s0, a.broken_new, &lanes[(k - k0) & (kLanes - 1)], breaks,
+               intact);
+  }
+  for (int32_t c = 0; c < 27; ++c)
+    lanes[c] = lanes[c] + ContactForceCell(i, c, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
 }
 
 /// The fixed combining tree of the lane partials: for s = kLanes/2, ..., 1, p[l] += p[l + s]

@@ -481,12 +481,10 @@ void Simulator::ComputeForces() {
 #pragma omp parallel for schedule(static) reduction(+ : nbreaks, nintact) if (N >= kParallelMin)
   for (int32_t i = 0; i < N; ++i) {
     Vec3d lanes[kLanes];
-    for (int32_t l = 0; l < kLanes; ++l) {
-      int32_t nb = 0, ni = 0;
-      lanes[l] = ForceLane(i, l, a, &nb, &ni);
-      nbreaks += nb;
-      nintact += ni;
-    }
+    int32_t nb = 0, ni = 0;
+    ForceLanesInOrder(i, a, lanes, &nb, &ni);
+    nbreaks += nb;
+    nintact += ni;
     f_[size_t(i)] = FinishForce(i, LaneTreeSum(lanes), a);
   }
   bond_updates_ += nintact / 2;

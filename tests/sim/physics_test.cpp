@@ -3,6 +3,7 @@
 // cpu and cuda); the cuda instantiation skips, saying why, where the build has no CUDA or the
 // machine no GPU. BackendsAgree compares the two backends on one scene.
 #include "sim/Bodies.h"
+#include "sim/PeridynamicsImpl.h"
 #include "sim/Simulator.h"
 
 #include <gtest/gtest.h>
@@ -11,6 +12,7 @@
 #include <cmath>
 #include <cstring>
 #include <iostream>
+#include <random>
 
 namespace shardmesh::sim {
 namespace {
@@ -494,6 +496,85 @@ TEST(SimBackends, ChoiceIsReportedAndCudaWithoutADeviceIsAnError) {
     EXPECT_EQ(c.status().code(), absl::StatusCode::kFailedPrecondition) << c.status();
     EXPECT_NE(std::string(c.status().message()).find("cuda"), std::string::npos) << c.status();
   }
+}
+
+// The CPU's one-pass lane order (ForceLanesInOrder) gives, bit for bit, what each CUDA lane
+// computes (ForceLane), breaks and counts included: a jittered, randomly displaced block with
+// random broken bonds (so non-bonded neighbours are in contact) and some bonds past s0.
+TEST(SimKernels, LanesInOrderEqualTheStridedLanes) {
+  Shape s;
+  s.kind = Shape::Kind::Box;
+  s.size = {0.06, 0.06, 0.06};
+  Model m = MakeModel({BodyDef{s, 0.01}}, {Soft(0.02)});
+  const int32_t N = m.num_particles();
+  const int64_t B = m.num_bonds();
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<Vec3d> x = m.X, v(size_t(N), {0, 0, 0});
+  for (auto& p : x) p = p + 0.002 * Vec3d{u(rng), u(rng), u(rng)};
+  std::vector<uint8_t> broken(size_t(B), 0);
+  for (auto& b : broken) b = u(rng) > 0.6;
+  // CSR over both directions, neighbours ascending (as Simulator::Create builds it).
+  std::vector<int32_t> off(size_t(N) + 1, 0), nbr(size_t(2 * B)), bond(size_t(2 * B));
+  std::vector<double> len(size_t(2 * B));
+  for (auto e : m.bonds) off[size_t(e[0]) + 1]++, off[size_t(e[1]) + 1]++;
+  for (int32_t i = 0; i < N; ++i) off[size_t(i) + 1] += off[size_t(i)];
+  std::vector<int32_t> fill(off.begin(), off.end() - 1);
+  for (int64_t b = 0; b < B; ++b)
+    for (int side = 0; side < 2; ++side) {
+      const int32_t a = m.bonds[size_t(b)][size_t(side)], o = m.bonds[size_t(b)][size_t(1 - side)];
+      const int32_t k = fill[size_t(a)]++;
+      nbr[size_t(k)] = o;
+      bond[size_t(k)] = int32_t(b);
+      len[size_t(k)] = Norm(m.X[size_t(o)] - m.X[size_t(a)]);
+    }
+  // A one-bucket grid: every cell lookup scans all particles and filters by cell key.
+  const double inv_cell = 1.0 / 0.009;
+  std::vector<int32_t> start{0, N}, items(static_cast<size_t>(N));
+  std::vector<int64_t> key(static_cast<size_t>(N));
+  for (int32_t i = 0; i < N; ++i) {
+    items[size_t(i)] = i;
+    uint32_t h = 0;
+    GridCell(x[size_t(i)], inv_cell, 0, &key[size_t(i)], &h);
+  }
+  BodyParams bp;
+  bp.c = 18.0 * 2e6 / (3.14159265358979323846 * std::pow(0.03015, 4));
+  bp.s0 = 0.02;
+  bp.volume = 1e-6;
+  bp.mass = 1e-3;
+  bp.spacing = 0.01;
+  bp.delta = 0.03015;
+  std::vector<int32_t> body(size_t(N), 0);
+  std::vector<uint8_t> new1(size_t(B), 0), new2(size_t(B), 0);
+  ForceArgs a{x.data(), v.data(), body.data(), &bp, BondCsr{off.data(), nbr.data(), bond.data(), len.data()},
+              broken.data(), new1.data(), GridView{inv_cell, 0, start.data(), items.data(), key.data()},
+              ContactParams{0.9, 15, 0.2}, nullptr, 0, {0, -9.81, 0}, 0, 1e-6};
+  int64_t breaks = 0, contacts = 0;
+  for (int32_t i = 0; i < N; ++i) {
+    Vec3d lanes[kLanes];
+    int32_t nb = 0, ni = 0;
+    a.broken_new = new1.data();
+    ForceLanesInOrder(i, a, lanes, &nb, &ni);
+    a.broken_new = new2.data();
+    int32_t nb2 = 0, ni2 = 0;
+    for (int32_t l = 0; l < kLanes; ++l) {
+      int32_t b1 = 0, n1 = 0;
+      const Vec3d f = ForceLane(i, l, a, &b1, &n1);
+      ASSERT_EQ(std::memcmp(&f, &lanes[l], sizeof f), 0) << "particle " << i << " lane " << l;
+      nb2 += b1;
+      ni2 += n1;
+      if (l < 27) {
+        const Vec3d c = ContactForceCell(i, l, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
+        contacts += Dot(c, c) > 0;
+      }
+    }
+    EXPECT_EQ(nb, nb2) << i;
+    EXPECT_EQ(ni, ni2) << i;
+    breaks += nb;
+  }
+  EXPECT_EQ(new1, new2);
+  EXPECT_GT(breaks, 0);    // some bonds were past s0
+  EXPECT_GT(contacts, 0);  // and some contacts were active
 }
 
 }  // namespace
