@@ -29,7 +29,7 @@ struct ReplayArgs {
   std::vector<std::string> inputs;
   std::string server, out, format = "ply", method = "particle", f3 = "six", select = "both";
   bool in_process = false, tls = false, soup = false, quiet = false;
-  std::string ca;
+  std::string ca, cert, key;
   double break_stretch = -1, max_edge = 0;
 };
 
@@ -81,7 +81,10 @@ void Run(const ReplayArgs& a) {
   else if (a.select == "interior") select = SurfaceSelect::InteriorOnly;
   else if (a.select != "both") throw CliError("--select must be both, boundary or interior, got " + a.select);
 
-  auto conn = client::Open({a.in_process ? std::string() : a.server, a.tls, a.ca});
+  client::Endpoint endpoint(a.in_process ? std::string() : a.server, a.tls, a.ca);
+  endpoint.client_cert = a.cert;
+  endpoint.client_key = a.key;
+  auto conn = client::Open(endpoint);
   fail(conn.status());
   client::Client* c = conn->client.get();
   const bool local = conn->local != nullptr;
@@ -127,8 +130,11 @@ void Run(const ReplayArgs& a) {
   if (!recv_status.ok()) (*session)->CancelStream();
   sender.join();
   if (!a.quiet) std::fprintf(stderr, "\n");
-  fail(recv_status);
+  // A frame the sender could not read (e.g. a bad dump row) ends the stream early: report
+  // that, not the early end. UNAVAILABLE on the send side means the server went away, which
+  // the receive side states better.
   fail(send_status.ok() || absl::IsUnavailable(send_status) ? absl::OkStatus() : send_status);
+  fail(recv_status);
   fail((*session)->CloseStream());
   fail((*writer)->Finish());
   auto info = (*session)->Info();
@@ -173,6 +179,8 @@ void Setup(CLI::App& app) {
                               kDefaultMaxEdgeFactor));
   cmd->add_flag("--tls", a->tls, "TLS to the server");
   cmd->add_option("--ca", a->ca, "PEM CA of the server certificate (implies --tls)");
+  cmd->add_option("--cert", a->cert, "PEM client certificate, for servers with --tls-client-ca (implies --tls)");
+  cmd->add_option("--key", a->key, "PEM key of the client certificate");
   cmd->add_flag("-q,--quiet", a->quiet, "No progress bar");
   cmd->callback([a] { Run(*a); });
 }

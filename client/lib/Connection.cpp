@@ -14,8 +14,13 @@ StatusOr<Connection> Open(const Endpoint& e) {
   }
   ConnectOptions co;
   co.target = e.server;
-  co.tls = e.tls || !e.root_ca.empty();
+  if (e.client_cert.empty() != e.client_key.empty())
+    return InvalidArgument("a client certificate needs both the certificate and its key (got {} and {})",
+                           e.client_cert.empty() ? "none" : e.client_cert, e.client_key.empty() ? "none" : e.client_key);
+  co.tls = e.tls || !e.root_ca.empty() || !e.client_cert.empty();
   co.root_ca = e.root_ca;
+  co.client_cert = e.client_cert;
+  co.client_key = e.client_key;
   SHARDMESH_ASSIGN_OR_RETURN(c.client, Client::Connect(co));
   c.where = e.server;
   return c;

@@ -8,13 +8,19 @@
 
 #include <memory>
 #include <string>
+#include <utility>
 
 namespace shardmesh::client {
 
 struct Endpoint {
+  Endpoint(std::string server_ = "", bool tls_ = false, std::string root_ca_ = "")
+      : server(std::move(server_)), tls(tls_), root_ca(std::move(root_ca_)) {}
   std::string server;  ///< HOST:PORT; empty = an in-process server
   bool tls = false;
-  std::string root_ca;  ///< PEM of the server's CA (implies TLS)
+  std::string root_ca;  ///< PEM file of the server's CA (implies TLS)
+  /// PEM files of a client certificate and its key, for servers started with
+  /// --tls-client-ca (imply TLS; both or neither).
+  std::string client_cert, client_key;
 };
 
 struct Connection {

@@ -247,6 +247,20 @@ TEST(LammpsReplay, CommandLineReplaysTheDumpAndAsksForTheThreshold) {
   }
   EXPECT_TRUE(CheckClosure(idx).closed());
   EXPECT_EQ(TriangleComponents(nv, idx).size(), 2u);
+  // A bad value in a later snapshot stops the replay with its file and line.
+  std::string text = DumpText(b.frames, b.ids, {"id", "x", "y", "z"}, 5);
+  const size_t snap3 = text.find("ITEM: TIMESTEP\n3000\n");
+  ASSERT_NE(snap3, std::string::npos);
+  const size_t row = text.find("ITEM: ATOMS", snap3);
+  const size_t row_end = text.find('\n', text.find('\n', row) + 1);  // end of the first row
+  const size_t last_space = text.rfind(' ', row_end);
+  const int64_t line = 1 + std::count(text.begin(), text.begin() + std::ptrdiff_t(row_end), '\n');
+  text.replace(last_space + 1, row_end - last_space - 1, "nan");
+  WriteText(t / "bad.dump", text);
+  ASSERT_EQ(RunCli("replay " + t / "bad.dump" + " --in-process --out " + t / "bad" + " --format obj -q --break-stretch 0.05", &out),
+            1)
+      << out;
+  EXPECT_THAT(out, ::testing::HasSubstr(t / "bad.dump" + ":" + std::to_string(line) + ": NaN value 'nan' in column z"));
 }
 
 TEST(LammpsReplay, RecordThenReplayGivesTheSameSurfacesAsTheDump) {

@@ -2,6 +2,7 @@
 // 127.0.0.1 (port 0). Certificates are made at test time by the openssl command line
 // (Debian package openssl, scripts/packages.txt): self-signed, EC P-256, valid one day.
 #include "ServiceTestUtil.h"
+#include "client/lib/Connection.h"
 
 #include <google/protobuf/descriptor.pb.h>
 #include <google/protobuf/unknown_field_set.h>
@@ -138,6 +139,16 @@ TEST(ServiceSecurity, ClientCertificatesRequiredWhenTheServerHasAClientCa) {
   Status st = StreamScene(**good);
   EXPECT_TRUE(st.ok()) << st;
   EXPECT_EQ(srv->service().stats().sessions_created.load(), 1);
+  // The CLI's way in (client::Open, as `shardmesh replay --ca --cert --key`) too.
+  client::Endpoint e("127.0.0.1:" + std::to_string(srv->port()), false, certs.server_cert);
+  e.client_cert = certs.client_cert;
+  EXPECT_EQ(client::Open(e).status().code(), absl::StatusCode::kInvalidArgument);  // no key
+  e.client_key = certs.client_key;
+  auto conn = client::Open(e);
+  ASSERT_TRUE(conn.ok()) << conn.status();
+  st = StreamScene(*conn->client);
+  EXPECT_TRUE(st.ok()) << st;
+  EXPECT_EQ(srv->service().stats().sessions_created.load(), 2);
 }
 
 TEST(ServiceSecurity, BadTlsOptionsAreRefusedAtStart) {
