@@ -242,7 +242,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
       if (!ok) {
         if (error_.ok()) error_ = Cancelled("client stopped reading surfaces");
         out_.clear();
-      } else {
+      } else if (!out_.empty()) {
         const bool was_end = out_.front().has_end();
         out_.pop_front();
         if (was_end) {
@@ -263,7 +263,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
       std::lock_guard<std::recursive_mutex> l(mu_);
       cancelled_ = true;
       if (error_.ok()) error_ = Cancelled("stream cancelled");
-      out_.clear();
+      // The message of a write in flight must live until its OnWriteDone (which still comes,
+      // possibly with ok = true); only the queued ones behind it are dropped.
+      out_.erase(write_in_flight_ && !out_.empty() ? out_.begin() + 1 : out_.begin(), out_.end());
       finish = DecideFinishLocked(&fs);
     }
     if (finish) DoFinish(fs);
