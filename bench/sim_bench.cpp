@@ -24,6 +24,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <string>
 
 namespace shardmesh::sim {
@@ -34,13 +35,23 @@ constexpr double kLogicalBytesPerUpdate = 2 * (4 + 4 + 8 + 1 + 24);
 // read, v written): 11 x 24 B; grid keys, buckets, sort, items, starts: about 48 B.
 constexpr double kParticleBytes = 11 * 24 + 48;
 
-std::unique_ptr<Simulator> MakeCube(int n, BackendChoice backend, int substeps) {
+constexpr double kSpacing = 0.01;
+constexpr double kHorizon = 3.015;
+
+// The last cube filled, kept for the next benchmark of the same size (filling the largest
+// takes longer than benchmarking it).
+const LatticeBody* CubeLattice(int n) {
+  static int cached = -1;
+  static std::unique_ptr<LatticeBody> lattice;
+  if (cached == n) return lattice.get();
+  lattice.reset();
+  cached = -1;
   Shape s;
   s.kind = Shape::Kind::Box;
-  const double h = 0.01;
-  s.size = {h * (n - 1), h * (n - 1), h * (n - 1)};
+  s.size = {kSpacing * (n - 1), kSpacing * (n - 1), kSpacing * (n - 1)};
   LatticeOptions o;
-  o.spacing = h;
+  o.spacing = kSpacing;
+  o.horizon = kHorizon;
   o.jitter = 0.02;
   o.max_particles = int64_t(n + 1) * (n + 1) * (n + 1);
   auto lb = FillLattice(s, o);
@@ -48,6 +59,15 @@ std::unique_ptr<Simulator> MakeCube(int n, BackendChoice backend, int substeps) 
     std::fprintf(stderr, "cube %d: %s\n", n, std::string(lb.status().message()).c_str());
     return nullptr;
   }
+  lattice = std::make_unique<LatticeBody>(std::move(lb).value());
+  cached = n;
+  return lattice.get();
+}
+
+std::unique_ptr<Simulator> MakeCube(int n, BackendChoice backend, int substeps) {
+  const LatticeBody* lb = CubeLattice(n);
+  if (!lb) return nullptr;
+  const double h = kSpacing;
   Model m;
   Material mat;
   mat.name = "cube";
@@ -58,7 +78,7 @@ std::unique_ptr<Simulator> MakeCube(int n, BackendChoice backend, int substeps) 
   b.name = "cube";
   b.count = int32_t(lb->X.size());
   b.spacing = h;
-  b.horizon = o.horizon * h;
+  b.horizon = kHorizon * h;
   m.bodies = {b};
   m.X = lb->X;
   m.v0.assign(m.X.size(), {1, 0, 0});
@@ -150,8 +170,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "cuda: %s\n", why.c_str());
     // The force kernel with ptxas's own register count, then capped for 4 blocks per SM
     // (SHARDMESH_SIM_FORCE_MIN_BLOCKS, read when the simulator is created).
-    for (const char* variant : {"1", "4"})
-      for (int n : {26, 52, 102, 128})
+    for (int n : {26, 52, 102, 128})
+      for (const char* variant : {"1", "4"})
         benchmark::RegisterBenchmark(
             ("BM_SimFrame/cuda/minblocks" + std::string(variant) + "/cube" + std::to_string(n)).c_str(),
             [n, variant](benchmark::State& s) {
