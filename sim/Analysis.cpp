@@ -65,7 +65,7 @@ RadialCracks Radial(const Simulator& sim, const BodyInfo& b, const std::vector<i
     const double du = 0.5 * (m.X[size_t(e[0])][u] + m.X[size_t(e[1])][u]) - cu;
     const double dv = 0.5 * (m.X[size_t(e[0])][v] + m.X[size_t(e[1])][v]) - cv;
     const double r = std::sqrt(du * du + dv * dv);
-    if (r < 0.3 * half || r > 0.55 * half) continue;
+    if (r < 0.5 * half || r > 0.8 * half) continue;
     const double ang = std::atan2(dv, du) + kPi;  // [0, 2 pi]
     hit[size_t(std::min(kSectors - 1, int(ang / (2 * kPi) * kSectors)))] = 1;
   }
