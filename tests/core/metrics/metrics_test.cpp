@@ -149,6 +149,10 @@ TEST(Metrics, DistanceToAKnownSurface) {
   EXPECT_NEAR(d.max, 4.0, 1e-6);
   EXPECT_NEAR(d.mean, (1.0 + 0.5 + 4.0) / 3, 1e-6);
   EXPECT_EQ(SurfaceSamples(CubeV(), kCubeF).size(), size_t(3 * (8 + 12)));
+  // A vertex no triangle uses is not sampled (it is no part of the surface).
+  std::vector<float> far = CubeV();
+  far.insert(far.end(), {100.f, 100.f, 100.f});
+  EXPECT_EQ(SurfaceSamples(far, kCubeF).size(), size_t(3 * (8 + 12)));
 }
 
 TEST(Metrics, CracksOpenOnlyWhereNoRegionHoldsBothPieces) {
