@@ -51,7 +51,8 @@ Status ExtractorSink::Begin(std::shared_ptr<const RestMesh> mesh, const Model&) 
 Status ExtractorSink::Consume(const FrameMsg& f) {
   if (!ex_) return FailedPrecondition("extractor sink: Begin was not called");
   auto t0 = std::chrono::steady_clock::now();
-  Status st = ex_->Feed(f.positions.data(), f.positions.size(), f.broken_edges);
+  // every broken bond: the rotation fit uses the intact bonds, mesh edges or not
+  Status st = ex_->Feed(f.positions.data(), f.positions.size(), f.broken_bonds);
   mesh_ms_ += MsSince(t0);
   if (!st.ok()) return Status(st.code(), fmt::format("frame {}: {}", f.frame, std::string(st.message())));
   if (!on_surface_) return absl::OkStatus();
