@@ -31,8 +31,7 @@ void Run(const DemoArgs& a) {
   using Clock = std::chrono::steady_clock;
   ExtractOptions opt;
   opt.method = OrDie(ParseTransformMethod(a.method));
-  if (a.f3 != "six" && a.f3 != "three") throw CliError("--f3 must be six or three");
-  opt.f3 = a.f3 == "six" ? F3Set::Six : F3Set::Three;
+  opt.f3 = OrDie(ParseF3Set(a.f3));
   opt.backend = OrDie(ParseBackend(a.backend));
   std::string reason;
   OrDie(ChooseDevice(opt.backend, &reason).status());

@@ -69,8 +69,7 @@ void Run(const ReplayArgs& a) {
   spec.options.set_method(*method == TransformMethod::PerParticle    ? v1::TRANSFORM_PER_PARTICLE
                           : *method == TransformMethod::PerComponent ? v1::TRANSFORM_PER_COMPONENT
                                                                      : v1::TRANSFORM_TRANSLATION);
-  if (a.f3 != "six" && a.f3 != "three") throw CliError("--f3 must be six or three, got " + a.f3);
-  spec.options.set_f3(a.f3 == "six" ? v1::F3_SIX : v1::F3_THREE);
+  spec.options.set_f3(OrDie(ParseF3Set(a.f3)) == F3Set::Six ? v1::F3_SIX : v1::F3_THREE);
   spec.options.set_output(a.soup ? v1::OUTPUT_SOUP : v1::OUTPUT_INDEXED);
   spec.options.set_send_rest(true);  // the writers store rest positions
   spec.options.set_break_stretch(a.break_stretch >= 0 ? a.break_stretch : rest.break_stretch);

@@ -53,8 +53,7 @@ void Run(const SimArgs& a) {
   if (!a.out.empty()) writer = OrDie(FrameSequenceWriter::Create(a.out, OrDie(ParseSurfaceFormat(a.format))));
   ExtractOptions eo;
   eo.method = OrDie(ParseTransformMethod(a.method));
-  if (a.f3 != "six" && a.f3 != "three") throw CliError("--f3 must be six or three, got " + a.f3, 2);
-  eo.f3 = a.f3 == "six" ? F3Set::Six : F3Set::Three;
+  eo.f3 = OrDie(ParseF3Set(a.f3));
   double write_ms = 0;
   auto write = [&](const Surface& s) {
     const auto t0 = std::chrono::steady_clock::now();

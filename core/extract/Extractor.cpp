@@ -28,6 +28,12 @@ StatusOr<TransformMethod> ParseTransformMethod(const std::string& s) {
   return InvalidArgument("unknown transform method '{}' (expected particle, component or translation)", s);
 }
 
+StatusOr<F3Set> ParseF3Set(const std::string& s) {
+  if (s == "six") return F3Set::Six;
+  if (s == "three") return F3Set::Three;
+  return InvalidArgument("--f3 must be six or three, got '{}'", s);
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;

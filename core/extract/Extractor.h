@@ -28,6 +28,7 @@ enum class TransformMethod : uint8_t {
 };
 const char* TransformMethodName(TransformMethod m);
 StatusOr<TransformMethod> ParseTransformMethod(const std::string& s);  ///< particle|component|translation
+StatusOr<F3Set> ParseF3Set(const std::string& s);                      ///< six|three (F3 face topology set)
 
 /// Backend request: Auto picks CUDA when built with it and a GPU is present.
 enum class BackendChoice : uint8_t { Auto = 0, Cpu = 1, Cuda = 2 };
