@@ -282,10 +282,13 @@ TEST(SimStream, InProcessExtractorGetsEveryFrameAndExactBreaks) {
   EXPECT_GT(triangles.back(), triangles.front());  // cracks add interior triangles
   auto state = sink.extractor()->SaveState();
   ASSERT_EQ(state.bond_broken.size(), (*sim)->broken().size());
+  // every bond the simulator broke, mesh edge or not (the rotation fit uses the intact bonds)
+  int64_t non_edge = 0;
   for (size_t b = 0; b < state.bond_broken.size(); ++b) {
-    const bool edge = (*sim)->model().bond_edge[b] != 0;
-    ASSERT_EQ(state.bond_broken[b] != 0, edge && (*sim)->broken()[b]) << "bond " << b;
+    ASSERT_EQ(state.bond_broken[b] != 0, bool((*sim)->broken()[b])) << "bond " << b;
+    non_edge += (*sim)->broken()[b] && !(*sim)->model().bond_edge[b];
   }
+  EXPECT_GT(non_edge, 0);  // the check above covers bonds that are not mesh edges
 }
 
 }  // namespace
