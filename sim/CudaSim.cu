@@ -166,10 +166,9 @@ __global__ void KFinite(const Vec3d* x, const Vec3d* v, int32_t N, int32_t* bad)
 
 }  // namespace
 
-struct Session::Impl {
+struct Session::Impl : ::shardmesh::cuda::ErrorState {
+  Impl() { prefix = "cuda sim: "; }
   SimArrays a;
-  int code = kOk;
-  std::string err;
   size_t bytes = 0;
   cudaStream_t stream = nullptr;
   Dev d;
@@ -205,17 +204,6 @@ struct Session::Impl {
   cudaEvent_t ev[4] = {};
   StepTimes times;
 
-  bool Fail(cudaError_t c, const char* what) {
-    if (code != kOk) return false;
-    code = c == cudaErrorMemoryAllocation ? kResourceExhausted : kInternal;
-    err = std::string("cuda sim: ") + what + ": " + cudaGetErrorString(c);
-    cudaGetLastError();
-    return false;
-  }
-  bool Check(const char* what) {
-    const cudaError_t c = cudaGetLastError();
-    return c == cudaSuccess ? true : Fail(c, what);
-  }
   template <class T>
   bool Alloc(T*& p, size_t n, const char* what) {
     const size_t b = std::max<size_t>(n, 1) * sizeof(T);

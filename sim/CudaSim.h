@@ -16,6 +16,7 @@
 // during a step; Download fetches positions and the bonds broken since the last Download.
 #pragma once
 
+#include "core/common/CudaError.h"
 #include "sim/PeridynamicsImpl.h"
 
 #include <cstddef>
@@ -25,7 +26,10 @@
 
 namespace shardmesh::sim::cuda {
 
-enum Code : int { kOk = 0, kResourceExhausted = 1, kInternal = 2 };
+using ::shardmesh::cuda::Code;  // core/common/CudaError.h: the codes both CUDA sessions report
+using ::shardmesh::cuda::kInternal;
+using ::shardmesh::cuda::kOk;
+using ::shardmesh::cuda::kResourceExhausted;
 
 /// Host views of what the device holds (N particles, B bonds, A = 2B slots, NB bodies).
 struct SimArrays {

@@ -364,13 +364,11 @@ int BitsFor(int64_t n) {  // bits needed for keys in [0, n)
 
 // ---- session state ---------------------------------------------------------------------------
 
-struct Session::Impl {
+struct Session::Impl : ErrorState {
   MeshArrays m;
   KeySpace ks{};
   int64_t nem = 0;
   size_t max_bytes = 0, bytes = 0;
-  int code = kOk;
-  std::string err;
   cudaStream_t topo = nullptr, xfer = nullptr;
   // Timing events: 0/1 upload, 2/3 rotations, 4/5 positions, 6/7 frame download (xfer);
   // 8/9 topology, 10/11 topology download (topo). `recorded` has bit p for pair p (0..5).
@@ -416,18 +414,7 @@ struct Session::Impl {
   } t_changed, t_cnt, t_choff, t_old, t_oend, t_delta, t_shift, t_keys, t_int, t_flag, t_cand, t_sorted, t_nsel, t_sc, t_cub,
       t_tri, t_trint, t_trem, t_tri2, t_int2, t_em2, t_csum, t_ccov, t_cnruns, t_xcub;
 
-  // -- errors --
-  bool Fail(cudaError_t c, const char* what) {
-    if (code != kOk) return false;
-    code = c == cudaErrorMemoryAllocation ? kResourceExhausted : kInternal;
-    err = std::string("cuda: ") + what + ": " + cudaGetErrorString(c);
-    cudaGetLastError();
-    return false;
-  }
-  bool Check(const char* what) {
-    const cudaError_t c = cudaGetLastError();
-    return c == cudaSuccess ? true : Fail(c, what);
-  }
+  // -- errors (Fail, Check: ErrorState) --
   bool SyncCheck(cudaStream_t s, const char* what) {
     const cudaError_t c = cudaStreamSynchronize(s);
     return c == cudaSuccess ? Check(what) : Fail(c, what);

@@ -31,6 +31,8 @@
 // changed ones) and 17 bytes per triangle read and written (moving the unchanged runs).
 #pragma once
 
+#include "core/common/CudaError.h"
+
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -40,7 +42,6 @@ struct PackedTable;
 struct Quatf;
 namespace cuda {
 
-enum Code : int { kOk = 0, kResourceExhausted = 1, kInternal = 2 };
 
 /// Host views of a finalized RestMesh plus what the topology step needs (flattened, row-major;
 /// N particles, T tets, E edges, F faces, B bonds, NBF boundary faces, A = bond_off[N]).

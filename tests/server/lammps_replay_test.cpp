@@ -3,6 +3,7 @@
 // inferred from stretch and a Delaunay rest mesh, gives two closed pieces; `shardmesh replay`
 // does the same from the command line; `shardmesh record` then replay gives the same
 // surfaces as replaying the dump directly (with and without --bake).
+#include "tests/common/TempDir.h"
 #include "ServiceTestUtil.h"
 #include "core/common/DisjointSets.h"
 #include "core/io/FrameSource.h"
@@ -72,16 +73,7 @@ Block SeparatingBlock() {
   return b;
 }
 
-struct TempDir {
-  fs::path dir;
-  explicit TempDir(const std::string& name) {
-    dir = fs::temp_directory_path() / (name + "_" + std::to_string(::getpid()));
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-  }
-  ~TempDir() { fs::remove_all(dir); }
-  std::string operator/(const std::string& f) const { return (dir / f).string(); }
-};
+using shardmesh::testing::TempDir;
 
 std::string WriteBlockDump(const TempDir& t, const Block& b) {
   const std::string p = t / "block.lammpstrj";

@@ -1,6 +1,7 @@
 // LAMMPS text dumps: any column and row order, many snapshots per file or one per file,
 // particles by ascending id; every malformed input refused naming file, line and problem.
 // Also the detection of OpenFrameSource (cache, dump, folder of particle files).
+#include "tests/common/TempDir.h"
 #include "core/io/LammpsDump.h"
 #include "core/io/FrameSource.h"
 #include "core/io/lammps_dump/LammpsTestUtil.h"
@@ -17,16 +18,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-struct TempDir {
-  fs::path dir;
-  explicit TempDir(const std::string& name) {
-    dir = fs::temp_directory_path() / (name + "_" + std::to_string(::getpid()));
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-  }
-  ~TempDir() { fs::remove_all(dir); }
-  std::string operator/(const std::string& f) const { return (dir / f).string(); }
-};
+using shardmesh::testing::TempDir;
 
 // Six particles with scattered ids, three snapshots.
 const std::vector<int64_t> kIds = {40, 3, 17, 8, 99, 21};
