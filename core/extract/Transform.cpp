@@ -17,7 +17,20 @@ Transformer::Transformer(const RestMesh& mesh, TransformMethod method)
 }
 
 void Transformer::BondsChanged(const std::vector<uint8_t>& bond_broken) {
-  if (method_ == TransformMethod::PerComponent) comp_ = BondComponents(mesh_, bond_broken);
+  if (method_ != TransformMethod::PerComponent) return;
+  comp_ = BondComponents(mesh_, bond_broken);
+  // dense component numbers in ascending root order; roots_[s] = the root of component s
+  roots_.clear();
+  seg_.assign(comp_.size(), -1);
+  std::vector<int32_t> seg_of_root(comp_.size(), -1);
+  for (size_t i = 0; i < comp_.size(); ++i) {
+    const int32_t r = comp_[i];
+    if (seg_of_root[r] < 0) {
+      seg_of_root[r] = int32_t(roots_.size());
+      roots_.push_back(r);
+    }
+    seg_[i] = seg_of_root[r];
+  }
 }
 
 void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken) {
@@ -40,25 +53,34 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken) {
     return;
   }
   // Per component: one Kabsch fit about the centroids (serial sums in particle order, so the
-  // result does not depend on the thread count).
-  std::vector<double> cX(3 * size_t(N), 0.0), cx(3 * size_t(N), 0.0), A(9 * size_t(N), 0.0);
-  std::vector<int32_t> cnt(N, 0);
+  // result does not depend on the thread count). Work arrays are per component (seg_ numbers
+  // the components densely), kept between frames.
+  const size_t S = roots_.size();
+  std::vector<double>& cX = scratch_.cX;
+  std::vector<double>& cx = scratch_.cx;
+  std::vector<double>& A = scratch_.A;
+  std::vector<int64_t>& cnt = scratch_.cnt;
+  std::vector<Quatf>& crot = scratch_.crot;
+  cX.assign(3 * S, 0.0);
+  cx.assign(3 * S, 0.0);
+  A.assign(9 * S, 0.0);
+  cnt.assign(S, 0);
+  crot.resize(S);
   for (int32_t i = 0; i < N; ++i) {
-    const int32_t c = comp_[i];
+    const int32_t c = seg_[i];
     ++cnt[c];
     for (int k = 0; k < 3; ++k) {
       cX[3 * c + k] += X[3 * i + k];
       cx[3 * c + k] += x[3 * i + k];
     }
   }
-  for (int32_t c = 0; c < N; ++c)
-    if (cnt[c])
-      for (int k = 0; k < 3; ++k) {
-        cX[3 * c + k] /= cnt[c];
-        cx[3 * c + k] /= cnt[c];
-      }
+  for (size_t c = 0; c < S; ++c)
+    for (int k = 0; k < 3; ++k) {
+      cX[3 * c + k] /= double(cnt[c]);
+      cx[3 * c + k] /= double(cnt[c]);
+    }
   for (int32_t i = 0; i < N; ++i) {
-    const int32_t c = comp_[i];
+    const int32_t c = seg_[i];
     double q[3], p[3];
     for (int k = 0; k < 3; ++k) {
       q[k] = double(x[3 * i + k]) - cx[3 * c + k];
@@ -66,13 +88,12 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken) {
     }
     AddCovariance(q, p, &A[9 * size_t(c)]);
   }
-  std::vector<Quatf> crot(N);
+  // warm start: the previous rotation of the component's root (its smallest particle id)
 #pragma omp parallel for schedule(dynamic, 256)
-  for (int32_t c = 0; c < N; ++c)
-    if (cnt[c]) crot[c] = ComponentRotation(&A[9 * size_t(c)], cnt[c], rot_[c]);
+  for (int64_t c = 0; c < int64_t(S); ++c) crot[c] = ComponentRotation(&A[9 * size_t(c)], cnt[c], rot_[roots_[c]]);
 #pragma omp parallel for schedule(static)
   for (int32_t i = 0; i < N; ++i) {
-    const int32_t c = comp_[i];
+    const int32_t c = seg_[i];
     rot_[i] = crot[c];
     ComponentAnchor(crot[c], &X[3 * i], &cX[3 * c], &cx[3 * c], &anchor_[3 * size_t(i)]);
   }

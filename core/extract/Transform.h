@@ -33,6 +33,13 @@ class Transformer {
   std::vector<Quatf> rot_;
   std::vector<float> anchor_;
   std::vector<int32_t> comp_;
+  std::vector<int32_t> seg_;    // dense component number of each particle (PerComponent)
+  std::vector<int32_t> roots_;  // root particle of each component, ascending
+  struct Scratch {              // per-component sums, reused every frame
+    std::vector<double> cX, cx, A;
+    std::vector<int64_t> cnt;
+    std::vector<Quatf> crot;
+  } scratch_;
 };
 
 /// Connected components of the intact bonds: comp[i] = smallest particle id in i's component.
