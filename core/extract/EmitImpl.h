@@ -75,37 +75,66 @@ SHARDMESH_HD int EmitterCount(const EmitMesh& m, int32_t emitter) {
   return PackedInteriorCount(*m.table, m.set, m.tet_pattern[emitter - m.num_boundary_faces]);
 }
 
+/// Vertex keys of triangle `lt` (tet-local points) of tet t.
+SHARDMESH_HD void TetTriangleKeys(const EmitMesh& m, int32_t t, const LocalTri& lt, int64_t* keys) {
+  for (int c = 0; c < 3; ++c)
+    keys[c] = LocalPointKey(m.ks, t, lt.v[c], m.tets, m.tet_edges, m.tet_faces, m.edges, m.faces);
+}
+/// The triangles of boundary-face emitter `emitter` (face topology points): its tet t, the
+/// face's local index in t, and the count (written to ft).
+SHARDMESH_HD int BoundaryFaceTriangles(const EmitMesh& m, int32_t emitter, int32_t& t, int& local, FaceTri* ft) {
+  BoundaryFaceTet(m, m.boundary_faces[emitter], t, local);
+  int64_t gid[3];
+  for (int i = 0; i < 3; ++i) gid[i] = m.tets[4 * t + m.table->face_corner[local][i]];
+  return FaceTrianglesImpl(BoundaryFaceBroken(m, t, local), gid, m.set, ft);
+}
+/// Vertex keys of face triangle `ft` of local face `local` of tet t.
+SHARDMESH_HD void FaceTriangleKeys(const EmitMesh& m, int32_t t, int local, const FaceTri& ft, int64_t* keys) {
+  for (int c = 0; c < 3; ++c)
+    keys[c] = LocalPointKey(m.ks, t, PackedFacePointToLocal(*m.table, local, ft.v[c]), m.tets, m.tet_edges,
+                            m.tet_faces, m.edges, m.faces);
+}
+
 /// Writes triangle k (0 <= k < EmitterCount) of `emitter`: its three vertex keys and its
 /// interior flag (0 = boundary-face triangle, 1 = fracture triangle). Triangles of one emitter
 /// are independent, so a backend may emit them in parallel (the CUDA one: a lane each).
 SHARDMESH_HD void EmitTriangle(const EmitMesh& m, int32_t emitter, int k, int64_t* keys, uint8_t* interior) {
-  const PackedTable& tab = *m.table;
   if (emitter < m.num_boundary_faces) {
     int32_t t;
     int local;
-    BoundaryFaceTet(m, m.boundary_faces[emitter], t, local);
-    int64_t gid[3];
-    for (int i = 0; i < 3; ++i) gid[i] = m.tets[4 * t + tab.face_corner[local][i]];
     FaceTri ft[kMaxFaceTris];
-    FaceTrianglesImpl(BoundaryFaceBroken(m, t, local), gid, m.set, ft);
-    for (int c = 0; c < 3; ++c)
-      keys[c] = LocalPointKey(m.ks, t, PackedFacePointToLocal(tab, local, ft[k].v[c]), m.tets, m.tet_edges,
-                              m.tet_faces, m.edges, m.faces);
+    BoundaryFaceTriangles(m, emitter, t, local, ft);
+    FaceTriangleKeys(m, t, local, ft[k], keys);
     *interior = 0;
     return;
   }
   const int32_t t = emitter - m.num_boundary_faces;
-  const LocalTri lt = PackedInteriorTri(tab, m.set, m.tet_pattern[t], k);
-  for (int c = 0; c < 3; ++c)
-    keys[c] = LocalPointKey(m.ks, t, lt.v[c], m.tets, m.tet_edges, m.tet_faces, m.edges, m.faces);
+  TetTriangleKeys(m, t, PackedInteriorTri(*m.table, m.set, m.tet_pattern[t], k), keys);
   *interior = 1;
 }
 
-/// Writes the triangles of `emitter`: keys (count x 3 vertex keys) and interior (count flags).
-/// Returns the count (at most kMaxInteriorTris).
+/// Writes all triangles of `emitter` (the same as EmitTriangle for k = 0..count-1, the face
+/// topology computed once): keys (count x 3) and interior (count flags). Returns the count
+/// (at most kMaxInteriorTris).
 SHARDMESH_HD int EmitEmitter(const EmitMesh& m, int32_t emitter, int64_t* keys, uint8_t* interior) {
-  const int n = EmitterCount(m, emitter);
-  for (int k = 0; k < n; ++k) EmitTriangle(m, emitter, k, keys + 3 * k, interior + k);
+  if (emitter < m.num_boundary_faces) {
+    int32_t t;
+    int local;
+    FaceTri ft[kMaxFaceTris];
+    const int n = BoundaryFaceTriangles(m, emitter, t, local, ft);
+    for (int k = 0; k < n; ++k) {
+      FaceTriangleKeys(m, t, local, ft[k], keys + 3 * k);
+      interior[k] = 0;
+    }
+    return n;
+  }
+  const int32_t t = emitter - m.num_boundary_faces;
+  const int pattern = m.tet_pattern[t];
+  const int n = PackedInteriorCount(*m.table, m.set, pattern);
+  for (int k = 0; k < n; ++k) {
+    TetTriangleKeys(m, t, PackedInteriorTri(*m.table, m.set, pattern, k), keys + 3 * k);
+    interior[k] = 1;
+  }
   return n;
 }
 
