@@ -34,6 +34,34 @@ def style(m):
     return STYLE.get(m, (VDB.get(m, "tab:red"), "D"))
 
 
+def group(rs, key):
+    """Rows grouped by key(row), in first-seen order."""
+    by = defaultdict(list)
+    for r in rs:
+        by[key(r)].append(r)
+    return by
+
+
+def by_method(rs):
+    return group(rs, lambda r: r["method"])
+
+
+def method_panels(mode, xkey, panels, xlabel, title, png):
+    """Two side-by-side panels of one CSV, a line per method: panels = [(ykey, ylabel), ...]."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(11, 4.5))
+    for m, lst in by_method(rows(mode)).items():
+        c, mk = style(m)
+        for ax, (ykey, _) in zip(axes, panels):
+            ax.plot([num(r, xkey) for r in lst], [num(r, ykey) for r in lst], marker=mk, color=c, label=m)
+    for ax, (_, ylabel) in zip(axes, panels):
+        ax.set_ylabel(ylabel)
+        ax.set_xlabel(xlabel)
+        ax.legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(f"{out}/{png}", dpi=110)
+
+
 def cpu(r):
     """CPU ms per frame where the CSV has it (steadier on a loaded machine), else wall ms."""
     v = num(r, "cpu_ms")
@@ -48,11 +76,8 @@ if glass:
 fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 5))
 for ax, (scene, table) in zip(axes, panels):
     rs = [r for r in table if r["scene"] == scene and r["method"] != "truth"]
-    by = defaultdict(list)
-    for r in rs:
-        by[r["method"]].append(r)
     floor = 1e-8
-    for m, lst in by.items():
+    for m, lst in by_method(rs).items():
         c, mk = style(m)
         xs = [cpu(r) for r in lst]
         ys = [max(floor, 0.5 * (num(r, "to_truth_mean_h") + num(r, "from_truth_mean_h"))) for r in lst]
@@ -80,10 +105,7 @@ fig.savefig(f"{out}/speed_accuracy.png", dpi=110)
 # 1b. Per-frame cost against particle count (fragments), 1 and 2 threads.
 if os.path.exists(f"{out}/scale.csv"):
     fig, ax = plt.subplots(figsize=(7.5, 5))
-    by = defaultdict(list)
-    for r in rows("scale"):
-        by[(r["method"], r["threads"])].append(r)
-    for (m, th), lst in sorted(by.items()):
+    for (m, th), lst in sorted(group(rows("scale"), lambda r: (r["method"], r["threads"])).items()):
         c, mk = style(m)
         lst.sort(key=lambda r: num(r, "particles"))
         ax.plot([num(r, "particles") for r in lst], [num(r, "ms") for r in lst], marker=mk, color=c,
@@ -98,29 +120,15 @@ if os.path.exists(f"{out}/scale.csv"):
     fig.savefig(f"{out}/scale.png", dpi=110)
 
 # 2a. Rotation error against position noise.
-fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-by = defaultdict(list)
-for r in rows("noise"):
-    by[r["method"]].append(r)
-for m, lst in by.items():
-    c, mk = style(m)
-    axes[0].plot([num(r, "noise_h") for r in lst], [num(r, "rotation_error_deg") for r in lst], marker=mk, color=c, label=m)
-    axes[1].plot([num(r, "noise_h") for r in lst], [num(r, "vertex_rms_h") for r in lst], marker=mk, color=c, label=m)
-axes[0].set_ylabel("mean rotation error [deg] (worst frame)")
-axes[1].set_ylabel("vertex error RMS [h] (worst frame)")
-for ax in axes:
-    ax.set_xlabel("position noise sigma [h]")
-    ax.legend()
-fig.suptitle("Stability: rotation jitter and vertex error against position noise (fragments)")
-fig.tight_layout()
-fig.savefig(f"{out}/noise.png", dpi=110)
+method_panels("noise", "noise_h",
+              [("rotation_error_deg", "mean rotation error [deg] (worst frame)"),
+               ("vertex_rms_h", "vertex error RMS [h] (worst frame)")],
+              "position noise sigma [h]",
+              "Stability: rotation jitter and vertex error against position noise (fragments)", "noise.png")
 
 # 2b. Vertex jump around a component split.
 fig, ax = plt.subplots(figsize=(7, 4.5))
-by = defaultdict(list)
-for r in rows("split"):
-    by[r["method"]].append(r)
-for m, lst in by.items():
+for m, lst in by_method(rows("split")).items():
     c, mk = style(m)
     ax.plot([int(r["frame"]) for r in lst], [num(r, "jump_ratio") for r in lst], marker=mk, color=c, label=m)
 ax.axvline(8, color="grey", linestyle="--", label="bridge breaks")
@@ -132,22 +140,11 @@ fig.tight_layout()
 fig.savefig(f"{out}/split.png", dpi=110)
 
 # 2c. Self-intersections and stretch against non-rigid twist.
-fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-by = defaultdict(list)
-for r in rows("ductile"):
-    by[r["method"]].append(r)
-for m, lst in by.items():
-    c, mk = style(m)
-    axes[0].plot([num(r, "twist_rad") for r in lst], [num(r, "self_intersections") for r in lst], marker=mk, color=c, label=m)
-    axes[1].plot([num(r, "twist_rad") for r in lst], [num(r, "stretch") for r in lst], marker=mk, color=c, label=m)
-axes[0].set_ylabel("self-intersecting triangle pairs (summed over frames)")
-axes[1].set_ylabel("largest edge stretch |l/L - 1|")
-for ax in axes:
-    ax.set_xlabel("twist over the block's height [rad]")
-    ax.legend()
-fig.suptitle("Non-rigid (ductile) motion: what the rigid-piece model costs")
-fig.tight_layout()
-fig.savefig(f"{out}/ductile.png", dpi=110)
+method_panels("ductile", "twist_rad",
+              [("self_intersections", "self-intersecting triangle pairs (summed over frames)"),
+               ("stretch", "largest edge stretch |l/L - 1|")],
+              "twist over the block's height [rad]",
+              "Non-rigid (ductile) motion: what the rigid-piece model costs", "ductile.png")
 
 # 3a. Particles against error and time.
 rs = rows("particles")
@@ -170,10 +167,7 @@ fig.savefig(f"{out}/particles.png", dpi=110)
 
 # 3b. F3 set 1 against set 2; 3c. active set against all tets.
 fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-by = defaultdict(list)
-for r in rows("f3"):
-    by[r["f3"]].append(r)
-for s, lst in by.items():
+for s, lst in group(rows("f3"), lambda r: r["f3"]).items():
     axes[0].plot([int(r["frame"]) for r in lst], [int(r["triangles"]) for r in lst], marker="o", label=f"{s} triangles")
 axes[0].set_xlabel("frame")
 axes[0].set_ylabel("triangles")
