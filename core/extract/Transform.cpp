@@ -18,13 +18,13 @@ Transformer::Transformer(const RestMesh& mesh, TransformMethod method)
 
 void Transformer::BondsChanged(const std::vector<uint8_t>& bond_broken) {
   if (method_ != TransformMethod::PerComponent) return;
-  comp_ = BondComponents(mesh_, bond_broken);
+  const std::vector<int32_t> comp = BondComponents(mesh_, bond_broken);
   // dense component numbers in ascending root order; roots_[s] = the root of component s
   roots_.clear();
-  seg_.assign(comp_.size(), -1);
-  std::vector<int32_t> seg_of_root(comp_.size(), -1);
-  for (size_t i = 0; i < comp_.size(); ++i) {
-    const int32_t r = comp_[i];
+  seg_.assign(comp.size(), -1);
+  std::vector<int32_t> seg_of_root(comp.size(), -1);
+  for (size_t i = 0; i < comp.size(); ++i) {
+    const int32_t r = comp[i];
     if (seg_of_root[r] < 0) {
       seg_of_root[r] = int32_t(roots_.size());
       roots_.push_back(r);

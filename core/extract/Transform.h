@@ -24,15 +24,12 @@ class Transformer {
   const std::vector<Quatf>& rotations() const { return rot_; }
   std::vector<Quatf>& mutable_rotations() { return rot_; }
   const std::vector<float>& anchors() const { return anchor_; }  ///< N x 3
-  /// Component of each particle (smallest particle id in it); valid for PerComponent.
-  const std::vector<int32_t>& components() const { return comp_; }
 
  private:
   const RestMesh& mesh_;
   TransformMethod method_;
   std::vector<Quatf> rot_;
   std::vector<float> anchor_;
-  std::vector<int32_t> comp_;
   std::vector<int32_t> seg_;    // dense component number of each particle (PerComponent)
   std::vector<int32_t> roots_;  // root particle of each component, ascending
   struct Scratch {              // per-component sums, reused every frame
