@@ -195,16 +195,24 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
 
   // 4. new vertex identities, appended in ascending key order (backend-independent ids)
   if (!pending.empty()) {
-    std::vector<int64_t> fresh(pending.size());
-    for (size_t i = 0; i < pending.size(); ++i) fresh[i] = pending[i].second;
+    // each key once (key_to_vid_ -2 marks one already taken; AppendVertices overwrites it),
+    // so only the distinct keys are sorted
+    std::vector<int64_t> fresh;
+    fresh.reserve(pending.size() / 3 + 1);
+    for (const auto& pk : pending)
+      if (key_to_vid_[pk.second] == -1) {
+        key_to_vid_[pk.second] = -2;
+        fresh.push_back(pk.second);
+      }
     std::sort(fresh.begin(), fresh.end());
-    fresh.erase(std::unique(fresh.begin(), fresh.end()), fresh.end());
     AppendVertices(fresh);
     for (const auto& pk : pending) new_tri[size_t(pk.first)] = uint32_t(key_to_vid_[pk.second]);
   }
   // Rest normals: a few changed emitters update the running sums; many, a full recompute.
   if (nch * 8 < nem) {
-    std::vector<uint32_t> touched;
+    std::vector<uint32_t>& touched = scratch_.touched;
+    touched.clear();
+    scratch_.touched_mark.resize(vowner_.size(), 0);
     for (int64_t c = 0; c < nch; ++c) {
       const int32_t em = changed[c];
       AccumulateNormals(tri_.data() + 3 * emit_off_[em], emit_off_[em + 1] - emit_off_[em], -1.0, touched);
@@ -213,9 +221,10 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
     tri_.swap(new_tri);
     tri_interior_.swap(new_int);
     emit_off_.swap(new_off);
-    std::sort(touched.begin(), touched.end());
-    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
-    for (uint32_t v : touched) NormalizeRestNormal(v);
+    for (uint32_t v : touched) {  // each once (marked in AccumulateNormals); order is immaterial
+      NormalizeRestNormal(v);
+      scratch_.touched_mark[v] = 0;
+    }
   } else {
     tri_.swap(new_tri);
     tri_interior_.swap(new_int);
@@ -326,7 +335,10 @@ void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sig
       vnacc_[v] = vnacc_[v] + n;
       vnarea_[v] += area;
       vntri_[v] += sign > 0 ? 1 : -1;
-      touched.push_back(v);
+      if (!scratch_.touched_mark[v]) {
+        scratch_.touched_mark[v] = 1;
+        touched.push_back(v);
+      }
     }
   }
 }

@@ -95,6 +95,8 @@ class Topology {
     std::vector<uint8_t> new_int;
     std::vector<uint32_t> new_tri;
     std::vector<std::vector<double>> normal_acc;
+    std::vector<uint32_t> touched;     // vertices whose rest normal sums changed, each once
+    std::vector<uint8_t> touched_mark;  // V, all 0 between updates
   } scratch_;
 };
 
