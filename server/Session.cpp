@@ -273,6 +273,7 @@ v1::SessionInfo Session::Info() const {
 Session::Persisted Session::SaveState() const {
   Persisted p;
   p.extractor = ex_->SaveState();
+  p.extractor.last_positions.clear();  // the same as last_positions_, stored once (restored below)
   p.broken = broken_;
   p.last_positions = last_positions_;
   p.next_frame = next_frame_.load();
@@ -287,7 +288,13 @@ Status Session::RestoreState(const Persisted& p) {
   if (!p.last_positions.empty() && int64_t(p.last_positions.size()) != 3 * int64_t(m.num_particles()))
     return InvalidArgument("session {}: saved positions hold {} floats, expected {}", spec_.id,
                            p.last_positions.size(), 3 * int64_t(m.num_particles()));
-  SHARDMESH_RETURN_IF_ERROR(ex_->RestoreState(p.extractor));
+  if (p.extractor.last_positions.empty() && !p.last_positions.empty()) {
+    Extractor::State es = p.extractor;
+    es.last_positions = p.last_positions;  // the frame the extractor saw last
+    SHARDMESH_RETURN_IF_ERROR(ex_->RestoreState(es));
+  } else {
+    SHARDMESH_RETURN_IF_ERROR(ex_->RestoreState(p.extractor));
+  }
   broken_ = p.broken;
   int64_t count = 0;
   for (uint8_t b : broken_) count += b != 0;

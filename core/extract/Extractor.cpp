@@ -55,19 +55,20 @@ class CpuExtractor final : public Extractor {
     SHARDMESH_RETURN_IF_ERROR(ValidateBrokenBonds(broken, mesh_->num_bonds()));
     // Validated: from here on nothing fails.
     stats_ = FeedStats{};
-    std::vector<int32_t> new_edges;
-    bool bonds_changed = false;
+    std::vector<int32_t> new_edges, new_bonds;
     for (int32_t b : broken) {
       if (bond_broken_[b]) continue;
       bond_broken_[b] = 1;
-      bonds_changed = true;
+      new_bonds.push_back(b);
       if (mesh_->bond_edge[b] >= 0) new_edges.push_back(mesh_->bond_edge[b]);
     }
     const auto t1 = Clock::now();
     stats_.tets_rederived = new_edges.empty() ? 0 : topo_.BreakEdges(new_edges);
     const auto t2 = Clock::now();
-    if (bonds_changed) xf_.BondsChanged(bond_broken_);
-    xf_.Fit(x, bond_broken_);
+    if (!new_bonds.empty()) xf_.BondsChanged(bond_broken_);
+    // Per particle, only the particles some vertex follows are fitted (spec section 8: work
+    // follows what exists); Transformer::Fit keeps the others' history exact.
+    xf_.Fit(x, bond_broken_, topo_.owns_vertex().data(), new_bonds);
     const auto t3 = Clock::now();
     if (topo_.version() != surface_.topology_version) {
       CopyTopology();
@@ -99,6 +100,7 @@ class CpuExtractor final : public Extractor {
     s.bond_broken = bond_broken_;
     s.frames = frames_;
     s.vertex_keys = topo_.vertex_key();
+    s.last_positions = xf_.last_positions();
     s.rotations.resize(9 * size_t(mesh_->num_particles()));
     for (int32_t i = 0; i < mesh_->num_particles(); ++i) {
       const Mat3f R = QuatToMat(xf_.rotations()[i]);
@@ -118,6 +120,7 @@ class CpuExtractor final : public Extractor {
     topo_.BreakEdges(edges);
     xf_.BondsChanged(bond_broken_);
     xf_.mutable_rotations() = q;
+    xf_.RestoreHistory(topo_.owns_vertex().data(), s.last_positions);
     frames_ = s.frames;
     CopyTopology();
     return absl::OkStatus();

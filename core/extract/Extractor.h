@@ -70,12 +70,17 @@ class Extractor {
 
   /// Session state, for persistence and resume: a flag per bond (1 = broken), per-particle
   /// rotations (row-major 3x3, N x 9), the vertex identities in id order (so a restored
-  /// session numbers vertices exactly as before) and the number of frames fed.
+  /// session numbers vertices exactly as before), the number of frames fed and (CPU) the
+  /// last frame's positions.
   struct State {
     std::vector<uint8_t> bond_broken;
     std::vector<float> rotations;
     std::vector<int64_t> vertex_keys;
     int64_t frames = 0;
+    /// The last frame's positions (N x 3) where the backend fits only the particles vertices
+    /// use (CPU); empty otherwise. Lets a restored session fit a particle a crack reaches
+    /// next exactly as the uninterrupted session would (Transformer::Fit).
+    std::vector<float> last_positions;
   };
   virtual State SaveState() const = 0;
   virtual Status RestoreState(const State& s) = 0;

@@ -72,6 +72,7 @@ Topology::Topology(const RestMesh& mesh, F3Set set, std::vector<float> cut_t)
   edge_broken_.assign(mesh.num_edges(), 0);
   tet_pattern_.assign(mesh.num_tets(), 0);
   key_to_vid_.assign(size_t(ks_.size()), -1);
+  owns_.assign(mesh.num_particles(), 0);
   emit_off_.assign(boundary_faces_.size() + size_t(mesh.num_tets()) + 1, 0);
   std::vector<int32_t> all(boundary_faces_.size());
   std::iota(all.begin(), all.end(), 0);
@@ -272,6 +273,7 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
       vrest_[3 * v + c] = float(p[c]);
     }
   }
+  for (size_t v = v0; v < vowner_.size(); ++v) owns_[size_t(vowner_[v])] = 1;
 }
 
 void Topology::RecomputeRestNormals() {

@@ -46,6 +46,8 @@ class Topology {
   const std::vector<float>& vertex_rest_normal() const { return vnormal_; }  ///< V x 3
   const std::vector<uint32_t>& triangles() const { return tri_; }      ///< T x 3
   const std::vector<uint8_t>& triangle_interior() const { return tri_interior_; }  ///< T
+  /// Per particle: 1 if some vertex has it as owner (append-only, like the vertices).
+  const std::vector<uint8_t>& owns_vertex() const { return owns_; }
   int64_t num_vertices() const { return int64_t(vowner_.size()); }
   int64_t num_triangles() const { return int64_t(tri_interior_.size()); }
   /// Tets whose pattern is non-zero (the active set, with the boundary faces).
@@ -80,6 +82,7 @@ class Topology {
   std::vector<int32_t> key_to_vid_;                     // size ks_.size(), -1 = none
   std::vector<int64_t> vkey_;
   std::vector<int32_t> vowner_;
+  std::vector<uint8_t> owns_;                          // N
   std::vector<float> voffset_, vrest_, vnormal_;
   std::vector<Vec3d> vrest_d_;
   std::vector<Vec3d> vnacc_;    // area-weighted rest normal sums (double), V

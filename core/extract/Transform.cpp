@@ -33,7 +33,13 @@ void Transformer::BondsChanged(const std::vector<uint8_t>& bond_broken) {
   }
 }
 
-void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken) {
+void Transformer::RestoreHistory(const uint8_t* fitted, std::vector<float> x_prev) {
+  fitted_.assign(fitted, fitted + mesh_.num_particles());
+  x_prev_ = std::move(x_prev);
+}
+
+void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, const uint8_t* only,
+                      const std::vector<int32_t>& newly_broken) {
   const int32_t N = mesh_.num_particles();
   const double* X = &mesh_.X[0].x;
   if (method_ == TransformMethod::TranslationOnly) {
@@ -47,8 +53,30 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken) {
     const int32_t* nbr = mesh_.bond_adj.data();
     const int32_t* bid = mesh_.bond_adj_id.data();
     const uint8_t* br = bond_broken.data();
+    if (!only) {
 #pragma omp parallel for schedule(dynamic, 2048)
-    for (int32_t i = 0; i < N; ++i) rot_[i] = FitParticleRotation(i, off, nbr, bid, br, X, x, rot_[i]);
+      for (int32_t i = 0; i < N; ++i) rot_[i] = FitParticleRotation(i, off, nbr, bid, br, X, x, rot_[i]);
+    } else {
+      fitted_.resize(size_t(N), 0);
+      // Catch-up: newcomers to the set are fitted on the last frame first (bonds as they were).
+      bool newcomers = false;
+      if (x_prev_.size() == 3 * size_t(N))
+        for (int32_t i = 0; i < N && !newcomers; ++i) newcomers = only[i] && !fitted_[i];
+      if (newcomers) {
+        prev_broken_ = bond_broken;
+        for (int32_t b : newly_broken) prev_broken_[b] = 0;
+        const uint8_t* pb = prev_broken_.data();
+        const float* xp = x_prev_.data();
+#pragma omp parallel for schedule(dynamic, 2048)
+        for (int32_t i = 0; i < N; ++i)
+          if (only[i] && !fitted_[i]) rot_[i] = FitParticleRotation(i, off, nbr, bid, pb, X, xp, rot_[i]);
+      }
+#pragma omp parallel for schedule(dynamic, 2048)
+      for (int32_t i = 0; i < N; ++i)
+        if (only[i]) rot_[i] = FitParticleRotation(i, off, nbr, bid, br, X, x, rot_[i]);
+      std::copy(only, only + N, fitted_.begin());
+      x_prev_.assign(x, x + 3 * size_t(N));
+    }
     std::copy(x, x + 3 * size_t(N), anchor_.begin());
     return;
   }

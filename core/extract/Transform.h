@@ -19,7 +19,23 @@ class Transformer {
   /// Bonds changed: recompute components (per-component method only).
   void BondsChanged(const std::vector<uint8_t>& bond_broken);
   /// One frame: x (N x 3) world positions.
-  void Fit(const float* x, const std::vector<uint8_t>& bond_broken);
+  ///
+  /// `only` (N flags; null = every particle) restricts the per-particle method to the
+  /// particles some vertex uses (Topology::owns_vertex()); the others are never seen and keep
+  /// their rotation. A particle that joins the set (a crack reached it) is first fitted on the
+  /// previous frame's positions and bonds (`newly_broken`: the bonds that broke in this frame),
+  /// so that its history, which decides where it has no intact bond left or a rank-deficient
+  /// neighbourhood (spec section 6), is its last frame's fit, as if it had been fitted all along.
+  /// (The two agree exactly wherever the previous frame's fit was well determined.)
+  void Fit(const float* x, const std::vector<uint8_t>& bond_broken, const uint8_t* only = nullptr,
+           const std::vector<int32_t>& newly_broken = {});
+
+  /// The positions of the last frame fitted with `only` (empty before it), for the catch-up
+  /// above; saved and restored with a session (Extractor::State::last_positions).
+  const std::vector<float>& last_positions() const { return x_prev_; }
+  /// After a restore: `fitted` (N flags) the particles whose history is current, `x_prev`
+  /// (N x 3, or empty: no catch-up on the next frame) their last positions.
+  void RestoreHistory(const uint8_t* fitted, std::vector<float> x_prev);
 
   const std::vector<Quatf>& rotations() const { return rot_; }
   std::vector<Quatf>& mutable_rotations() { return rot_; }
@@ -30,6 +46,9 @@ class Transformer {
   TransformMethod method_;
   std::vector<Quatf> rot_;
   std::vector<float> anchor_;
+  std::vector<uint8_t> fitted_;  // per particle: fitted in the last frame (`only` set)
+  std::vector<float> x_prev_;    // the last frame's positions (`only` set), N x 3
+  std::vector<uint8_t> prev_broken_;  // scratch: the bonds as they were before this frame
   std::vector<int32_t> seg_;    // dense component number of each particle (PerComponent)
   std::vector<int32_t> roots_;  // root particle of each component, ascending
   struct Scratch {              // per-component sums, reused every frame

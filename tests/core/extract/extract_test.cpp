@@ -176,6 +176,85 @@ TEST(Transform, RigidSeparation) {
   }
 }
 
+// The CPU fits only the particles some vertex follows (Transformer::Fit `only`). Against a
+// Transformer that fits every particle every frame, on a body turning 0.4 rad a frame: every
+// vertex lands in the same place, including those of an interior particle that a crack reaches
+// only when all of its bonds break at once (its rotation is then its history: the body's
+// rotation of the frame before, which only the catch-up fit knows), and a session restored just
+// before that frame does the same.
+TEST(Transform, FittingOnlyVertexOwnersKeepsEveryHistory) {
+  auto m = Block(5, 21);
+  const int32_t N = m->num_particles();
+  Vec3d c{0, 0, 0};
+  for (const Vec3d& X : m->X) c = c + X;
+  c = (1.0 / N) * c;
+  int32_t chip = 0;  // the particle nearest the centre: interior, owns no vertex at first
+  for (int32_t i = 0; i < N; ++i)
+    if (Norm(m->X[i] - c) < Norm(m->X[chip] - c)) chip = i;
+  const int kFrames = 5, kChipFrame = 3;
+  std::vector<std::vector<float>> xs(kFrames);
+  std::vector<std::vector<int32_t>> breaks(kFrames);
+  for (int k = 0; k < kFrames; ++k) {
+    const Rigid r = RigidAbout(c, {1 / std::sqrt(14.0), 2 / std::sqrt(14.0), 3 / std::sqrt(14.0)}, 0.4 * k,
+                               {0.1 * k, 0, 0});
+    xs[k].resize(3 * size_t(N));
+    for (int32_t i = 0; i < N; ++i) {
+      const Vec3d w = r.Apply(m->X[i]);
+      for (int a = 0; a < 3; ++a) xs[k][3 * i + a] = float(w[a]);
+    }
+  }
+  for (int32_t b : RandomBonds(*m, 0.05, 5))  // elsewhere, away from the chip's tets
+    if (Norm(m->X[m->bonds[b][0]] - m->X[chip]) > 0.45 && Norm(m->X[m->bonds[b][1]] - m->X[chip]) > 0.45)
+      breaks[2].push_back(b);
+  ASSERT_FALSE(breaks[2].empty());
+  for (int32_t k = m->bond_adj_offsets[chip]; k < m->bond_adj_offsets[chip + 1]; ++k)
+    breaks[kChipFrame].push_back(m->bond_adj_id[k]);
+
+  auto ex = MakeExtractor(m, TransformMethod::PerParticle);
+  Transformer all(*m, TransformMethod::PerParticle);
+  std::vector<uint8_t> flags(m->num_bonds(), 0);
+  Extractor::State saved;
+  for (int k = 0; k < kFrames; ++k) {
+    if (k == kChipFrame) saved = ex->SaveState();
+    ASSERT_TRUE(ex->Feed(xs[k].data(), xs[k].size(), breaks[k]).ok());
+    for (int32_t b : breaks[k]) flags[b] = 1;
+    all.Fit(xs[k].data(), flags);
+    const Surface& s = ex->surface();
+    const bool chip_seen = std::count(s.owner.begin(), s.owner.end(), chip) > 0;
+    ASSERT_EQ(chip_seen, k >= kChipFrame) << "frame " << k;
+    double err = 0;
+    for (size_t v = 0; v < s.num_vertices(); ++v) {
+      const int32_t o = s.owner[v];
+      const Mat3f R = QuatToMat(all.rotations()[o]);
+      const Vec3f d{s.rest[3 * v] - float(m->X[o].x), s.rest[3 * v + 1] - float(m->X[o].y),
+                    s.rest[3 * v + 2] - float(m->X[o].z)};
+      const Vec3f w = R * d;
+      const Vec3d want{w.x + xs[k][3 * o], w.y + xs[k][3 * o + 1], w.z + xs[k][3 * o + 2]};
+      err = std::max(err, Dist(&s.positions[3 * v], want));
+    }
+    EXPECT_LT(err, 1e-5) << "frame " << k;
+  }
+
+  // Restored just before the chip's frame: the same surface as the uninterrupted run there.
+  ASSERT_EQ(saved.last_positions.size(), 3 * size_t(N));
+  auto ex2 = MakeExtractor(m, TransformMethod::PerParticle);
+  ASSERT_TRUE(ex2->RestoreState(saved).ok());
+  auto ex3 = MakeExtractor(m, TransformMethod::PerParticle);
+  ASSERT_TRUE(ex3->RestoreState(saved).ok());
+  for (int k = kChipFrame; k < kFrames; ++k) ASSERT_TRUE(ex2->Feed(xs[k].data(), xs[k].size(), breaks[k]).ok());
+  ASSERT_EQ(ex2->surface().positions.size(), ex->surface().positions.size());
+  double err = 0;
+  for (size_t i = 0; i < ex->surface().positions.size(); ++i)
+    err = std::max(err, double(std::abs(ex2->surface().positions[i] - ex->surface().positions[i])));
+  EXPECT_LT(err, 1e-5);
+  // A state whose last positions do not fit is refused, and the session is unchanged.
+  Extractor::State bad = saved;
+  bad.last_positions.resize(3);
+  const Status st = ex3->RestoreState(bad);
+  EXPECT_FALSE(st.ok());
+  EXPECT_NE(std::string(st.message()).find("last-position"), std::string::npos) << st;
+}
+
 double MaxPieceError(const SyntheticScene& sc, const Surface& s, int k, const std::vector<uint8_t>& use) {
   double e = 0;
   for (size_t v = 0; v < s.num_vertices(); ++v) {
