@@ -7,6 +7,7 @@
 
 #include "core/io/Cache.h"
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
@@ -38,6 +39,23 @@ StatusOr<std::shared_ptr<const RestMesh>> MakeRestMesh(const Model& model, MeshR
                       model.bonds[b][1], edge, model.bond_edge[b] != 0);
   }
   return std::shared_ptr<const RestMesh>(std::make_shared<RestMesh>(std::move(mesh)));
+}
+
+std::string FormatStreamSummary(const StreamSummary& sum, double mesh_ms, double write_ms) {
+  const double steps = double(sum.frames - 1) * sum.substeps;
+  const double frames = double(std::max<int64_t>(1, sum.frames));
+  std::string out = fmt::format("particles {}, tets {}, bonds {} (mesh edges {})\n", sum.particles, sum.tets, sum.bonds,
+                                sum.mesh_edges);
+  out += fmt::format("frames {}, {} substeps of {:.3g} s; broken bonds {} (mesh edges {}); fragments {} ({} of 8+ "
+                     "particles)\n",
+                     sum.frames, sum.substeps, sum.dt, sum.broken_bonds, sum.broken_edges, sum.fragments,
+                     sum.fragments_8);
+  out += fmt::format("ms per frame: simulating {:.1f}, meshing {:.1f} (extract {:.1f}, write {:.1f}; overlapped); "
+                     "wall {:.1f} s; {:.3g} bond updates/s\n",
+                     sum.sim_ms / double(std::max<int64_t>(1, sum.frames - 1)), sum.sink_ms / frames, mesh_ms / frames,
+                     write_ms / frames, sum.wall_ms / 1000,
+                     steps > 0 ? double(sum.bond_updates) / (sum.sim_ms / 1000) : 0.0);
+  return out;
 }
 
 ExtractorSink::ExtractorSink(ExtractOptions options, SurfaceFn on_surface)

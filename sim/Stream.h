@@ -123,6 +123,11 @@ struct StreamSummary {
   double dt = 0;
 };
 
+/// The run's summary as `shardmesh sim` prints it (three lines): particles, tets and bonds;
+/// frames, substeps, broken bonds and fragments; ms per frame simulating and meshing
+/// (`mesh_ms`, `write_ms`: totals in the extractor and in writing) and bond updates/s.
+std::string FormatStreamSummary(const StreamSummary& sum, double mesh_ms, double write_ms);
+
 /// Sends frame 0 (the current state) and then `frames - 1` simulated frames to `sink`,
 /// overlapping simulation and sink work. Stops at the first error of either side.
 StatusOr<StreamSummary> RunStream(Simulator& sim, std::shared_ptr<const RestMesh> mesh, FrameSink& sink,

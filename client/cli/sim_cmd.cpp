@@ -97,19 +97,8 @@ void Run(const SimArgs& a) {
   auto sum = OrDie(sim::RunStream(*simulator, mesh, tee, scene.frames, progress));
   if (writer) OrDie(writer->Finish());
   if (!a.quiet) std::fprintf(stderr, "\n");
-  const double steps = double(sum.frames - 1) * sum.substeps;
-  std::printf("particles %lld, tets %lld, bonds %lld (mesh edges %lld)\n", (long long)sum.particles,
-              (long long)sum.tets, (long long)sum.bonds, (long long)sum.mesh_edges);
-  std::printf("frames %lld, %d substeps of %.3g s; broken bonds %lld (mesh edges %lld); fragments %lld (%lld of 8+ "
-              "particles)\n",
-              (long long)sum.frames, sum.substeps, sum.dt, (long long)sum.broken_bonds, (long long)sum.broken_edges,
-              (long long)sum.fragments, (long long)sum.fragments_8);
-  std::printf("ms per frame: simulating %.1f, meshing %.1f (extract %.1f, write %.1f; overlapped); wall %.1f s; "
-              "%.3g bond updates/s\n",
-              sum.sim_ms / std::max<int64_t>(1, sum.frames - 1), sum.sink_ms / double(sum.frames),
-              (service ? service->mesh_ms() : extractor.mesh_ms()) / double(sum.frames),
-              write_ms / double(sum.frames), sum.wall_ms / 1000,
-              steps > 0 ? double(sum.bond_updates) / (sum.sim_ms / 1000) : 0.0);
+  std::fputs(sim::FormatStreamSummary(sum, service ? service->mesh_ms() : extractor.mesh_ms(), write_ms).c_str(),
+             stdout);
   std::fputs(sim::FormatFractureStats(sim::AnalyzeFracture(*simulator)).c_str(), stdout);
   if (writer) std::printf("surfaces: %s (%s)\n", a.out.c_str(), a.format.c_str());
   if (!a.cache.empty()) std::printf("cache: %s\n", a.cache.c_str());
