@@ -329,10 +329,14 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
           if (r.ex) {
             const Extractor::State st = r.ex->SaveState();
             if (st.rotations.size() == size_t(9) * N) {
+              // over the particles some vertex follows: the only rotations that are used (the
+              // CPU backend fits no others, Transformer::Fit)
+              std::vector<uint8_t> used(size_t(N), 0);
+              for (int32_t o : s->owner) used[size_t(o)] = 1;
               double sum = 0;
               int64_t cnt = 0;
               for (int32_t i = 0; i < N; ++i) {
-                if (scene.piece[i] < 0) continue;
+                if (scene.piece[i] < 0 || !used[size_t(i)]) continue;
                 sum += AngleDeg(&st.rotations[9 * size_t(i)], scene.motion(k, scene.piece[i]).R);
                 ++cnt;
               }

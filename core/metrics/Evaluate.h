@@ -80,7 +80,7 @@ struct FrameRow {
   double max_vertex_jump = NAN;  ///< in h
   int64_t flipped_normals = -1;
   double stretch = NAN;          ///< largest |l / L - 1| over triangle edges
-  double rotation_error_deg = NAN;  ///< mean angle between fitted and true rotations
+  double rotation_error_deg = NAN;  ///< mean angle between fitted and true rotations, over the particles vertices follow
   double to_truth_mean = NAN, to_truth_max = NAN;      ///< surface samples -> reference, in h
   double from_truth_mean = NAN, from_truth_max = NAN;  ///< reference samples -> surface, in h
   /// With truth: ground-truth cracks (pairs of adjacent pieces that have broken apart) and
