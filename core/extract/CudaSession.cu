@@ -22,6 +22,8 @@
 #include <cuda_runtime.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -144,30 +146,66 @@ __global__ void KCopyUnchanged(int64_t ntri, const uint32_t* tri, const uint8_t*
   int2[n] = tri_int[t];
   em2[n] = tri_em[t];
 }
-// One warp per changed emitter, one lane per triangle (a run is at most kMaxInteriorTris <= 32).
-constexpr int kWarpsPerBlock = kBlock / 32;
-inline unsigned WarpGrid(int64_t n) { return unsigned(std::max<int64_t>(1, (n + kWarpsPerBlock - 1) / kWarpsPerBlock)); }
-__device__ inline int64_t WarpIndex() { return blockIdx.x * int64_t(kWarpsPerBlock) + (threadIdx.x >> 5); }
-static_assert(kMaxInteriorTris <= 32 && kMaxFaceTris <= 32, "one lane per triangle of a run");
+// A group of g lanes per changed emitter (g a power of two <= 32); lane k of a group takes
+// triangles k, k + g, ... of the emitter's run (a run is at most kMaxInteriorTris <= 32).
+// Wide groups suit a few changed emitters with long runs; a full re-derive, where most
+// emitters emit nothing, wants a thread per emitter (EmitGroupLog2 picks).
+inline unsigned GroupGrid(int64_t n, int g) {
+  return unsigned(std::max<int64_t>(1, (n * g + kBlock - 1) / kBlock));
+}
+__device__ inline void GroupLane(int log2g, int64_t* c, int* k) {
+  const int64_t t = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  *c = t >> log2g;
+  *k = int(t & ((int64_t(1) << log2g) - 1));
+}
+static_assert(kMaxInteriorTris <= 32 && kMaxFaceTris <= 32, "a run fits a warp");
 
-// The changed emitters' triangles, a lane each.
-__global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t n, const int64_t* off, int64_t* keys, uint8_t* interior) {
-  const int64_t c = WarpIndex();
-  const int k = threadIdx.x & 31;
-  if (c >= n || k >= off[c + 1] - off[c]) return;
-  EmitTriangle(m, changed[c], k, keys + 3 * (off[c] + k), interior + off[c] + k);
+// log2 of the group size: 1 lane (a thread per emitter) for a (near) full re-derive, 16 for an
+// incremental step (the best of 1..32 on an H200: docs/performance.md).
+// SHARDMESH_CUDA_EMIT_GROUPS="FULL,INCR" (powers of two up to 32) overrides both, for
+// benchmarking.
+int EmitGroupLog2(bool incremental) {
+  static const std::pair<int, int> groups = [] {
+    std::pair<int, int> g{0, 4};
+    if (const char* e = std::getenv("SHARDMESH_CUDA_EMIT_GROUPS")) {
+      int f = 0, i = 0;
+      if (std::sscanf(e, "%d,%d", &f, &i) == 2) {
+        auto lg = [](int n, int dflt) {
+          for (int l = 0; l <= 5; ++l)
+            if (n == 1 << l) return l;
+          return dflt;
+        };
+        g = {lg(f, g.first), lg(i, g.second)};
+      }
+    }
+    return g;
+  }();
+  return incremental ? groups.second : groups.first;
+}
+
+// The changed emitters' triangles.
+__global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t n, const int64_t* off, int64_t* keys, uint8_t* interior,
+                      int log2g) {
+  int64_t c;
+  int k;
+  GroupLane(log2g, &c, &k);
+  if (c >= n) return;
+  const int64_t o = off[c], cnt = off[c + 1] - o;
+  for (; k < cnt; k += 1 << log2g) EmitTriangle(m, changed[c], k, keys + 3 * (o + k), interior + o + k);
 }
 __global__ void KWriteChanged(const int32_t* changed, int64_t nch, const int64_t* ch_off, const int64_t* old_start,
                               const int64_t* shift, const int64_t* keys, const uint8_t* ch_int,
-                              const int32_t* key_to_vid, uint32_t* tri2, uint8_t* int2, int32_t* em2) {
-  const int64_t c = WarpIndex();
-  const int k = threadIdx.x & 31;
+                              const int32_t* key_to_vid, uint32_t* tri2, uint8_t* int2, int32_t* em2, int log2g) {
+  int64_t c;
+  int k;
+  GroupLane(log2g, &c, &k);
   if (c >= nch) return;
   const int64_t n0 = old_start[c] + shift[c], s0 = ch_off[c], cnt = ch_off[c + 1] - s0;
-  if (k >= cnt) return;
-  for (int j = 0; j < 3; ++j) tri2[3 * (n0 + k) + j] = uint32_t(key_to_vid[keys[3 * (s0 + k) + j]]);
-  int2[n0 + k] = ch_int[s0 + k];
-  em2[n0 + k] = changed[c];
+  for (; k < cnt; k += 1 << log2g) {
+    for (int j = 0; j < 3; ++j) tri2[3 * (n0 + k) + j] = uint32_t(key_to_vid[keys[3 * (s0 + k) + j]]);
+    int2[n0 + k] = ch_int[s0 + k];
+    em2[n0 + k] = changed[c];
+  }
 }
 // Adds sign x (area-weighted normal, area, 1) of triangles tri[t0, t1) to their vertices' sums.
 __device__ void AccumulateRun(const uint32_t* tri, int64_t t0, int64_t t1, const double* rest, double* acc, double sign) {
@@ -189,29 +227,31 @@ __device__ void AccumulateRun(const uint32_t* tri, int64_t t0, int64_t t1, const
 __device__ void FinishVertex(const double* acc, uint32_t v, float* normal) {
   FinishRestNormal(&acc[5 * size_t(v)], acc[5 * size_t(v) + 3], int64_t(acc[5 * size_t(v) + 4]), &normal[3 * size_t(v)]);
 }
-// Running sums: the changed emitters' old triangles out, their new triangles in (a warp per
-// emitter, a lane per triangle).
+// Running sums: the changed emitters' old triangles out, their new triangles in (a group of
+// lanes per emitter, as KEmit).
 __global__ void KNormalDelta(int64_t nch, const int64_t* ch_off, const int64_t* old_start, const int64_t* old_end,
                              const int64_t* shift, const uint32_t* old_tri, const uint32_t* new_tri,
-                             const double* rest, double* acc) {
-  const int64_t c = WarpIndex();
-  const int k = threadIdx.x & 31;
+                             const double* rest, double* acc, int log2g) {
+  int64_t c;
+  int k0;
+  GroupLane(log2g, &c, &k0);
   if (c >= nch) return;
-  const int64_t o0 = old_start[c], n0 = o0 + shift[c];
-  if (o0 + k < old_end[c]) AccumulateRun(old_tri, o0 + k, o0 + k + 1, rest, acc, -1.0);
-  if (k < ch_off[c + 1] - ch_off[c]) AccumulateRun(new_tri, n0 + k, n0 + k + 1, rest, acc, 1.0);
+  const int64_t o0 = old_start[c], n0 = o0 + shift[c], cnt = ch_off[c + 1] - ch_off[c];
+  for (int k = k0; o0 + k < old_end[c]; k += 1 << log2g) AccumulateRun(old_tri, o0 + k, o0 + k + 1, rest, acc, -1.0);
+  for (int k = k0; k < cnt; k += 1 << log2g) AccumulateRun(new_tri, n0 + k, n0 + k + 1, rest, acc, 1.0);
 }
 // The normals of every vertex the changed emitters touched (old or new triangles).
 __global__ void KNormalTouched(int64_t nch, const int64_t* ch_off, const int64_t* old_start, const int64_t* old_end,
                                const int64_t* shift, const uint32_t* old_tri, const uint32_t* new_tri,
-                               const double* acc, float* normal) {
-  const int64_t c = WarpIndex();
-  const int k = threadIdx.x & 31;
+                               const double* acc, float* normal, int log2g) {
+  int64_t c;
+  int k0;
+  GroupLane(log2g, &c, &k0);
   if (c >= nch) return;
-  const int64_t o0 = old_start[c], n0 = o0 + shift[c];
-  if (o0 + k < old_end[c])
+  const int64_t o0 = old_start[c], n0 = o0 + shift[c], cnt = ch_off[c + 1] - ch_off[c];
+  for (int k = k0; o0 + k < old_end[c]; k += 1 << log2g)
     for (int j = 0; j < 3; ++j) FinishVertex(acc, old_tri[3 * (o0 + k) + j], normal);
-  if (k < ch_off[c + 1] - ch_off[c])
+  for (int k = k0; k < cnt; k += 1 << log2g)
     for (int j = 0; j < 3; ++j) FinishVertex(acc, new_tri[3 * (n0 + k) + j], normal);
 }
 __global__ void KNormalAcc(const uint32_t* tri, int64_t nt, const double* rest, double* acc) {
@@ -588,7 +628,10 @@ struct Session::Impl : ErrorState {
         !Need(t_flag, nk1, "new-key flags") || !Need(t_cand, nk1 * sizeof(int64_t), "new keys") ||
         !Need(t_sorted, nk1 * sizeof(int64_t), "sorted keys"))
       return false;
-    KEmit<<<WarpGrid(nch), kBlock, 0, topo>>>(em, changed, nch, P<int64_t>(t_choff), P<int64_t>(t_keys), P<uint8_t>(t_int));
+    const bool incremental = nch * 8 < nem;  // the CPU Topology's rule for the normals, too
+    const int lg = EmitGroupLog2(incremental), g = 1 << lg;
+    KEmit<<<GroupGrid(nch, g), kBlock, 0, topo>>>(em, changed, nch, P<int64_t>(t_choff), P<int64_t>(t_keys),
+                                                  P<uint8_t>(t_int), lg);
     if (!Check("emit")) return false;
     // keys not yet mapped: claimed once each, selected, sorted (ids in ascending key order)
     if (nk > 0) {
@@ -622,18 +665,19 @@ struct Session::Impl : ErrorState {
       KCopyUnchanged<<<Grid(Ttri), kBlock, 0, topo>>>(Ttri, tri, tri_int, tri_em, P<int64_t>(t_old), P<int64_t>(t_oend),
                                                       nch, P<int64_t>(t_shift), tri2, P<uint8_t>(t_int2),
                                                       P<int32_t>(t_em2));
-    KWriteChanged<<<WarpGrid(nch), kBlock, 0, topo>>>(changed, nch, P<int64_t>(t_choff), P<int64_t>(t_old),
-                                                  P<int64_t>(t_shift), P<int64_t>(t_keys), P<uint8_t>(t_int), key_to_vid,
-                                                  tri2, P<uint8_t>(t_int2), P<int32_t>(t_em2));
+    KWriteChanged<<<GroupGrid(nch, g), kBlock, 0, topo>>>(changed, nch, P<int64_t>(t_choff), P<int64_t>(t_old),
+                                                          P<int64_t>(t_shift), P<int64_t>(t_keys), P<uint8_t>(t_int),
+                                                          key_to_vid, tri2, P<uint8_t>(t_int2), P<int32_t>(t_em2), lg);
     if (!Check("write triangles")) return false;
     // rest normals: a few changed emitters update the running sums; many, a full recompute
     // (the CPU Topology's rule, so both round alike)
-    const bool incremental = nch * 8 < nem;
     if (incremental && V > 0) {
-      KNormalDelta<<<WarpGrid(nch), kBlock, 0, topo>>>(nch, P<int64_t>(t_choff), P<int64_t>(t_old), P<int64_t>(t_oend),
-                                                       P<int64_t>(t_shift), tri, tri2, va.rest_d, va.nacc);
-      KNormalTouched<<<WarpGrid(nch), kBlock, 0, topo>>>(nch, P<int64_t>(t_choff), P<int64_t>(t_old), P<int64_t>(t_oend),
-                                                         P<int64_t>(t_shift), tri, tri2, va.nacc, va.normal);
+      KNormalDelta<<<GroupGrid(nch, g), kBlock, 0, topo>>>(nch, P<int64_t>(t_choff), P<int64_t>(t_old),
+                                                           P<int64_t>(t_oend), P<int64_t>(t_shift), tri, tri2,
+                                                           va.rest_d, va.nacc, lg);
+      KNormalTouched<<<GroupGrid(nch, g), kBlock, 0, topo>>>(nch, P<int64_t>(t_choff), P<int64_t>(t_old),
+                                                             P<int64_t>(t_oend), P<int64_t>(t_shift), tri, tri2, va.nacc,
+                                                             va.normal, lg);
       if (!Check("rest normals")) return false;
     }
     // swap in: the temporaries become the triangle arrays and vice versa
