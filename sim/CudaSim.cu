@@ -98,8 +98,10 @@ __global__ void KBucketStarts(const uint32_t* sorted, int32_t N, uint32_t T, int
 // LaneTreeSum's order (lane l adds lane l + s for s = 16, ..., 1), lane 0 finishes the force.
 // Bonds found broken are listed as (step << 32 | bond) for the commit and the host.
 // kMinBlocks: 1 lets ptxas use the registers it wants (74 on sm_90, 3 blocks of 256 per SM);
-// 4 caps them at 64 (some spills) for more warps in flight. SHARDMESH_SIM_FORCE_MIN_BLOCKS=4
-// in the environment picks the second (a benchmark knob; both give the same bits).
+// 4 caps them at 64 (some spills) for more warps in flight, and is the default: 10-16% faster
+// at every size on an H200 (docs/benchmarks/sim.md). SHARDMESH_SIM_FORCE_MIN_BLOCKS=1 in the
+// environment picks the first (a benchmark knob; register allocation does not change the
+// arithmetic, so both give the same bits).
 template <int kMinBlocks>
 __global__ void __launch_bounds__(kBlock, kMinBlocks) KForces(ForceArgs a, int32_t N, Vec3d* f, int64_t* list, int32_t* list_count,
                                                   int64_t step) {
@@ -200,7 +202,7 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
   size_t cub_bytes = 0;
   // profiling (SetProfiling): events around the grid, the force kernel and the whole step
   bool profile = false;
-  int force_min_blocks = 1;
+  int force_min_blocks = 4;
   cudaEvent_t ev[4] = {};
   StepTimes times;
 
@@ -260,7 +262,7 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
   d->T = a.grid_mask + 1u;
   while ((1u << d->hash_bits) < d->T) ++d->hash_bits;
   d->pose_cap = 1;
-  if (const char* e = std::getenv("SHARDMESH_SIM_FORCE_MIN_BLOCKS")) d->force_min_blocks = std::atoi(e) == 4 ? 4 : 1;
+  if (const char* e = std::getenv("SHARDMESH_SIM_FORCE_MIN_BLOCKS")) d->force_min_blocks = std::atoi(e) == 1 ? 1 : 4;
   bool ok = d->code == kOk && d->Upload(d->x, a.x, N, "positions") && d->Upload(d->v, a.v, N, "velocities") &&
             d->Alloc(d->f, N, "forces") && d->Upload(d->rest_offset, a.rest_offset, N, "rest offsets") &&
             d->Upload(d->mass, a.mass, N, "masses") && d->Upload(d->body, a.body, N, "body ids") &&
