@@ -6,6 +6,7 @@
 //   shardmesh eval --scene fragments
 //   shardmesh eval --scene hinge --methods particle,component --csv hinge.csv
 //   shardmesh eval --cache run.h5 --methods particle,component,translation
+//   shardmesh eval --cache 'dump.*.lammpstrj' --break-stretch 0.05 --methods particle
 #include "client/cli/Command.h"
 #include "core/metrics/Evaluate.h"
 
@@ -21,7 +22,8 @@ namespace {
 
 struct EvalArgs {
   std::string scene = "fragments";
-  std::string cache;
+  std::vector<std::string> cache;
+  double break_stretch = -1, max_edge = 0;
   std::string methods = "particle,component,translation,vdb:0.5:1.0,vdb:0.333:0.8,vdb:0.25:0.6";
   std::string csv;
   int cells = 12, fragments = 8, frames = 12;
@@ -51,7 +53,7 @@ void PrintRow(const FrameRow& r) {
 void Run(const EvalArgs& a) {
   SyntheticScene scene;
   if (!a.cache.empty()) {
-    scene = OrDie(SceneFromCache(a.cache));
+    scene = OrDie(SceneFromFrames(a.cache, a.break_stretch, a.max_edge));
   } else if (a.scene == "fragments") {
     scene = OrDie(FragmentedBlock(a.cells, a.fragments, a.frames, 7));
   } else if (a.scene == "hinge") {
@@ -103,7 +105,14 @@ void Setup(CLI::App& app) {
   auto* cmd = app.add_subcommand("eval", "Speed against accuracy: methods side by side on the same frames");
   auto a = std::make_shared<EvalArgs>();
   cmd->add_option("--scene", a->scene, "Built-in ground-truth scene: fragments|hinge")->capture_default_str();
-  cmd->add_option("--cache", a->cache, "Replay an HDF5 cache instead (no ground truth)");
+  cmd->add_option("--cache,--input", a->cache,
+                  "Evaluate a recorded run instead (no ground truth): a cache, LAMMPS dump file(s), glob or "
+                  "folder, or a folder of particles_<frame>.bin");
+  cmd->add_option("--break-stretch", a->break_stretch,
+                  "Infer breaks where |x_i-x_j|/|X_i-X_j| - 1 > S (default: the cache's; required for dumps; 0 = none)");
+  cmd->add_option("--max-edge", a->max_edge,
+                  "Delaunay carving bound (length unit) when the input has no tets (default: the cache's, else 3 x "
+                  "the median nearest-neighbour spacing)");
   cmd->add_option("--methods", a->methods,
                   "Comma list: particle|component|translation|truth|vdb:VOXEL:RADIUS (in h), '+three' for F3 set 2")
       ->capture_default_str();

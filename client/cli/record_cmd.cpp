@@ -30,15 +30,7 @@ struct RecordArgs {
 
 void Run(const RecordArgs& a) {
   auto src = OrDie(OpenFrameSource(a.inputs));
-  const CacheRest& in = src->rest();
-  if (!std::isfinite(a.break_stretch) || !std::isfinite(a.max_edge) || a.max_edge < 0)
-    throw CliError("--break-stretch and --max-edge must be finite, --max-edge >= 0");
-  if (!src->lists_breaks() && !(in.break_stretch > 0) && a.break_stretch < 0)
-    throw CliError(a.inputs[0] + " is a " + src->kind() +
-                   " without bond breaks: pass --break-stretch S (strain threshold, e.g. 0.05; 0 = no breaks)");
-  CacheRest rest = in;
-  rest.break_stretch = a.break_stretch >= 0 ? a.break_stretch : in.break_stretch;
-  rest.max_edge = a.max_edge > 0 ? a.max_edge : in.max_edge;
+  CacheRest rest = OrDie(ResolveRest(*src, a.break_stretch, a.max_edge, a.inputs[0]));
   std::shared_ptr<const RestMesh> mesh;
   std::vector<uint8_t> broken_bits;
   if (a.bake) {
@@ -80,7 +72,7 @@ void Run(const RecordArgs& a) {
   }
   OrDie(w->Close());
   std::printf("recorded %lld frames of %lld particles from %s (%s) into %s; %s\n", (long long)src->num_frames(),
-              (long long)in.X.size(), a.inputs[0].c_str(), src->kind(), a.out.c_str(),
+              (long long)rest.X.size(), a.inputs[0].c_str(), src->kind(), a.out.c_str(),
               a.bake ? fmt::format("rest mesh and {} breaks stored", total_broken).c_str()
               : stretch > 0 ? fmt::format("breaks to be inferred at stretch {:g}", stretch).c_str()
                             : fmt::format("{} breaks listed", total_broken).c_str());

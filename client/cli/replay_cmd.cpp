@@ -49,14 +49,8 @@ void Run(const ReplayArgs& a) {
   };
   auto reader = OpenFrameSource(a.inputs);
   fail(reader.status());
-  const CacheRest& rest = (*reader)->rest();
   const std::string what = a.inputs.size() == 1 ? a.inputs[0] : a.inputs[0] + " (+" + std::to_string(a.inputs.size() - 1) + " files)";
-  if (!(*reader)->lists_breaks() && !(rest.break_stretch > 0) && a.break_stretch < 0)
-    throw CliError(what + " is a " + (*reader)->kind() +
-                   " without bond breaks: pass --break-stretch S to infer them from stretch (S: strain "
-                   "threshold, e.g. 0.05; 0 = no breaks)");
-  if (!std::isfinite(a.break_stretch) || !std::isfinite(a.max_edge) || a.max_edge < 0)
-    throw CliError("--break-stretch and --max-edge must be finite, --max-edge >= 0");
+  const CacheRest rest = OrDie(ResolveRest(**reader, a.break_stretch, a.max_edge, what));
   auto format = ParseSurfaceFormat(a.format);
   fail(format.status());
   auto method = ParseTransformMethod(a.method);
@@ -65,14 +59,14 @@ void Run(const ReplayArgs& a) {
   spec.X = rest.X;
   spec.tets = rest.tets;
   spec.bonds = rest.bonds;
-  spec.max_edge = a.max_edge > 0 ? a.max_edge : rest.max_edge;
+  spec.max_edge = rest.max_edge;
   spec.options.set_method(*method == TransformMethod::PerParticle    ? v1::TRANSFORM_PER_PARTICLE
                           : *method == TransformMethod::PerComponent ? v1::TRANSFORM_PER_COMPONENT
                                                                      : v1::TRANSFORM_TRANSLATION);
   spec.options.set_f3(OrDie(ParseF3Set(a.f3)) == F3Set::Six ? v1::F3_SIX : v1::F3_THREE);
   spec.options.set_output(a.soup ? v1::OUTPUT_SOUP : v1::OUTPUT_INDEXED);
   spec.options.set_send_rest(true);  // the writers store rest positions
-  spec.options.set_break_stretch(a.break_stretch >= 0 ? a.break_stretch : rest.break_stretch);
+  spec.options.set_break_stretch(rest.break_stretch);
   spec.options.set_label("replay " + what);
   // Selection is applied by the writer (every vertex is written, ids match the server's).
   SurfaceSelect select = SurfaceSelect::Both;

@@ -192,4 +192,20 @@ StatusOr<std::unique_ptr<FrameSource>> OpenFrameSource(const std::vector<std::st
   return OpenDump(paths);
 }
 
+StatusOr<CacheRest> ResolveRest(const FrameSource& src, double break_stretch, double max_edge,
+                                const std::string& what) {
+  if (!std::isfinite(break_stretch) || !std::isfinite(max_edge) || max_edge < 0)
+    return InvalidArgument("--break-stretch and --max-edge must be finite, --max-edge >= 0 (got {} and {})",
+                           break_stretch, max_edge);
+  const CacheRest& in = src.rest();
+  if (!src.lists_breaks() && !(in.break_stretch > 0) && break_stretch < 0)
+    return InvalidArgument("{} is a {} without bond breaks: pass --break-stretch S to infer them from stretch (S: "
+                           "strain threshold, e.g. 0.05; 0 = no breaks)",
+                           what, src.kind());
+  CacheRest rest = in;
+  rest.break_stretch = break_stretch >= 0 ? break_stretch : in.break_stretch;
+  rest.max_edge = max_edge > 0 ? max_edge : in.max_edge;
+  return rest;
+}
+
 }  // namespace shardmesh

@@ -43,4 +43,11 @@ class FrameSource {
 /// Opens `inputs` (one path, a glob pattern, a folder, or several dump files) as above.
 StatusOr<std::unique_ptr<FrameSource>> OpenFrameSource(const std::vector<std::string>& inputs);
 
+/// The rest configuration a run of `src` uses: src.rest() with `break_stretch` (>= 0) and
+/// `max_edge` (> 0) in place of the stored values where given (-1 and 0 keep them). Refuses
+/// non-finite values, a negative max edge, and a source that lists no breaks and has no break
+/// stretch from either place (the message names `what` and the option to pass).
+StatusOr<CacheRest> ResolveRest(const FrameSource& src, double break_stretch, double max_edge,
+                                const std::string& what);
+
 }  // namespace shardmesh

@@ -4,6 +4,7 @@
 
 #include "core/extract/BreakInference.h"
 #include "core/io/Cache.h"
+#include "core/io/FrameSource.h"
 #include "core/metrics/Closure.h"
 #include "core/metrics/Metrics.h"
 #include "core/skin/Skin.h"
@@ -423,32 +424,36 @@ std::vector<FrameRow> Totals(const std::vector<FrameRow>& rows) {
   return out;
 }
 
-StatusOr<SyntheticScene> SceneFromCache(const std::string& path) {
-  SHARDMESH_ASSIGN_OR_RETURN(std::unique_ptr<CacheReader> reader, CacheReader::Open(path));
-  SHARDMESH_ASSIGN_OR_RETURN(RestMesh mesh, BuildRestMesh(reader->rest()));
+StatusOr<SyntheticScene> SceneFromFrames(const std::vector<std::string>& inputs, double break_stretch,
+                                         double max_edge) {
+  SHARDMESH_ASSIGN_OR_RETURN(std::unique_ptr<FrameSource> source, OpenFrameSource(inputs));
+  const std::string name = inputs.empty() ? std::string() : inputs[0];
+  SHARDMESH_ASSIGN_OR_RETURN(CacheRest rest, ResolveRest(*source, break_stretch, max_edge, name));
+  SHARDMESH_ASSIGN_OR_RETURN(RestMesh mesh, BuildRestMesh(rest));
   SyntheticScene s;
-  s.name = path;
-  s.num_frames = int(reader->num_frames());
+  s.name = name;
+  s.num_frames = int(source->num_frames());
   s.piece.assign(mesh.X.size(), -1);
   s.mesh = std::make_shared<RestMesh>(std::move(mesh));
   struct State {
-    std::unique_ptr<CacheReader> reader;
+    std::unique_ptr<FrameSource> source;
     std::vector<uint8_t> broken;
+    double break_stretch = 0;
   };
   auto st = std::make_shared<State>();
-  st->reader = std::move(reader);
+  st->source = std::move(source);
   st->broken.assign(s.mesh->num_bonds(), 0);
+  st->break_stretch = rest.break_stretch;
   const auto* mp = s.mesh.get();
   s.frame = [st, mp](int k, std::vector<float>& x, std::vector<int32_t>& broken) {
     broken.clear();
-    if (!st->reader->ReadFrame(k, &x, &broken).ok()) {
+    if (!st->source->ReadFrame(k, &x, &broken).ok()) {
       x.clear();  // Evaluate reports the wrong size, naming the frame
       return;
     }
-    const double S = st->reader->rest().break_stretch;
-    if (S > 0) {
+    if (st->break_stretch > 0) {
       std::vector<int32_t> inferred;
-      if (InferBreaks(*mp, x.data(), x.size(), S, st->broken, &inferred).ok())
+      if (InferBreaks(*mp, x.data(), x.size(), st->break_stretch, st->broken, &inferred).ok())
         broken.insert(broken.end(), inferred.begin(), inferred.end());
     }
   };

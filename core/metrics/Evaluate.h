@@ -106,9 +106,13 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
 /// deviation, smallest closure, summed self-intersections and open cracks.
 std::vector<FrameRow> Totals(const std::vector<FrameRow>& rows);
 
-/// A cache (core/io/Cache.h) as a scene without ground truth (piece = -1 everywhere). Its
-/// `frame` must be called in ascending order (break inference from stretch is sticky).
-StatusOr<SyntheticScene> SceneFromCache(const std::string& path);
+/// A recorded run as a scene without ground truth (piece = -1 everywhere): a cache, a LAMMPS
+/// dump or a folder of particle files (core/io/FrameSource.h), with `break_stretch` and
+/// `max_edge` overriding the stored values as in ResolveRest (-1 and 0 keep them; a source
+/// without listed breaks needs a break stretch). Its `frame` must be called in ascending
+/// order (break inference from stretch is sticky).
+StatusOr<SyntheticScene> SceneFromFrames(const std::vector<std::string>& inputs, double break_stretch = -1,
+                                         double max_edge = 0);
 
 std::string CsvHeader();
 std::string CsvLine(const FrameRow& r);

@@ -9,6 +9,7 @@
 #include "core/io/FrameSource.h"
 #include "core/io/lammps_dump/LammpsTestUtil.h"
 #include "core/metrics/Closure.h"
+#include "core/metrics/Evaluate.h"
 
 #include <gmock/gmock.h>
 
@@ -253,6 +254,39 @@ TEST(LammpsReplay, CommandLineReplaysTheDumpAndAsksForTheThreshold) {
             1)
       << out;
   EXPECT_THAT(out, ::testing::HasSubstr(t / "bad.dump" + ":" + std::to_string(line) + ": NaN value 'nan' in column z"));
+}
+
+// `shardmesh eval` reads the dump too (SceneFromFrames): breaks inferred from stretch, the
+// per-particle surface closed in every frame and two pieces once the halves have parted, the
+// crack open; without a break stretch it says which option to pass.
+TEST(LammpsReplay, EvalReadsTheDumpAndAsksForTheThreshold) {
+  TempDir t("eval_dump");
+  const Block b = SeparatingBlock();
+  const std::string dump = WriteBlockDump(t, b);
+  const auto refused = SceneFromFrames({dump});
+  ASSERT_FALSE(refused.ok());
+  EXPECT_THAT(std::string(refused.status().message()), ::testing::HasSubstr("pass --break-stretch S"));
+
+  auto scene = SceneFromFrames({dump}, kStretch);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  EXPECT_EQ(scene->num_frames, int(b.frames.size()));
+  EXPECT_EQ(scene->mesh->num_particles(), int32_t(b.ids.size()));
+  EvalOptions o;
+  o.self_intersections = false;
+  std::vector<EvalMethod> methods = {*ParseEvalMethod("particle"), *ParseEvalMethod("translation")};
+  auto rows = Evaluate(*scene, methods, o);
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  int last = 0;
+  for (const FrameRow& r : *rows) {
+    EXPECT_EQ(r.closure, 1.0) << r.method << " frame " << r.frame;
+    if (r.method == "particle" && r.frame == int(b.frames.size()) - 1) {
+      last = 1;
+      EXPECT_EQ(r.pieces, 2);
+      EXPECT_GT(r.cracks, 0);
+      EXPECT_EQ(r.cracks_open, r.cracks);
+    }
+  }
+  EXPECT_EQ(last, 1);
 }
 
 TEST(LammpsReplay, RecordThenReplayGivesTheSameSurfacesAsTheDump) {
