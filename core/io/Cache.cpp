@@ -21,9 +21,10 @@ Status CheckIds(const std::string& what, const int32_t* ids, size_t count, int p
 }
 }  // namespace
 
-StatusOr<double> MedianNeighbourSpacing(const std::vector<Vec3d>& X) {
-  if (X.size() < 4) return InvalidArgument("nearest-neighbour spacing needs at least 4 particles, got {}", X.size());
-  SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, DelaunayTets(X));
+namespace {
+// Median nearest-neighbour distance from the Delaunay tets of X (a nearest neighbour is
+// always a Delaunay neighbour).
+StatusOr<double> MedianSpacingOfDelaunay(const std::vector<Vec3d>& X, const std::vector<Tet>& tets) {
   std::vector<double> nn(X.size(), std::numeric_limits<double>::infinity());
   for (const Tet& t : tets)
     for (const auto& e : kTetEdgeVerts) {
@@ -36,6 +37,13 @@ StatusOr<double> MedianNeighbourSpacing(const std::vector<Vec3d>& X) {
   if (nn.empty()) return InvalidArgument("nearest-neighbour spacing: all {} particles coincide", X.size());
   std::nth_element(nn.begin(), nn.begin() + std::ptrdiff_t(nn.size() / 2), nn.end());
   return nn[nn.size() / 2];
+}
+}  // namespace
+
+StatusOr<double> MedianNeighbourSpacing(const std::vector<Vec3d>& X) {
+  if (X.size() < 4) return InvalidArgument("nearest-neighbour spacing needs at least 4 particles, got {}", X.size());
+  SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, DelaunayTets(X));
+  return MedianSpacingOfDelaunay(X, tets);
 }
 
 StatusOr<RestMesh> BuildRestMesh(const CacheRest& rest, MeshReport* report, double* used_max_edge) {
@@ -51,9 +59,15 @@ StatusOr<RestMesh> BuildRestMesh(const CacheRest& rest, MeshReport* report, doub
   } else {
     carve.rule = CarveRule::Length;
     double L = rest.max_edge;
-    if (!(L > 0)) {
-      SHARDMESH_ASSIGN_OR_RETURN(double h, MedianNeighbourSpacing(rest.X));
-      L = kDefaultMaxEdgeFactor * h;
+    if (!(L > 0)) {  // the default bound needs the spacing: one Delaunay serves both
+      if (rest.X.size() < 4)
+        return InvalidArgument("nearest-neighbour spacing needs at least 4 particles, got {}", rest.X.size());
+      SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, DelaunayTets(rest.X));
+      SHARDMESH_ASSIGN_OR_RETURN(double h, MedianSpacingOfDelaunay(rest.X, tets));
+      carve.max_edge = kDefaultMaxEdgeFactor * h;
+      carve.delaunay = &tets;
+      if (used_max_edge) *used_max_edge = carve.max_edge;
+      return BuildFromParticles(rest.X, carve, report);
     }
     carve.max_edge = L;
     if (used_max_edge) *used_max_edge = L;

@@ -210,10 +210,15 @@ StatusOr<std::vector<Tet>> CarvedTets(const std::vector<Vec3d>& X, const CarveOp
     return InvalidArgument("carve rule 'length' needs max_edge > 0, got {}", carve.max_edge);
   if (carve.rule == CarveRule::Bonds && carve.bonds.empty()) return InvalidArgument("carve rule 'bonds' needs bonds");
 
-  StatusOr<std::vector<Tet>> dt = carve.parallel ? DelaunayImpl<CGAL::Parallel_tag>(X, control)
-                                                 : DelaunayImpl<CGAL::Sequential_tag>(X, control);
-  if (!dt.ok()) return dt.status();
-  std::vector<Tet> all = std::move(dt).value();
+  std::vector<Tet> all;
+  if (carve.delaunay) {
+    all = *carve.delaunay;
+  } else {
+    StatusOr<std::vector<Tet>> dt = carve.parallel ? DelaunayImpl<CGAL::Parallel_tag>(X, control)
+                                                   : DelaunayImpl<CGAL::Sequential_tag>(X, control);
+    if (!dt.ok()) return dt.status();
+    all = std::move(dt).value();
+  }
   const int64_t T = int64_t(all.size());
 
   std::vector<uint64_t> bond_keys;

@@ -79,6 +79,9 @@ struct CarveOptions {
   double max_edge = 0;                ///< for Length; with Surface an extra bound when > 0
   bool manifold_boundary = true;      ///< remove tets that make a boundary edge non-manifold
   bool parallel = true;               ///< parallel Delaunay and carving
+  /// The Delaunay tets of X when the caller has them already (DelaunayTets of the same X);
+  /// null: computed here.
+  const std::vector<Tet>* delaunay = nullptr;
 };
 
 /// Delaunay of the particles, carved, cleaned, finalized. report->removed_by_carving counts
