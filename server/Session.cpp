@@ -288,13 +288,9 @@ Status Session::RestoreState(const Persisted& p) {
   if (!p.last_positions.empty() && int64_t(p.last_positions.size()) != 3 * int64_t(m.num_particles()))
     return InvalidArgument("session {}: saved positions hold {} floats, expected {}", spec_.id,
                            p.last_positions.size(), 3 * int64_t(m.num_particles()));
-  if (p.extractor.last_positions.empty() && !p.last_positions.empty()) {
-    Extractor::State es = p.extractor;
-    es.last_positions = p.last_positions;  // the frame the extractor saw last
-    SHARDMESH_RETURN_IF_ERROR(ex_->RestoreState(es));
-  } else {
-    SHARDMESH_RETURN_IF_ERROR(ex_->RestoreState(p.extractor));
-  }
+  Extractor::State es = p.extractor;
+  if (es.last_positions.empty()) es.last_positions = p.last_positions;  // the frame the extractor saw last
+  SHARDMESH_RETURN_IF_ERROR(ex_->RestoreState(es));
   broken_ = p.broken;
   int64_t count = 0;
   for (uint8_t b : broken_) count += b != 0;

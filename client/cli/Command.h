@@ -31,6 +31,10 @@ inline void OrDie(const absl::Status& s) {
   if (!s.ok()) throw CliError(std::string(s.message()));
 }
 
+/// --break-stretch and --max-edge, for the commands that read a recorded run (replay,
+/// record, eval): -1 and 0 keep the values the input stores (core/io/FrameSource.h ResolveRest).
+void AddRestOptions(CLI::App* cmd, double* break_stretch, double* max_edge);
+
 using SetupFn = void (*)(CLI::App&);
 std::vector<SetupFn>& Registry();
 

@@ -108,11 +108,7 @@ void Setup(CLI::App& app) {
   cmd->add_option("--cache,--input", a->cache,
                   "Evaluate a recorded run instead (no ground truth): a cache, LAMMPS dump file(s), glob or "
                   "folder, or a folder of particles_<frame>.bin");
-  cmd->add_option("--break-stretch", a->break_stretch,
-                  "Infer breaks where |x_i-x_j|/|X_i-X_j| - 1 > S (default: the cache's; required for dumps; 0 = none)");
-  cmd->add_option("--max-edge", a->max_edge,
-                  "Delaunay carving bound (length unit) when the input has no tets (default: the cache's, else 3 x "
-                  "the median nearest-neighbour spacing)");
+  AddRestOptions(cmd, &a->break_stretch, &a->max_edge);
   cmd->add_option("--methods", a->methods,
                   "Comma list: particle|component|translation|truth|vdb:VOXEL:RADIUS (in h), '+three' for F3 set 2")
       ->capture_default_str();

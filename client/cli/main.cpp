@@ -1,6 +1,8 @@
 // shardmesh: the command-line client. Subcommands register themselves (Command.h).
 #include "client/cli/Command.h"
+#include "core/io/Cache.h"
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -9,6 +11,16 @@ namespace shardmesh::cli {
 std::vector<SetupFn>& Registry() {
   static std::vector<SetupFn> r;
   return r;
+}
+
+void AddRestOptions(CLI::App* cmd, double* break_stretch, double* max_edge) {
+  cmd->add_option("--break-stretch", *break_stretch,
+                  "Infer breaks where |x_i-x_j|/|X_i-X_j| - 1 > S (default: the cache's; required for sources "
+                  "without breaks, such as dumps; 0 = none)");
+  cmd->add_option("--max-edge", *max_edge,
+                  fmt::format("Delaunay carving bound (length unit) when the input has no tets (default: the "
+                              "cache's, else {} x the median nearest-neighbour spacing)",
+                              kDefaultMaxEdgeFactor));
 }
 }  // namespace shardmesh::cli
 

@@ -85,12 +85,7 @@ void Setup(CLI::App& app) {
                   "LAMMPS dump file(s), glob or folder; a folder of particles_<frame>.bin files; or a cache")
       ->required();
   cmd->add_option("-o,--out", a->out, "Cache file to write (HDF5)")->required();
-  cmd->add_option("--break-stretch", a->break_stretch,
-                  "Breaks where |x_i-x_j|/|X_i-X_j| - 1 > S (required for sources without breaks; 0 = none)");
-  cmd->add_option("--max-edge", a->max_edge,
-                  fmt::format("Delaunay carving bound (length unit; default {} x the median nearest-neighbour "
-                              "spacing)",
-                              kDefaultMaxEdgeFactor));
+  AddRestOptions(cmd, &a->break_stretch, &a->max_edge);
   cmd->add_flag("--bake", a->bake, "Build the rest mesh and infer the breaks now; store both in the cache");
   cmd->add_option("--deflate", a->deflate, "zlib level 0..9 for the frame positions")->capture_default_str()->check(CLI::Range(0, 9));
   cmd->callback([a] { Run(*a); });

@@ -164,12 +164,7 @@ void Setup(CLI::App& app) {
   cmd->add_option("--f3", a->f3, "six|three")->capture_default_str();
   cmd->add_option("--select", a->select, "both|boundary|interior")->capture_default_str();
   cmd->add_flag("--soup", a->soup, "Ask for triangle soup instead of indexed output");
-  cmd->add_option("--break-stretch", a->break_stretch,
-                  "Infer breaks where |x_i-x_j|/|X_i-X_j| - 1 > S (default: the cache's; required for dumps; 0 = none)");
-  cmd->add_option("--max-edge", a->max_edge,
-                  fmt::format("Delaunay carving bound (length unit) when the input has no tets (default: the "
-                              "cache's, else {} x the median nearest-neighbour spacing)",
-                              kDefaultMaxEdgeFactor));
+  AddRestOptions(cmd, &a->break_stretch, &a->max_edge);
   cmd->add_flag("--tls", a->tls, "TLS to the server");
   cmd->add_option("--ca", a->ca, "PEM CA of the server certificate (implies --tls)");
   cmd->add_option("--cert", a->cert, "PEM client certificate, for servers with --tls-client-ca (implies --tls)");

@@ -29,11 +29,8 @@ StatusOr<std::vector<Quatf>> CheckState(const Extractor::State& s, const RestMes
   if (s.rotations.size() != 9 * size_t(N))
     return InvalidArgument("state: {} rotation floats for {} particles", s.rotations.size(), N);
   if (!s.last_positions.empty()) {
-    if (s.last_positions.size() != 3 * size_t(N))
-      return InvalidArgument("state: {} last-position floats for {} particles", s.last_positions.size(), N);
-    for (size_t k = 0; k < s.last_positions.size(); ++k)
-      if (!std::isfinite(s.last_positions[k]))
-        return InvalidArgument("state: last position of particle {} is not finite", k / 3);
+    const Status st = ValidatePositions(s.last_positions.data(), s.last_positions.size(), N);
+    if (!st.ok()) return InvalidArgument("state: last-positions: {}", std::string(st.message()));
   }
   std::vector<Quatf> q(static_cast<size_t>(N));
   for (int32_t i = 0; i < N; ++i) {

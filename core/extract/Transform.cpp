@@ -33,10 +33,13 @@ void Transformer::BondsChanged(const std::vector<uint8_t>& bond_broken) {
   }
 }
 
-void Transformer::RestoreHistory(const uint8_t* fitted, std::vector<float> x_prev) {
+void Transformer::RestoreHistory(const uint8_t* fitted, const std::vector<float>& x_prev) {
   fitted_.assign(fitted, fitted + mesh_.num_particles());
-  x_prev_ = std::move(x_prev);
+  have_prev_ = x_prev.size() == anchor_.size();
+  if (have_prev_) anchor_ = x_prev;
 }
+
+std::vector<float> Transformer::last_positions() const { return have_prev_ ? anchor_ : std::vector<float>{}; }
 
 void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, const uint8_t* only,
                       const std::vector<int32_t>& newly_broken) {
@@ -60,13 +63,13 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
       fitted_.resize(size_t(N), 0);
       // Catch-up: newcomers to the set are fitted on the last frame first (bonds as they were).
       bool newcomers = false;
-      if (x_prev_.size() == 3 * size_t(N))
+      if (have_prev_)
         for (int32_t i = 0; i < N && !newcomers; ++i) newcomers = only[i] && !fitted_[i];
       if (newcomers) {
         prev_broken_ = bond_broken;
         for (int32_t b : newly_broken) prev_broken_[b] = 0;
         const uint8_t* pb = prev_broken_.data();
-        const float* xp = x_prev_.data();
+        const float* xp = anchor_.data();  // per particle, the anchors are the last frame's positions
 #pragma omp parallel for schedule(dynamic, 2048)
         for (int32_t i = 0; i < N; ++i)
           if (only[i] && !fitted_[i]) rot_[i] = FitParticleRotation(i, off, nbr, bid, pb, X, xp, rot_[i]);
@@ -75,7 +78,7 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
       for (int32_t i = 0; i < N; ++i)
         if (only[i]) rot_[i] = FitParticleRotation(i, off, nbr, bid, br, X, x, rot_[i]);
       std::copy(only, only + N, fitted_.begin());
-      x_prev_.assign(x, x + 3 * size_t(N));
+      have_prev_ = true;
     }
     std::copy(x, x + 3 * size_t(N), anchor_.begin());
     return;

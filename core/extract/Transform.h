@@ -32,10 +32,10 @@ class Transformer {
 
   /// The positions of the last frame fitted with `only` (empty before it), for the catch-up
   /// above; saved and restored with a session (Extractor::State::last_positions).
-  const std::vector<float>& last_positions() const { return x_prev_; }
+  std::vector<float> last_positions() const;
   /// After a restore: `fitted` (N flags) the particles whose history is current, `x_prev`
   /// (N x 3, or empty: no catch-up on the next frame) their last positions.
-  void RestoreHistory(const uint8_t* fitted, std::vector<float> x_prev);
+  void RestoreHistory(const uint8_t* fitted, const std::vector<float>& x_prev);
 
   const std::vector<Quatf>& rotations() const { return rot_; }
   std::vector<Quatf>& mutable_rotations() { return rot_; }
@@ -47,7 +47,7 @@ class Transformer {
   std::vector<Quatf> rot_;
   std::vector<float> anchor_;
   std::vector<uint8_t> fitted_;  // per particle: fitted in the last frame (`only` set)
-  std::vector<float> x_prev_;    // the last frame's positions (`only` set), N x 3
+  bool have_prev_ = false;       // anchor_ holds the last frame's positions (a frame was fitted with `only`)
   std::vector<uint8_t> prev_broken_;  // scratch: the bonds as they were before this frame
   std::vector<int32_t> seg_;    // dense component number of each particle (PerComponent)
   std::vector<int32_t> roots_;  // root particle of each component, ascending

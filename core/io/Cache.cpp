@@ -22,6 +22,12 @@ Status CheckIds(const std::string& what, const int32_t* ids, size_t count, int p
 }  // namespace
 
 namespace {
+// The Delaunay tets the spacing is measured on (at least 4 particles).
+StatusOr<std::vector<Tet>> SpacingDelaunay(const std::vector<Vec3d>& X) {
+  if (X.size() < 4) return InvalidArgument("nearest-neighbour spacing needs at least 4 particles, got {}", X.size());
+  return DelaunayTets(X);
+}
+
 // Median nearest-neighbour distance from the Delaunay tets of X (a nearest neighbour is
 // always a Delaunay neighbour).
 StatusOr<double> MedianSpacingOfDelaunay(const std::vector<Vec3d>& X, const std::vector<Tet>& tets) {
@@ -41,8 +47,7 @@ StatusOr<double> MedianSpacingOfDelaunay(const std::vector<Vec3d>& X, const std:
 }  // namespace
 
 StatusOr<double> MedianNeighbourSpacing(const std::vector<Vec3d>& X) {
-  if (X.size() < 4) return InvalidArgument("nearest-neighbour spacing needs at least 4 particles, got {}", X.size());
-  SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, DelaunayTets(X));
+  SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, SpacingDelaunay(X));
   return MedianSpacingOfDelaunay(X, tets);
 }
 
@@ -60,9 +65,7 @@ StatusOr<RestMesh> BuildRestMesh(const CacheRest& rest, MeshReport* report, doub
     carve.rule = CarveRule::Length;
     double L = rest.max_edge;
     if (!(L > 0)) {  // the default bound needs the spacing: one Delaunay serves both
-      if (rest.X.size() < 4)
-        return InvalidArgument("nearest-neighbour spacing needs at least 4 particles, got {}", rest.X.size());
-      SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, DelaunayTets(rest.X));
+      SHARDMESH_ASSIGN_OR_RETURN(std::vector<Tet> tets, SpacingDelaunay(rest.X));
       SHARDMESH_ASSIGN_OR_RETURN(double h, MedianSpacingOfDelaunay(rest.X, tets));
       carve.max_edge = kDefaultMaxEdgeFactor * h;
       carve.delaunay = &tets;
