@@ -70,10 +70,12 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(TinyGLTF QUIET)
 
 # Warnings are errors on the project's own targets (not on third-party headers,
-# which are included as SYSTEM).
+# which are included as SYSTEM). -Wno-psabi: GCC's note that 32-byte vector arguments pass
+# differently with and without AVX (the CPU rotation fit's lanes, core/extract/TransformImpl.h,
+# which never cross a library boundary).
 add_library(shardmesh_warnings INTERFACE)
 target_compile_options(shardmesh_warnings INTERFACE
-  $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -Werror -Wno-unused-parameter>
+  $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -Werror -Wno-unused-parameter -Wno-psabi>
   $<$<COMPILE_LANGUAGE:CUDA>:-Werror=all-warnings -Xcompiler=-Wall,-Werror>)
 
 # Sample assets: the Stanford Armadillo, the hand, spheres and the bunny come from

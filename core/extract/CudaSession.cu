@@ -263,9 +263,9 @@ __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
   if (v < nv) FinishVertex(acc, uint32_t(v), normal);
 }
 __global__ void KFitParticle(int32_t N, const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
-                             const double* X, const float* x, Quatf* rot) {
+                             const float* Xr, const float* x, Quatf* rot) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
-  if (i < N) rot[i] = FitParticleRotation(i, off, nbr, bid, br, X, x, rot[i]);
+  if (i < N) rot[i] = FitParticleRotation(i, off, nbr, bid, br, Xr, x, rot[i]);
 }
 __global__ void KIdentity(int32_t N, Quatf* rot) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
@@ -422,6 +422,7 @@ struct Session::Impl : ErrorState {
 
   // mesh
   double* X = nullptr;
+  float* Xr = nullptr;  // RestRows
   int32_t *tets = nullptr, *tet_edges = nullptr, *tet_faces = nullptr, *edges = nullptr, *faces = nullptr,
           *face_tets = nullptr, *bfaces = nullptr, *bond_off = nullptr, *bond_nbr = nullptr, *bond_id = nullptr,
           *edge_em_off = nullptr, *edge_em = nullptr, *iota = nullptr;
@@ -788,7 +789,7 @@ struct Session::Impl : ErrorState {
                    &t_sorted, &t_nsel, &t_sc, &t_cub, &t_tri, &t_trint, &t_trem, &t_tri2, &t_int2, &t_em2, &t_csum,
                    &t_ccov, &t_cnruns, &t_xcub})
       if (t->p) cudaFree(t->p);
-    for (void* p : {(void*)X, (void*)tets, (void*)tet_edges, (void*)tet_faces, (void*)edges, (void*)faces,
+    for (void* p : {(void*)X, (void*)Xr, (void*)tets, (void*)tet_edges, (void*)tet_faces, (void*)edges, (void*)faces,
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
                     (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)key_to_vid, (void*)rot, (void*)x,
@@ -840,7 +841,8 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   }
   const size_t N = size_t(m.N), T = size_t(m.T), E = size_t(m.E), F = size_t(m.F), A = size_t(m.bond_off[m.N]);
   const size_t nem = size_t(d->nem);
-  bool ok = d->Upload(d->X, m.X, 3 * N, "rest positions") && d->Upload(d->tets, m.tets, 4 * T, "tets") &&
+  bool ok = d->Upload(d->X, m.X, 3 * N, "rest positions") && d->Upload(d->Xr, m.rest_rows, 4 * N, "fit rest rows") &&
+            d->Upload(d->tets, m.tets, 4 * T, "tets") &&
             d->Upload(d->tet_edges, m.tet_edges, 6 * T, "tet edges") &&
             d->Upload(d->tet_faces, m.tet_faces, 4 * T, "tet faces") && d->Upload(d->edges, m.edges, 2 * E, "edges") &&
             d->Upload(d->faces, m.faces, 3 * F, "faces") && d->Upload(d->face_tets, m.face_tets, 2 * F, "face tets") &&
@@ -980,7 +982,7 @@ int Session::FitRotations(int method) {
   d.Record(2);
   const int32_t N = d.m.N;
   if (method == 0)
-    KFitParticle<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.X, d.x, d.rot);
+    KFitParticle<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x, d.rot);
   else
     KIdentity<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.rot);
   d.anchor_now = d.x;  // both methods anchor each particle's transform at its position

@@ -48,6 +48,7 @@ namespace cuda {
 struct MeshArrays {
   int32_t N = 0, T = 0, E = 0, F = 0, B = 0, NBF = 0;
   const double* X = nullptr;            ///< N x 3
+  const float* rest_rows = nullptr;     ///< N x 4: RestRows (the per-particle fit's rest positions)
   const int32_t* tets = nullptr;        ///< T x 4
   const int32_t* tet_edges = nullptr;   ///< T x 6
   const int32_t* tet_faces = nullptr;   ///< T x 4

@@ -73,6 +73,8 @@ class CudaExtractor final : public Extractor {
     a.B = m.num_bonds();
     a.NBF = nbf;
     a.X = &m.X[0].x;
+    const std::vector<float> rest_rows = RestRows(m);
+    a.rest_rows = rest_rows.data();
     a.tets = &m.tets[0][0];
     a.tet_edges = &m.tet_edges[0][0];
     a.tet_faces = &m.tet_faces[0][0];

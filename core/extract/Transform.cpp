@@ -2,6 +2,7 @@
 
 #include "core/common/DisjointSets.h"
 
+#include <algorithm>
 #include <numeric>
 
 namespace shardmesh {
@@ -10,9 +11,23 @@ std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint
   return PairComponents(mesh.num_particles(), mesh.bonds, bond_broken);
 }
 
+std::vector<float> RestRows(const RestMesh& mesh) {
+  Vec3d lo{0, 0, 0}, hi{0, 0, 0};
+  for (size_t i = 0; i < mesh.X.size(); ++i)
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = i == 0 ? mesh.X[i][k] : std::min(lo[k], mesh.X[i][k]);
+      hi[k] = i == 0 ? mesh.X[i][k] : std::max(hi[k], mesh.X[i][k]);
+    }
+  std::vector<float> rows(4 * mesh.X.size(), 0.f);
+  for (size_t i = 0; i < mesh.X.size(); ++i)
+    for (int k = 0; k < 3; ++k) rows[4 * i + k] = float(mesh.X[i][k] - 0.5 * (lo[k] + hi[k]));
+  return rows;
+}
+
 Transformer::Transformer(const RestMesh& mesh, TransformMethod method)
     : mesh_(mesh), method_(method), rot_(mesh.num_particles(), Quatf{1, 0, 0, 0}),
       anchor_(3 * size_t(mesh.num_particles()), 0.f) {
+  if (method_ == TransformMethod::PerParticle) rest_rows_ = RestRows(mesh);
   BondsChanged(std::vector<uint8_t>(mesh.num_bonds(), 0));
 }
 
@@ -32,6 +47,50 @@ void Transformer::BondsChanged(const std::vector<uint8_t>& bond_broken) {
     seg_[i] = seg_of_root[r];
   }
 }
+
+namespace {
+
+constexpr int kNewtonBatch = 16;
+
+/// Per-particle fits of the particles ids[0..n) (n <= kNewtonBatch): the covariances in SSE
+/// rows (ParticleCovariance<CovarianceRow>), the rotations as one NewtonBatch.
+void FitBatch(const int32_t* ids, int n, const int32_t* off, const int32_t* nbr, const int32_t* bid,
+              const uint8_t* br, const float* Xr, const float* x, Quatf* rot) {
+  double A[kNewtonBatch][9];
+  bool valid[kNewtonBatch] = {};
+  Quatf r[kNewtonBatch];
+  for (int l = 0; l < n; ++l) {
+    Mat3d M;
+    valid[l] = ParticleCovariance<CovarianceRow>(ids[l], off, nbr, bid, br, Xr, x, M.m) && NormalizedCovariance(M, A[l]);
+    r[l] = rot[ids[l]];
+  }
+  NewtonBatch(n, A, valid, r);
+  for (int l = 0; l < n; ++l) rot[ids[l]] = r[l];
+}
+
+/// FitParticleRotation for every particle i < N with sel(i), in batches (parallel).
+template <class Sel>
+void FitParticles(int32_t N, Sel sel, const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
+                  const float* Xr, const float* x, Quatf* rot) {
+  constexpr int32_t kChunk = 1024;
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int32_t c = 0; c < (N + kChunk - 1) / kChunk; ++c) {
+    int32_t ids[kNewtonBatch];
+    int n = 0;
+    const int32_t end = std::min(N, (c + 1) * kChunk);
+    for (int32_t i = c * kChunk; i < end; ++i) {
+      if (!sel(i)) continue;
+      ids[n++] = i;
+      if (n == kNewtonBatch) {
+        FitBatch(ids, n, off, nbr, bid, br, Xr, x, rot);
+        n = 0;
+      }
+    }
+    if (n > 0) FitBatch(ids, n, off, nbr, bid, br, Xr, x, rot);
+  }
+}
+
+}  // namespace
 
 void Transformer::RestoreHistory(const uint8_t* fitted, const std::vector<float>& x_prev) {
   fitted_.assign(fitted, fitted + mesh_.num_particles());
@@ -56,9 +115,9 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
     const int32_t* nbr = mesh_.bond_adj.data();
     const int32_t* bid = mesh_.bond_adj_id.data();
     const uint8_t* br = bond_broken.data();
+    const float* Xr = rest_rows_.data();
     if (!only) {
-#pragma omp parallel for schedule(dynamic, 2048)
-      for (int32_t i = 0; i < N; ++i) rot_[i] = FitParticleRotation(i, off, nbr, bid, br, X, x, rot_[i]);
+      FitParticles(N, [](int32_t) { return true; }, off, nbr, bid, br, Xr, x, rot_.data());
     } else {
       fitted_.resize(size_t(N), 0);
       // Catch-up: newcomers to the set are fitted on the last frame first (bonds as they were).
@@ -70,13 +129,10 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
         for (int32_t b : newly_broken) prev_broken_[b] = 0;
         const uint8_t* pb = prev_broken_.data();
         const float* xp = anchor_.data();  // per particle, the anchors are the last frame's positions
-#pragma omp parallel for schedule(dynamic, 2048)
-        for (int32_t i = 0; i < N; ++i)
-          if (only[i] && !fitted_[i]) rot_[i] = FitParticleRotation(i, off, nbr, bid, pb, X, xp, rot_[i]);
+        const uint8_t* was = fitted_.data();
+        FitParticles(N, [&](int32_t i) { return only[i] && !was[i]; }, off, nbr, bid, pb, Xr, xp, rot_.data());
       }
-#pragma omp parallel for schedule(dynamic, 2048)
-      for (int32_t i = 0; i < N; ++i)
-        if (only[i]) rot_[i] = FitParticleRotation(i, off, nbr, bid, br, X, x, rot_[i]);
+      FitParticles(N, [&](int32_t i) { return only[i] != 0; }, off, nbr, bid, br, Xr, x, rot_.data());
       std::copy(only, only + N, fitted_.begin());
       have_prev_ = true;
     }

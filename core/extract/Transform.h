@@ -45,6 +45,7 @@ class Transformer {
   const RestMesh& mesh_;
   TransformMethod method_;
   std::vector<Quatf> rot_;
+  std::vector<float> rest_rows_;  // RestRows(mesh_) (per particle)
   std::vector<float> anchor_;
   std::vector<uint8_t> fitted_;  // per particle: fitted in the last frame (`only` set)
   bool have_prev_ = false;       // anchor_ holds the last frame's positions (a frame was fitted with `only`)
@@ -57,6 +58,11 @@ class Transformer {
     std::vector<Quatf> crot;
   } scratch_;
 };
+
+/// The rest positions as the per-particle fit reads them: N x 4 floats, each X_i less the
+/// centre of the rest bounding box (so float keeps the offsets X_j - X_i accurate far from the
+/// origin), the 4th word 0 (16-byte rows).
+std::vector<float> RestRows(const RestMesh& mesh);
 
 /// Connected components of the intact bonds: comp[i] = smallest particle id in i's component.
 std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint8_t>& bond_broken);

@@ -16,6 +16,7 @@
 #include "core/common/Vec.h"
 
 #include <cstdint>
+#include <cstring>
 
 namespace shardmesh {
 
@@ -146,91 +147,208 @@ SHARDMESH_HD Quatf HornRotation(const double A[9], Quatf prev) {
 /// closed form HornRotation decides, which keeps the free rotation of a rank-deficient A where
 /// `prev` had it.
 constexpr double kNewtonMinCurvature = 1e-4;  ///< on the normalised A (eigenvalues of W in [0, 2])
+constexpr int kNewtonMinSteps = 2;  ///< steps always taken (NewtonBatch runs them in lockstep)
 constexpr int kNewtonMaxSteps = 8;
+
+SHARDMESH_HD double Sqrt(double v) { return std::sqrt(v); }
+
+#if !defined(__CUDACC__)
+// The CPU's lanes for NewtonBatch: kNewtonLanes doubles in a GCC/Clang vector (two SSE2
+// registers in the portable x86-64 build: independent fits side by side hide the latency of
+// the step's division and square root).
+constexpr int kNewtonLanes = 4;
+typedef double NewtonLanes __attribute__((vector_size(8 * kNewtonLanes)));
+typedef int64_t NewtonMask __attribute__((vector_size(8 * kNewtonLanes)));
+inline NewtonLanes Sqrt(NewtonLanes v) {
+  for (int l = 0; l < kNewtonLanes; ++l) v[l] = std::sqrt(v[l]);
+  return v;
+}
+#endif
+
+/// One Newton step of ExtractRotation on the normalised A (row-major) from the unit quaternion
+/// q (w, x, y, z; updated in place, left unit). Returns whether W was well positive definite at
+/// the start (if not, q is meaningless and the caller falls back to HornRotation); *converged:
+/// the error left after the step is below 1e-8 rad. Free of branches: T is double, or on the
+/// CPU a vector of doubles (NewtonBatch: lanes of independent fits; the flags are then masks).
+template <class T, class Mask>
+SHARDMESH_HD Mask NewtonRotationStep(const T A[9], T q[4], Mask* converged) {
+  const T qw = q[0], qx = q[1], qy = q[2], qz = q[3];
+  T R[9];
+  R[0] = 1.0 - 2.0 * (qy * qy + qz * qz); R[1] = 2.0 * (qx * qy - qw * qz); R[2] = 2.0 * (qx * qz + qw * qy);
+  R[3] = 2.0 * (qx * qy + qw * qz); R[4] = 1.0 - 2.0 * (qx * qx + qz * qz); R[5] = 2.0 * (qy * qz - qw * qx);
+  R[6] = 2.0 * (qx * qz - qw * qy); R[7] = 2.0 * (qy * qz + qw * qx); R[8] = 1.0 - 2.0 * (qx * qx + qy * qy);
+  // g = sum_c r_c x a_c, d = tr(R^T A), B = R A^T = sum_c r_c a_c^T.
+  T gx = 0.0 * qw, gy = gx, gz = gx, d = gx;
+  T B00 = gx, B11 = gx, B22 = gx, B01 = gx, B02 = gx, B12 = gx;  // symmetric part of B
+  for (int c = 0; c < 3; ++c) {
+    const T rx = R[c], ry = R[3 + c], rz = R[6 + c];
+    const T ax = A[c], ay = A[3 + c], az = A[6 + c];
+    gx += ry * az - rz * ay;
+    gy += rz * ax - rx * az;
+    gz += rx * ay - ry * ax;
+    d += rx * ax + ry * ay + rz * az;
+    B00 += rx * ax; B11 += ry * ay; B22 += rz * az;
+    B01 += 0.5 * (rx * ay + ry * ax);
+    B02 += 0.5 * (rx * az + rz * ax);
+    B12 += 0.5 * (ry * az + rz * ay);
+  }
+  // W = d I - sym(B), positive definite iff its leading minors are (Sylvester); solved by
+  // its adjugate (one division: the step is latency bound).
+  const T a = d - B00, b = d - B11, c = d - B22, e = -B01, f = -B02, h = -B12;
+  const T C00 = b * c - h * h, C01 = f * h - e * c, C02 = e * h - b * f;
+  const T C11 = a * c - f * f, C12 = e * f - a * h, C22 = a * b - e * e;
+  const T det = a * C00 + e * C01 + f * C02;
+  const T half_tr = 0.5 * (a + b + c);
+  // lambda_min >= det / (lambda_1 lambda_2) >= det / (tr W / 2)^2.
+  const Mask ok = (a > 0.0) & (C22 > 0.0) & (det > kNewtonMinCurvature * half_tr * half_tr);
+  const T inv = 1.0 / det;
+  const T wx = (C00 * gx + C01 * gy + C02 * gz) * inv;
+  const T wy = (C01 * gx + C11 * gy + C12 * gz) * inv;
+  const T wz = (C02 * gx + C12 * gy + C22 * gz) * inv;
+  const T w2 = wx * wx + wy * wy + wz * wz;
+  // q <- (1, w/2) q / |(1, w/2)| (|(1, w/2) q| = |(1, w/2)| for a unit q: the scale does not
+  // wait for the product).
+  const T dx = 0.5 * wx, dy = 0.5 * wy, dz = 0.5 * wz;
+  const T s = 1.0 / Sqrt(1.0 + 0.25 * w2);
+  q[0] = (qw - dx * qx - dy * qy - dz * qz) * s;
+  q[1] = (qx + dx * qw + dy * qz - dz * qy) * s;
+  q[2] = (qy - dx * qz + dy * qw + dz * qx) * s;
+  q[3] = (qz + dx * qy - dy * qx + dz * qw) * s;
+  // Converged: the error left after this step, about |w|^2 / lambda_min, is below 1e-8.
+  *converged = w2 * half_tr * half_tr < 1e-8 * det;
+  return ok;
+}
+
+/// The unit quaternion of q (double) as float, with the canonical sign w >= 0.
+SHARDMESH_HD Quatf CanonicalQuat(const double q[4]) {
+  const double sg = q[0] < 0 ? -1.0 : 1.0;
+  return {float(sg * q[0]), float(sg * q[1]), float(sg * q[2]), float(sg * q[3])};
+}
+
+/// ExtractRotation's Newton iteration from step `first` on, at q (after `first` steps from
+/// prev); HornRotation where a step is not well posed or kNewtonMaxSteps do not converge.
+SHARDMESH_HD Quatf NewtonFrom(const double A[9], double q[4], int first, Quatf prev) {
+  for (int it = first; it < kNewtonMaxSteps; ++it) {
+    bool converged = false;
+    if (!NewtonRotationStep(A, q, &converged)) break;
+    if (converged && it + 1 >= kNewtonMinSteps) return CanonicalQuat(q);
+  }
+  return HornRotation(A, prev);
+}
+
+/// The unit quaternion prev in double.
+SHARDMESH_HD void StartQuat(Quatf prev, double q[4]) {
+  const double n = std::sqrt(double(prev.w) * prev.w + double(prev.x) * prev.x + double(prev.y) * prev.y +
+                             double(prev.z) * prev.z);
+  q[0] = prev.w / n; q[1] = prev.x / n; q[2] = prev.y / n; q[3] = prev.z / n;
+}
 
 template <class T>
 SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
   double A[9];
   if (!NormalizedCovariance(A_in, A)) return prev;
-  double qw = prev.w, qx = prev.x, qy = prev.y, qz = prev.z;
-  {
-    const double n = std::sqrt(qw * qw + qx * qx + qy * qy + qz * qz);
-    qw /= n; qx /= n; qy /= n; qz /= n;
-  }
-  for (int it = 0; it < kNewtonMaxSteps; ++it) {
-    double R[9];
-    R[0] = 1 - 2 * (qy * qy + qz * qz); R[1] = 2 * (qx * qy - qw * qz); R[2] = 2 * (qx * qz + qw * qy);
-    R[3] = 2 * (qx * qy + qw * qz); R[4] = 1 - 2 * (qx * qx + qz * qz); R[5] = 2 * (qy * qz - qw * qx);
-    R[6] = 2 * (qx * qz - qw * qy); R[7] = 2 * (qy * qz + qw * qx); R[8] = 1 - 2 * (qx * qx + qy * qy);
-    // g = sum_c r_c x a_c, d = tr(R^T A), B = R A^T = sum_c r_c a_c^T.
-    double gx = 0, gy = 0, gz = 0, d = 0;
-    double B00 = 0, B11 = 0, B22 = 0, B01 = 0, B02 = 0, B12 = 0;  // symmetric part of B
-    for (int c = 0; c < 3; ++c) {
-      const double rx = R[c], ry = R[3 + c], rz = R[6 + c];
-      const double ax = A[c], ay = A[3 + c], az = A[6 + c];
-      gx += ry * az - rz * ay;
-      gy += rz * ax - rx * az;
-      gz += rx * ay - ry * ax;
-      d += rx * ax + ry * ay + rz * az;
-      B00 += rx * ax; B11 += ry * ay; B22 += rz * az;
-      B01 += 0.5 * (rx * ay + ry * ax);
-      B02 += 0.5 * (rx * az + rz * ax);
-      B12 += 0.5 * (ry * az + rz * ay);
-    }
-    // W = d I - sym(B), positive definite iff its leading minors are (Sylvester); solved by
-    // its adjugate (one division: the loop is latency bound).
-    const double a = d - B00, b = d - B11, c = d - B22, e = -B01, f = -B02, h = -B12;
-    const double C00 = b * c - h * h, C01 = f * h - e * c, C02 = e * h - b * f;
-    const double C11 = a * c - f * f, C12 = e * f - a * h, C22 = a * b - e * e;
-    const double det = a * C00 + e * C01 + f * C02;
-    const double half_tr = 0.5 * (a + b + c);
-    // lambda_min >= det / (lambda_1 lambda_2) >= det / (tr W / 2)^2.
-    if (!(a > 0 && C22 > 0 && det > kNewtonMinCurvature * half_tr * half_tr)) break;
-    const double inv = 1.0 / det;
-    const double wx = (C00 * gx + C01 * gy + C02 * gz) * inv;
-    const double wy = (C01 * gx + C11 * gy + C12 * gz) * inv;
-    const double wz = (C02 * gx + C12 * gy + C22 * gz) * inv;
-    const double w2 = wx * wx + wy * wy + wz * wz;
-    // q <- (1, w/2) q, normalised.
-    const double dx = 0.5 * wx, dy = 0.5 * wy, dz = 0.5 * wz;
-    const double nw = qw - dx * qx - dy * qy - dz * qz;
-    const double nx = qx + dx * qw + dy * qz - dz * qy;
-    const double ny = qy - dx * qz + dy * qw + dz * qx;
-    const double nz = qz + dx * qy - dy * qx + dz * qw;
-    const double s = 1.0 / std::sqrt(nw * nw + nx * nx + ny * ny + nz * nz);
-    qw = nw * s; qx = nx * s; qy = ny * s; qz = nz * s;
-    // Converged: the error left after this step, about |w|^2 / lambda_min, is below 1e-8.
-    if (w2 * half_tr * half_tr < 1e-8 * det) {
-      if (qw < 0) { qw = -qw; qx = -qx; qy = -qy; qz = -qz; }
-      return {float(qw), float(qx), float(qy), float(qz)};
-    }
-  }
-  return HornRotation(A, prev);
+  double q[4];
+  StartQuat(prev, q);
+  return NewtonFrom(A, q, 0, prev);
 }
 
-/// Per-particle fit of particle i over its intact bonds (CSR bond_off/bond_nbr/bond_id,
-/// bond_broken per bond). X rest (double, N x 3), x world (float, N x 3). Returns the new
-/// rotation; with no intact bond it returns `prev` unchanged (spec section 6).
-SHARDMESH_HD Quatf FitParticleRotation(int32_t i, const int32_t* bond_off, const int32_t* bond_nbr,
-                                       const int32_t* bond_id, const uint8_t* bond_broken,
-                                       const double* X, const float* x, Quatf prev) {
-  double A[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
-  int n = 0;
+#if !defined(__CUDACC__)
+/// ExtractRotation for n independent fits at once (CPU), kNewtonLanes at a time: the first
+/// kNewtonMinSteps steps of the lanes run in lockstep in vector registers, then each fit that
+/// needs more steps, or Horn, goes on alone; the result is ExtractRotation's for each, bit for
+/// bit. A: n normalised covariances; valid[l] false: fit l had no usable covariance
+/// (NormalizedCovariance false) and rot[l] is left as it is; rot holds the previous rotations
+/// on entry.
+inline void NewtonBatch(int n, const double (*A)[9], const bool* valid, Quatf* rot) {
+  for (int l0 = 0; l0 < n; l0 += kNewtonLanes) {
+    NewtonLanes a[9], q[4];
+    for (int l = 0; l < kNewtonLanes; ++l) {  // lanes past n or without a fit: the identity
+      const int i = l0 + l;
+      const bool use = i < n && valid[i];
+      double ql[4] = {1, 0, 0, 0};
+      if (use) StartQuat(rot[i], ql);
+      for (int k = 0; k < 4; ++k) q[k][l] = ql[k];
+      for (int k = 0; k < 9; ++k) a[k][l] = use ? A[i][k] : double(k % 4 == 0);
+    }
+    NewtonMask ok = a[0] == a[0], conv = ok;  // all set
+    for (int it = 0; it < kNewtonMinSteps; ++it) ok &= NewtonRotationStep(a, q, &conv);
+    for (int l = 0; l < kNewtonLanes && l0 + l < n; ++l) {
+      const int i = l0 + l;
+      if (!valid[i]) continue;
+      double ql[4] = {q[0][l], q[1][l], q[2][l], q[3][l]};
+      if (!ok[l]) rot[i] = HornRotation(A[i], rot[i]);
+      else if (conv[l]) rot[i] = CanonicalQuat(ql);
+      else rot[i] = NewtonFrom(A[i], ql, kNewtonMinSteps, rot[i]);
+    }
+  }
+}
+#endif
+
+/// Four floats: a row of the fit's rest positions (RestRows) or of a covariance (padded to 4).
+/// The portable form; the CPU's batch holds them in a vector register instead (CovarianceRow).
+struct Row4 {
+  float v[4];
+};
+SHARDMESH_HD Row4 operator-(Row4 a, Row4 b) { return {{a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] - b.v[2], a.v[3] - b.v[3]}}; }
+SHARDMESH_HD Row4 operator*(float s, Row4 a) { return {{s * a.v[0], s * a.v[1], s * a.v[2], s * a.v[3]}}; }
+SHARDMESH_HD Row4& operator+=(Row4& a, Row4 b) {
+  for (int c = 0; c < 4; ++c) a.v[c] += b.v[c];
+  return a;
+}
+SHARDMESH_HD float RowAt(const Row4& a, int c) { return a.v[c]; }
+
+#if !defined(__CUDACC__)
+/// The CPU's Row for ParticleCovariance: 4 floats in one SSE register.
+typedef float CovarianceRow __attribute__((vector_size(16)));
+inline float RowAt(const CovarianceRow& a, int c) { return a[c]; }
+#endif
+
+template <class Row>
+SHARDMESH_HD Row LoadRow(const float* p) {
+  Row r;
+  memcpy(&r, p, sizeof(Row));
+  return r;
+}
+
+/// Covariance of particle i over its intact bonds (CSR bond_off/bond_nbr/bond_id, bond_broken
+/// per bond): A = sum_j (x_j - x_i)(X_j - X_i)^T (row-major), in float: the world positions x
+/// (N x 3) are float, and so is the rest Xr (N x 4, RestRows: the rest positions less the rest
+/// bounding box's centre, 16-byte rows). Row holds 4 floats (Row4, or a CPU vector register).
+/// Returns false where i has no intact bond.
+template <class Row = Row4>
+SHARDMESH_HD bool ParticleCovariance(int32_t i, const int32_t* bond_off, const int32_t* bond_nbr,
+                                     const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
+                                     const float* x, double A_out[9]) {
+  const Row zero = 0.f * LoadRow<Row>(Xr + 4 * size_t(i));
+  Row A0 = zero, A1 = zero, A2 = zero;  // the rows of A (4th column unused)
+  bool any = false;
   const float xi0 = x[3 * i], xi1 = x[3 * i + 1], xi2 = x[3 * i + 2];
-  const double Xi0 = X[3 * i], Xi1 = X[3 * i + 1], Xi2 = X[3 * i + 2];
+  const Row Xi = LoadRow<Row>(Xr + 4 * size_t(i));
   for (int32_t k = bond_off[i]; k < bond_off[i + 1]; ++k) {
     if (bond_broken[bond_id[k]]) continue;
     const int32_t j = bond_nbr[k];
-    const double q0 = double(x[3 * j] - xi0), q1 = double(x[3 * j + 1] - xi1), q2 = double(x[3 * j + 2] - xi2);
-    const double p0 = X[3 * j] - Xi0, p1 = X[3 * j + 1] - Xi1, p2 = X[3 * j + 2] - Xi2;
-    A[0] += q0 * p0; A[1] += q0 * p1; A[2] += q0 * p2;
-    A[3] += q1 * p0; A[4] += q1 * p1; A[5] += q1 * p2;
-    A[6] += q2 * p0; A[7] += q2 * p1; A[8] += q2 * p2;
-    ++n;
+    const Row p = LoadRow<Row>(Xr + 4 * size_t(j)) - Xi;
+    A0 += (x[3 * j] - xi0) * p;
+    A1 += (x[3 * j + 1] - xi1) * p;
+    A2 += (x[3 * j + 2] - xi2) * p;
+    any = true;
   }
-  if (n == 0) return prev;
+  for (int c = 0; c < 3; ++c) {
+    A_out[c] = RowAt(A0, c);
+    A_out[3 + c] = RowAt(A1, c);
+    A_out[6 + c] = RowAt(A2, c);
+  }
+  return any;
+}
+
+/// Per-particle fit of particle i (ParticleCovariance, then ExtractRotation warm-started from
+/// `prev`). Returns the new rotation; with no intact bond it returns `prev` unchanged (spec
+/// section 6).
+SHARDMESH_HD Quatf FitParticleRotation(int32_t i, const int32_t* bond_off, const int32_t* bond_nbr,
+                                       const int32_t* bond_id, const uint8_t* bond_broken,
+                                       const float* Xr, const float* x, Quatf prev) {
   Mat3d M;
-  for (int k = 0; k < 9; ++k) M.m[k] = A[k];
+  if (!ParticleCovariance(i, bond_off, bond_nbr, bond_id, bond_broken, Xr, x, M.m)) return prev;
   return ExtractRotation(M, prev);
 }
 

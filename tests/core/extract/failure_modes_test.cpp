@@ -28,14 +28,14 @@ Quatf AxisAngle(Vec3d axis, double angle) {
 // A particle 0 with the given neighbours; returns the fitted rotation.
 Quatf Fit(const std::vector<Vec3d>& rest_nbrs, const std::vector<Vec3d>& world_nbrs, Quatf prev) {
   const int n = int(rest_nbrs.size());
-  std::vector<double> X(3 * (n + 1), 0.0);
+  std::vector<float> X(4 * (n + 1), 0.f);  // rest rows (RestRows' layout), particle 0 at 0
   std::vector<float> x(3 * (n + 1), 0.f);
   std::vector<int32_t> off{0, n}, nbr, id;
   std::vector<uint8_t> broken(n, 0);
   off.resize(n + 2, n);
   for (int j = 0; j < n; ++j) {
     for (int k = 0; k < 3; ++k) {
-      X[3 * (j + 1) + k] = rest_nbrs[j][k];
+      X[4 * (j + 1) + k] = float(rest_nbrs[j][k]);
       x[3 * (j + 1) + k] = float(world_nbrs[j][k]);
     }
     nbr.push_back(j + 1);
@@ -125,6 +125,50 @@ TEST(FailureModes, WarmStartedFitMatchesHornsClosedForm) {
   }
   EXPECT_EQ(cases, 2400);
 }
+TEST(FailureModes, BatchedFitEqualsOneAtATime) {
+  // The CPU fits particles in batches (NewtonBatch: the first Newton steps of several fits in
+  // vector lanes); each result must be ExtractRotation's bit for bit, on every kind of
+  // neighbourhood and start, with lanes left empty (13 fits) and fits without a covariance.
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  int compared = 0;
+  for (int batch = 0; batch < 60; ++batch) {
+    const int n = 13;
+    double A[n][9];
+    bool valid[n];
+    Quatf prev[n], one[n];
+    for (int l = 0; l < n; ++l) {
+      const int k = batch * n + l;
+      const Mat3f Rt = R(AxisAngle({g(rng), g(rng), g(rng)}, 3.0 * (k % 7) / 6.0));
+      double S[9];
+      for (double& v : S) v = 0.3 * g(rng);
+      for (int d = 0; d < 3; ++d) S[4 * d] += (k % 4 == 3 && d == 2) ? 0.0 : 1.0 + 0.5 * d;
+      if (k % 4 == 3)
+        for (int c = 0; c < 3; ++c) S[6 + c] = 0;  // flat
+      if (k % 5 == 4)
+        for (int c = 0; c < 3; ++c) S[c] = -S[c];  // mirrored
+      Mat3d M;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c)
+          M.m[3 * r + c] = (k % 11 == 10) ? 0.0 : Rt.m[3 * r] * S[c] + Rt.m[3 * r + 1] * S[3 + c] + Rt.m[3 * r + 2] * S[6 + c];
+      valid[l] = NormalizedCovariance(M, A[l]);
+      prev[l] = AxisAngle({g(rng), g(rng), g(rng)}, (k % 3 == 0) ? 2.5 : 0.02 * (k % 5));
+      one[l] = ExtractRotation(M, prev[l]);
+    }
+    Quatf got[n];
+    std::copy(prev, prev + n, got);
+    NewtonBatch(n, A, valid, got);
+    for (int l = 0; l < n; ++l) {
+      EXPECT_EQ(got[l].w, one[l].w) << "batch " << batch << " lane " << l;
+      EXPECT_EQ(got[l].x, one[l].x) << "batch " << batch << " lane " << l;
+      EXPECT_EQ(got[l].y, one[l].y) << "batch " << batch << " lane " << l;
+      EXPECT_EQ(got[l].z, one[l].z) << "batch " << batch << " lane " << l;
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 780);
+}
+
 TEST(FailureModes, RotationOverNinetyDegreesInOneFrame) {
   auto m = std::make_shared<RestMesh>(BlockLattice(4, 4, 4, 0.25, 0.2, 5).value());
   for (double angle : {2.0, 2.8, 3.1}) {
