@@ -17,6 +17,8 @@
 //                    velocities, forces, grid: kParticleBytes).
 // On CUDA one more frame is timed step by step with CUDA events (step_ms, grid_ms, force_ms
 // per step) and the force kernel's own rate and compulsory GB/s are printed.
+//   SHARDMESH_SIM_BENCH_SKIN=S                contact candidate-list skin, spacings (default:
+//                                             SimParams', 0.5)
 #include "sim/Bodies.h"
 #include "sim/Simulator.h"
 
@@ -91,6 +93,7 @@ std::unique_ptr<Simulator> MakeCube(int n, BackendChoice backend, int substeps) 
   p.substeps = substeps;
   p.fps = 1e6 / substeps;  // dt = 1 us, far below the stable step
   p.backend = backend;
+  if (const char* e = std::getenv("SHARDMESH_SIM_BENCH_SKIN")) p.contact_skin = std::atof(e);
   auto sim = Simulator::Create(std::move(m), p);
   if (!sim.ok()) {
     std::fprintf(stderr, "cube %d: %s\n", n, std::string(sim.status().message()).c_str());
@@ -109,7 +112,7 @@ void BM_SimFrame(benchmark::State& state, int n, BackendChoice backend, int subs
     state.SkipWithError("warm-up frame failed");
     return;
   }
-  const int64_t before = sim->bond_updates();
+  const int64_t before = sim->bond_updates(), builds_before = sim->contact_list_builds();
   int64_t steps = 0;
   for (auto _ : state) {
     if (!sim->StepFrame().ok()) {
@@ -127,6 +130,10 @@ void BM_SimFrame(benchmark::State& state, int n, BackendChoice backend, int subs
   state.counters["compulsory_GBps"] =
       benchmark::Counter(double(steps) * (33 * B + kParticleBytes * N) / 1e9, benchmark::Counter::kIsRate);
   state.counters["device_MiB"] = double(sim->device_bytes()) / (1 << 20);
+  // Contact candidate list builds per step (the cube flies at 1 m/s: it moves half the default
+  // skin, 2.5 mm, in 2500 steps) and the lists' slots per particle.
+  if (steps > 0) state.counters["list_builds_per_step"] = double(sim->contact_list_builds() - builds_before) / double(steps);
+  state.counters["list_capacity"] = sim->contact_list_capacity();
   if (backend == BackendChoice::Cuda && steps > 0) {
     // One more frame with every step timed by CUDA events: where the step's time goes, and
     // the force kernel alone (it reads the slot arrays once: 33 B per bond, plus positions,

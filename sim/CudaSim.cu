@@ -78,39 +78,74 @@ __global__ void KEnd(Dev d) {
   }
 }
 
+// The contact grid and lists are rebuilt only in the steps whose rebuild word (KMoved) is set;
+// in the others these kernels return at once, so the grid stays the one of the last build (the
+// sort between them runs every step, re-sorting unchanged keys into the same order), which the
+// force's enumeration of overflowed candidates needs (ContactLists).
+// KGridKeys' thread 0 also empties the list of overflowed particles that KBuildLists refills.
 __global__ void KGridKeys(const Vec3d* x, int32_t N, double inv_cell, uint32_t mask, int64_t* key, uint32_t* hash,
-                          int32_t* ids) {
+                          int32_t* ids, const int32_t* rebuild, int32_t* overflow_count) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
-  if (i >= N) return;
+  if (i >= N || !*rebuild) return;
+  if (i == 0) *overflow_count = 0;
   GridCell(x[i], inv_cell, mask, &key[i], &hash[i]);
   ids[i] = i;
 }
 // start[h] = first sorted position whose bucket is >= h, for h in [0, T].
-__global__ void KBucketStarts(const uint32_t* sorted, int32_t N, uint32_t T, int32_t* start) {
+__global__ void KBucketStarts(const uint32_t* sorted, int32_t N, uint32_t T, int32_t* start, const int32_t* rebuild) {
   const int32_t k = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
-  if (k > N) return;
+  if (k > N || !*rebuild) return;
   const uint32_t lo = k == 0 ? 0u : sorted[k - 1] + 1u;
   const uint32_t hi = k == N ? T : sorted[k];
   for (uint32_t h = lo; h <= hi; ++h) start[h] = k;
 }
 
-// One warp per particle: lane l evaluates ForceLane(i, l), the warp combines the partials in
-// LaneTreeSum's order (lane l adds lane l + s for s = 16, ..., 1), lane 0 finishes the force.
-// Bonds found broken are listed as (step << 32 | bond) for the commit and the host.
-// kMinBlocks: 1 lets ptxas use the registers it wants (74 on sm_90, 3 blocks of 256 per SM);
-// 4 caps them at 64 (some spills) for more warps in flight, and is the default: 10-16% faster
-// at every size on an H200 (docs/benchmarks/sim.md). SHARDMESH_SIM_FORCE_MIN_BLOCKS=1 in the
-// environment picks the first (a benchmark knob; register allocation does not change the
-// arithmetic, so both give the same bits).
-template <int kMinBlocks>
-__global__ void __launch_bounds__(kBlock, kMinBlocks) KForces(ForceArgs a, int32_t N, Vec3d* f, int64_t* list, int32_t* list_count,
-                                                  int64_t step) {
-  static_assert(kLanes == 32, "one warp per particle");
-  const int32_t i = int32_t((blockIdx.x * int64_t(blockDim.x) + threadIdx.x) / kLanes);
-  const int32_t lane = int32_t(threadIdx.x % kLanes);
-  if (i >= N) return;  // whole warps leave together
+// Sets *rebuild when some particle has moved more than half its skin since the last list build
+// (MovedPastHalfSkin): a vote per warp, one atomic per warp that saw one. Whole warps (kBlock is
+// a multiple of 32 and no thread leaves early), so the full-mask vote is valid.
+__global__ void KMoved(const Vec3d* x, const Vec3d* x_build, const int32_t* body, const BodyParams* bodies,
+                       double skin, int32_t N, int32_t* rebuild) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  const bool moved = i < N && MovedPastHalfSkin(x[i], x_build[i], bodies[body[i]].spacing, skin);
+  if (__any_sync(0xffffffffu, moved) && threadIdx.x % 32 == 0) atomicOr(rebuild, 1);
+}
+__global__ void KRequestRebuild(int32_t* rebuild) { *rebuild = 1; }
+
+// A thread per particle: its candidate list (BuildContactList, the CPU's body) at positions xs
+// from the grid built there. A build (rebuild non-null; a no-op unless *rebuild is set): xs = x,
+// copied to x_build. A refill after the capacity grew (rebuild null): xs = x_build, the same
+// lists again, x_build null. A particle with more candidates than cap goes to
+// overflow_ids[atomicAdd(overflow_count, 1)] (emptied before: KGridKeys, or the refill's caller;
+// at most N), in no fixed order: each of those particles' force is computed alone
+// (KForcesOverflow). The largest count of each warp goes into *max_count (when non-null) by
+// one atomic. Writes list[i cap .. i cap + cap) only (the body stores n < cap).
+__global__ void KBuildLists(const Vec3d* xs, int32_t N, const int32_t* body, const BodyParams* bodies, GridView g,
+                            ContactParams cp, int32_t cap, int32_t* list, int32_t* count, Vec3d* x_build,
+                            const int32_t* rebuild, int32_t* overflow_ids, int32_t* overflow_count,
+                            int32_t* max_count) {
+  if (rebuild && !*rebuild) return;  // the same word for every thread: whole warps leave
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  int32_t n = 0;
+  if (i < N) {
+    n = BuildContactList(i, xs, body, bodies, g, cp, cap, list);
+    count[i] = n;
+    if (x_build) x_build[i] = xs[i];
+    if (n > cap) overflow_ids[atomicAdd(overflow_count, 1)] = i;
+  }
+  if (!max_count) return;
+  for (int s = 16; s >= 1; s /= 2) n = max(n, __shfl_down_sync(0xffffffffu, n, s));
+  if (threadIdx.x % 32 == 0 && n > 0) atomicMax(max_count, n);
+}
+
+// Particle i's force by one warp, this thread being lane `lane`: ForceLane(i, lane), the warp
+// combines the partials in LaneTreeSum's order (lane l adds lane l + s for s = 16, ..., 1),
+// lane 0 finishes the force. Bonds found broken are listed as (step << 32 | bond) for the
+// commit and the host. Every lane of the warp must call it for the same i.
+template <bool kWithOverflow>
+__device__ __forceinline__ void WarpForce(const ForceArgs& a, int32_t i, int32_t lane, Vec3d* f, int64_t* list,
+                                          int32_t* list_count, int64_t step) {
   int32_t nb = 0, ni = 0;
-  Vec3d p = ForceLane(i, lane, a, &nb, &ni);
+  Vec3d p = ForceLane<kWithOverflow>(i, lane, a, &nb, &ni);
   if (nb > 0)
     ForEachNewBreakOfLane(i, lane, a.csr, a.broken, a.broken_new, [&](int32_t b) {
       const int32_t k = atomicAdd(list_count, 1);
@@ -124,6 +159,41 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KForces(ForceArgs a, int32
   if (lane == 0) f[i] = FinishForce(i, p, a);
 }
 
+// One warp per particle (WarpForce), for every particle whose candidate list holds all its
+// candidates; the others (count > cap, listed by KBuildLists) are KForcesOverflow's. So this
+// kernel leaves out the re-enumeration past the capacity (ForceLane<false>), which would raise
+// its registers.
+// kMinBlocks: 1 lets ptxas use the registers it wants (78 on sm_90 before the candidate lists,
+// 82 with them; 3 blocks of 256 per SM); 4 caps them at 64 (some spills) for more warps in
+// flight, and is the default: 10-16% faster at every size on an H200 before the candidate
+// lists (docs/benchmarks/sim.md). SHARDMESH_SIM_FORCE_MIN_BLOCKS=1 in the environment picks
+// the first (a benchmark knob; register allocation does not change the arithmetic, so both
+// give the same bits).
+template <int kMinBlocks>
+__global__ void __launch_bounds__(kBlock, kMinBlocks) KForces(ForceArgs a, int32_t N, Vec3d* f, int64_t* list, int32_t* list_count,
+                                                  int64_t step) {
+  static_assert(kLanes == 32, "one warp per particle");
+  const int32_t i = int32_t((blockIdx.x * int64_t(blockDim.x) + threadIdx.x) / kLanes);
+  const int32_t lane = int32_t(threadIdx.x % kLanes);
+  if (i >= N) return;                          // whole warps leave together
+  if (a.lists.count[i] > a.lists.cap) return;  // KForcesOverflow's (the whole warp)
+  WarpForce<false>(a, i, lane, f, list, list_count, step);
+}
+
+// The particles whose candidates overflowed the lists' capacity at the last build
+// (ids[0 .. *num), KBuildLists): a warp per particle, grid-stride over the warps; ForceLane
+// with the candidates past the capacity enumerated again. Launched every step with a fixed
+// grid (the host does not know *num); with none it only reads *num.
+constexpr int kOverflowBlocks = 64;
+__global__ void __launch_bounds__(kBlock) KForcesOverflow(ForceArgs a, const int32_t* ids, const int32_t* num, Vec3d* f,
+                                                          int64_t* list, int32_t* list_count, int64_t step) {
+  const int32_t n = *num;
+  const int32_t lane = int32_t(threadIdx.x % kLanes);
+  const int64_t warps = int64_t(gridDim.x) * blockDim.x / kLanes;
+  for (int64_t w = (blockIdx.x * int64_t(blockDim.x) + threadIdx.x) / kLanes; w < n; w += warps)
+    WarpForce<true>(a, ids[w], lane, f, list, list_count, step);
+}
+
 // Commits the bonds listed since the last commit: broken, and their new marks cleared.
 __global__ void KCommit(const int64_t* list, const int32_t* list_count, const int32_t* committed, uint8_t* broken,
                         uint8_t* broken_new) {
@@ -135,7 +205,15 @@ __global__ void KCommit(const int64_t* list, const int32_t* list_count, const in
     broken_new[b] = 0;
   }
 }
-__global__ void KCommitted(const int32_t* list_count, int32_t* committed) { *committed = *list_count; }
+// End of a force evaluation: the breaks listed so far are committed; a list build that ran is
+// counted and the rebuild word cleared.
+__global__ void KStepDone(const int32_t* list_count, int32_t* committed, int32_t* rebuild, int32_t* builds) {
+  *committed = *list_count;
+  if (*rebuild) {
+    ++*builds;
+    *rebuild = 0;
+  }
+}
 
 // Net force and torque of each rigid body: one block per body, a thread per chunk, the chunks
 // combined in ChunkTreeSum's order.
@@ -195,7 +273,16 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
   KinematicPose* poses = nullptr;
   uint8_t *broken = nullptr, *broken_new = nullptr;
   int64_t *list = nullptr, *grid_key = nullptr;
-  int32_t* counters = nullptr;  // [0] list count, [1] committed, [2] first non-finite
+  // [0] break list count, [1] committed, [2] first non-finite, [3] rebuild word (KMoved),
+  // [4] list builds, [5] most candidates of a particle in the builds since the last Download,
+  // [6] particles with more candidates than the capacity at the last build (overflow_ids)
+  int32_t* counters = nullptr;
+  static constexpr int kCounters = 7;
+  // contact candidate lists (ContactLists)
+  int32_t *list_j = nullptr, *list_count = nullptr, *overflow_ids = nullptr;
+  Vec3d* x_build = nullptr;
+  int32_t list_cap = 0;
+  int64_t list_builds = 0;
   uint32_t *hash = nullptr, *hash_sorted = nullptr;
   int32_t *ids = nullptr, *items = nullptr, *start = nullptr;
   void* cub_tmp = nullptr;
@@ -227,24 +314,54 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
     return true;
   }
 
-  void BuildGrid() {
+  GridView Grid() const { return GridView{a.inv_cell, a.grid_mask, start, items, grid_key}; }
+  // The rebuild test, then the grid and the lists where it asked for them (device-side: the
+  // host never waits for the word).
+  void UpdateLists() {
     const int32_t N = a.N;
-    KGridKeys<<<Blocks(N), kBlock, 0, stream>>>(x, N, a.inv_cell, a.grid_mask, grid_key, hash, ids);
+    int32_t* rebuild = counters + 3;
+    KMoved<<<Blocks(N), kBlock, 0, stream>>>(x, x_build, body, bodies, a.cp.skin, N, rebuild);
+    KGridKeys<<<Blocks(N), kBlock, 0, stream>>>(x, N, a.inv_cell, a.grid_mask, grid_key, hash, ids, rebuild,
+                                                counters + 6);
     size_t tb = cub_bytes;
     cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, N, 0, hash_bits, stream);
-    KBucketStarts<<<Blocks(int64_t(N) + 1), kBlock, 0, stream>>>(hash_sorted, N, T, start);
+    KBucketStarts<<<Blocks(int64_t(N) + 1), kBlock, 0, stream>>>(hash_sorted, N, T, start, rebuild);
+    KBuildLists<<<Blocks(N), kBlock, 0, stream>>>(x, N, body, bodies, Grid(), a.cp, list_cap, list_j, list_count,
+                                                  x_build, rebuild, overflow_ids, counters + 6, counters + 5);
+  }
+  // After a Download found a build that needed more than list_cap slots (the stream is idle):
+  // a larger list array, refilled from the build's grid and positions (the same lists). If the
+  // allocation fails the capacity stays (the force enumerates the overflow again: same result).
+  void GrowLists(int32_t cap) {
+    int32_t* grown = nullptr;
+    const size_t n = size_t(a.N) * size_t(cap);
+    if (cudaMalloc(&grown, n * sizeof(int32_t)) != cudaSuccess) {
+      cudaGetLastError();  // not sticky: clear it
+      return;
+    }
+    cudaFree(list_j);
+    bytes -= size_t(a.N) * size_t(list_cap) * sizeof(int32_t);
+    std::replace(allocs.begin(), allocs.end(), static_cast<void*>(list_j), static_cast<void*>(grown));
+    bytes += n * sizeof(int32_t);
+    list_j = grown;
+    list_cap = cap;
+    fa.lists = ContactLists{list_cap, list_count, list_j, x_build};
+    cudaMemsetAsync(counters + 6, 0, sizeof(int32_t), stream);
+    KBuildLists<<<Blocks(a.N), kBlock, 0, stream>>>(x_build, a.N, body, bodies, Grid(), a.cp, list_cap, list_j,
+                                                    list_count, nullptr, nullptr, overflow_ids, counters + 6, nullptr);
   }
   void ForcesNow() {
-    BuildGrid();
+    UpdateLists();
     if (profile) cudaEventRecord(ev[1], stream);
     const int64_t threads = int64_t(a.N) * kLanes;
     if (force_min_blocks == 4)
       KForces<4><<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, step);
     else
       KForces<1><<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, step);
+    KForcesOverflow<<<kOverflowBlocks, kBlock, 0, stream>>>(fa, overflow_ids, counters + 6, f, list, counters, step);
     if (profile) cudaEventRecord(ev[2], stream);
     KCommit<<<32, kBlock, 0, stream>>>(list, counters, counters + 1, broken, broken_new);
-    KCommitted<<<1, 1, 0, stream>>>(counters, counters + 1);
+    KStepDone<<<1, 1, 0, stream>>>(counters, counters + 1, counters + 3, counters + 4);
     ++step;
     const int32_t nr = int32_t(rigid_ids.size());
     if (nr) KRigidSums<<<nr, kRigidChunks, 0, stream>>>(x, f, rigid, d_rigid_ids, first, count);
@@ -262,6 +379,7 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
   d->T = a.grid_mask + 1u;
   while ((1u << d->hash_bits) < d->T) ++d->hash_bits;
   d->pose_cap = 1;
+  d->list_cap = std::max(1, a.list_cap);
   if (const char* e = std::getenv("SHARDMESH_SIM_FORCE_MIN_BLOCKS")) d->force_min_blocks = std::atoi(e) == 1 ? 1 : 4;
   bool ok = d->code == kOk && d->Upload(d->x, a.x, N, "positions") && d->Upload(d->v, a.v, N, "velocities") &&
             d->Alloc(d->f, N, "forces") && d->Upload(d->rest_offset, a.rest_offset, N, "rest offsets") &&
@@ -275,11 +393,15 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
             d->Upload(d->colliders, a.colliders, size_t(a.num_colliders), "colliders") &&
             d->Alloc(d->poses, size_t(std::max(1, a.num_kinematic)), "kinematic poses") &&
             d->Alloc(d->broken, B, "broken flags") && d->Alloc(d->broken_new, B, "new broken flags") &&
-            d->Alloc(d->list, B, "broken bond list") && d->Alloc(d->counters, 3, "counters") &&
-d->Alloc(d->grid_key, N, "grid keys") &&
+            d->Alloc(d->list, B, "broken bond list") && d->Alloc(d->counters, Impl::kCounters, "counters") &&
+            d->Alloc(d->grid_key, N, "grid keys") &&
             d->Alloc(d->hash, N, "grid buckets") && d->Alloc(d->hash_sorted, N, "grid buckets (sorted)") &&
             d->Alloc(d->ids, N, "grid ids") && d->Alloc(d->items, N, "grid items") &&
-            d->Alloc(d->start, size_t(d->T) + 1, "grid starts");
+            d->Alloc(d->start, size_t(d->T) + 1, "grid starts") &&
+            d->Alloc(d->list_j, N * size_t(d->list_cap), "contact candidate lists") &&
+            d->Alloc(d->list_count, N, "contact candidate counts") &&
+            d->Alloc(d->overflow_ids, N, "contact list overflow ids") &&
+            d->Upload(d->x_build, a.x, N, "contact list build positions");
   if (ok) {
     cub::DeviceRadixSort::SortPairs(nullptr, d->cub_bytes, d->hash, d->hash_sorted, d->ids, d->items, a.N, 0,
                                     d->hash_bits, d->stream);
@@ -288,7 +410,8 @@ d->Alloc(d->grid_key, N, "grid keys") &&
   if (ok) {
     cudaMemsetAsync(d->broken, 0, B ? B : 1, d->stream);
     cudaMemsetAsync(d->broken_new, 0, B ? B : 1, d->stream);
-    cudaMemsetAsync(d->counters, 0, 3 * sizeof(int32_t), d->stream);
+    cudaMemsetAsync(d->counters, 0, Impl::kCounters * sizeof(int32_t), d->stream);
+    KRequestRebuild<<<1, 1, 0, d->stream>>>(d->counters + 3);  // the first evaluation builds the lists
     for (auto& e : d->ev)
       if (ok && (c = cudaEventCreate(&e)) != cudaSuccess) ok = d->Fail(c, "events");
     // The uploads ran on the legacy stream, the memsets on ours: wait for both.
@@ -305,7 +428,7 @@ d->Alloc(d->grid_key, N, "grid keys") &&
              d->bodies,   d->rigid,  d->kin_slot, d->poses,  a.num_kinematic, a.dt};
   d->fa = ForceArgs{d->x,  d->v,    d->body,       d->bodies,      BondCsr{d->off, d->nbr, d->bond, d->rest_len},
                     d->broken, d->broken_new,
-                    GridView{a.inv_cell, a.grid_mask, d->start, d->items, d->grid_key},
+                    d->Grid(), ContactLists{d->list_cap, d->list_count, d->list_j, d->x_build},
                     a.cp,  d->colliders, a.num_colliders, a.gravity, a.damping, a.dt};
   *code = kOk;
   return new Session(d);
@@ -326,6 +449,7 @@ int Session::SetState(const Vec3d* x, const Vec3d* v) {
   if (d.code != kOk) return d.code;
   cudaError_t c = cudaMemcpyAsync(d.x, x, size_t(d.a.N) * sizeof(Vec3d), cudaMemcpyHostToDevice, d.stream);
   if (c == cudaSuccess) c = cudaMemcpyAsync(d.v, v, size_t(d.a.N) * sizeof(Vec3d), cudaMemcpyHostToDevice, d.stream);
+  if (c == cudaSuccess) KRequestRebuild<<<1, 1, 0, d.stream>>>(d.counters + 3);  // the particles jumped
   if (c == cudaSuccess) c = cudaStreamSynchronize(d.stream);
   if (c != cudaSuccess) d.Fail(c, "upload state");
   return d.code;
@@ -410,7 +534,7 @@ int Session::Download(Vec3d* x, std::vector<BreakEvent>* breaks, int64_t* bond_u
   if (d.code != kOk) return d.code;
   cudaMemsetAsync(d.counters + 2, 0x7f, sizeof(int32_t), d.stream);
   KFinite<<<Blocks(d.a.N), kBlock, 0, d.stream>>>(d.x, d.v, d.a.N, d.counters + 2);
-  int32_t h[3] = {0, 0, 0};
+  int32_t h[Impl::kCounters] = {};
   cudaError_t c = cudaMemcpyAsync(h, d.counters, sizeof h, cudaMemcpyDeviceToHost, d.stream);
   if (c == cudaSuccess && x)
     c = cudaMemcpyAsync(x, d.x, size_t(d.a.N) * sizeof(Vec3d), cudaMemcpyDeviceToHost, d.stream);
@@ -423,6 +547,13 @@ int Session::Download(Vec3d* x, std::vector<BreakEvent>* breaks, int64_t* bond_u
     if (c != cudaSuccess) return d.Fail(c, "download breaks"), d.code;
   }
   d.downloaded = h[0];
+  d.list_builds = h[4];
+  if (h[5] > 0) {
+    c = cudaMemsetAsync(d.counters + 5, 0, sizeof(int32_t), d.stream);
+    if (c != cudaSuccess) return d.Fail(c, "download"), d.code;
+    if (h[5] > d.list_cap && !d.a.list_cap_fixed) d.GrowLists(GrownListCapacity(h[5]));
+    if (!d.Check("grow contact lists")) return d.code;
+  }
   std::sort(raw.begin(), raw.end());
   breaks->clear();
   for (int64_t e : raw) breaks->push_back(BreakEvent{e >> 32, int32_t(e & 0xffffffffll)});
@@ -450,6 +581,8 @@ int Session::DownloadVelocities(Vec3d* v) {
 }
 
 size_t Session::DeviceBytes() const { return d_->bytes; }
+int64_t Session::ListBuilds() const { return d_->list_builds; }
+int32_t Session::ListCapacity() const { return d_->list_cap; }
 void Session::SetProfiling(bool on) {
   d_->profile = on;
   d_->times = StepTimes{};

@@ -8,12 +8,16 @@
 // Device-resident state: positions, velocities and forces (double), per-particle body ids and
 // rest offsets, the body table, the bond CSR (offsets, neighbour, bond id, rest length), the
 // broken flags, the contact grid (cell keys, hash buckets of the particles sorted by bucket with
-// CUB's stable radix sort, bucket starts), the rigid-body states and the kinematic poses of the
-// steps to come. Each step runs the kernels of the CPU loop (Simulator.cpp) over the same bodies
-// (PeridynamicsImpl.h): kick and drift / rigid drift / kinematic placement, the grid, the forces
-// (one warp per particle, a lane per kLanes share), the commit of the bonds broken in the step,
-// the rigid sums (one block per rigid body) and the closing kick. Nothing goes to the host
-// during a step; Download fetches positions and the bonds broken since the last Download.
+// CUB's stable radix sort, bucket starts), the contact candidate lists (ContactLists: slots,
+// counts, build positions), the rigid-body states and the kinematic poses of the steps to come.
+// Each step runs the kernels of the CPU loop (Simulator.cpp) over the same bodies
+// (PeridynamicsImpl.h): kick and drift / rigid drift / kinematic placement, the rebuild test
+// (MovedPastHalfSkin, into one device word), the grid and the lists (both skipped on the device
+// unless that word is set), the forces (one warp per particle, a lane per kLanes share), the
+// commit of the bonds broken in the step, the rigid sums (one block per rigid body) and the
+// closing kick. Nothing goes to the host during a step; Download fetches positions and the
+// bonds broken since the last Download, and grows the lists' capacity when a build overflowed
+// it (the overflowed candidates are enumerated again meanwhile: the same force, slower).
 #pragma once
 
 #include "core/common/CudaError.h"
@@ -57,6 +61,8 @@ struct SimArrays {
   int64_t dynamic_bonds = 0;  ///< bonds of dynamic bodies (the ones a step evaluates)
   double inv_cell = 0;     ///< 1 / contact cell side, 1/m
   uint32_t grid_mask = 0;  ///< hash table size - 1 (a power of two >= 2N)
+  int32_t list_cap = 0;    ///< contact candidate slots per particle to start with (ContactLists)
+  bool list_cap_fixed = false;  ///< false: grown at Download once a build needed more
 };
 
 /// A bond that broke, as Download returns it: the step it broke in (counted from the
@@ -69,7 +75,7 @@ struct BreakEvent {
 /// Device time of the profiled steps (CUDA events; SetProfiling), ms summed over `steps`.
 struct StepTimes {
   int64_t steps = 0;
-  double begin_grid_ms = 0;  ///< kick/drift, placement and the contact grid
+  double begin_grid_ms = 0;  ///< kick/drift, placement, the rebuild test, the grid and lists
   double force_ms = 0;       ///< the force kernel (KForces)
   double step_ms = 0;        ///< the whole step
 };
@@ -103,6 +109,10 @@ class Session {
   int Download(Vec3d* x, std::vector<BreakEvent>* breaks, int64_t* bond_updates, int32_t* first_bad);
   /// Fetches velocities (N, host).
   int DownloadVelocities(Vec3d* v);
+  /// Contact candidate list builds so far, as of the last Download.
+  int64_t ListBuilds() const;
+  /// Contact candidate slots per particle now.
+  int32_t ListCapacity() const;
 
   /// Device memory held (bytes).
   size_t DeviceBytes() const;

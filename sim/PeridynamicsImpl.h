@@ -69,7 +69,34 @@ struct ContactParams {
   double radius;      ///< in spacings (LAMMPS PERI uses 0.9)
   double stiffness;   ///< multiple of the micromodulus (LAMMPS PERI: 15)
   double damping;     ///< damping ratio of the collider springs, [0, 1]
+  double skin;        ///< candidate-list skin, in spacings (ContactLists)
 };
+
+/// Contact candidate lists: Verlet lists with a skin, as LAMMPS' neighbor lists. At a build,
+/// particle i lists the particles j that could ever touch it (ContactPossible) closer than
+/// (radius + skin) (h_i + h_j) / 2, in the grid's cell order (ForEachContactCandidate); the
+/// lists stay valid, holding every pair closer than the contact distance, until some particle
+/// has moved more than skin h / 2 from where it was at the build (MovedPastHalfSkin): two
+/// particles that each moved at most that much are still at least radius (h_i + h_j) / 2 apart
+/// if they were not listed. Candidate n of i is j[i cap + n] for n < min(count[i], cap); the
+/// ones past cap (count[i] > cap: the capacity overflowed) are enumerated again from the grid
+/// of the build and x_build, which give the same candidates in the same order, so the force
+/// is the same whatever the capacity.
+struct ContactLists {
+  int32_t cap;           ///< slots per particle
+  const int32_t* count;  ///< N: candidates of each particle at the build (may exceed cap)
+  const int32_t* j;      ///< N x cap: candidate particle ids
+  const Vec3d* x_build;  ///< N: positions at the build
+};
+
+/// Slots per particle the lists start with when the capacity is automatic (a particle inside
+/// a jittered lattice body has its 6 face neighbours and some of its 12 edge neighbours, 1.41
+/// spacings away, within the default reach of 1.4 spacings: 16 held every candidate of the
+/// benchmark cube).
+constexpr int32_t kInitialListCapacity = 16;
+/// The automatic capacity once a build found `max_count` candidates for some particle (more
+/// than the capacity): a quarter more, rounded up to a multiple of 8.
+SHARDMESH_HD int32_t GrownListCapacity(int32_t max_count) { return (max_count + max_count / 4 + 7) / 8 * 8; }
 
 SHARDMESH_HD int64_t GridCoord(double x, double inv_cell) {
   double f = x * inv_cell;
@@ -85,10 +112,10 @@ SHARDMESH_HD uint32_t HashCell(int64_t cx, int64_t cy, int64_t cz, uint32_t mask
   return uint32_t(h ^ (h >> 29)) & mask;
 }
 
-/// Lanes of one particle's force evaluation. A particle's bond slots and its 27 contact cells
-/// are dealt to kLanes lanes (slot offsets[i] + l + kLanes t goes to lane l; cell c < 27 to
-/// lane c), each lane sums its share in ascending order, and the lane partials are combined by
-/// the fixed tree of LaneTreeSum. The CPU loop runs the lanes one after another; the CUDA
+/// Lanes of one particle's force evaluation. A particle's bond slots and its contact candidates
+/// are dealt to kLanes lanes (slot offsets[i] + l + kLanes t and candidate l + kLanes t go to
+/// lane l), each lane sums its bond share then its contact share in ascending order, and the
+/// lane partials are combined by the fixed tree of LaneTreeSum. The CPU loop runs the lanes one after another; the CUDA
 /// kernel gives each particle one warp, a lane per thread, and combines with shuffles in the
 /// same tree order. So both backends add the same numbers in the same order.
 constexpr int32_t kLanes = 32;  // a power of two
@@ -158,15 +185,45 @@ SHARDMESH_HD bool IntactBond(int32_t i, int32_t j, BondCsr csr, const uint8_t* b
   return lo < csr.offsets[i + 1] && csr.nbr[lo] == j && !broken[csr.bond[lo]];
 }
 
-/// Short-range repulsion on particle i from the particles j of contact cell `cell` (0..26,
-/// dx fastest, then dy, dz; each -1..1 around i's cell) within the contact distance that are
-/// not joined to i by an intact bond (fragments and other bodies). Pairs inside one
-/// non-dynamic body and pairs of two kinematic bodies are skipped.
-SHARDMESH_HD Vec3d ContactForceCell(int32_t i, int32_t cell, const Vec3d* x, const int32_t* body,
-                                    const BodyParams* bodies, BondCsr csr, const uint8_t* broken, GridView g,
-                                    ContactParams cp) {
-  Vec3d f{0, 0, 0};
-  const Vec3d xi = x[i];
+/// Whether particle j (body bj) can ever touch particle i (body bi) by contact: not i itself,
+/// not of i's body when that is rigid or kinematic (its shape never changes), not two
+/// kinematic bodies (neither is ever pushed).
+SHARDMESH_HD bool ContactPossible(int32_t i, int32_t bi, const BodyParams& pi, int32_t j, int32_t bj,
+                                  const BodyParams& pj) {
+  if (j == i) return false;
+  if (bi == bj && pi.motion != 0) return false;
+  return !(pi.motion == 2 && pj.motion == 2);
+}
+
+/// Adds to *f the short-range repulsion on particle i (at xi, body bi) from particle j when
+/// they are closer than the contact distance rc = radius (h_i + h_j) / 2 and not joined by an
+/// intact bond (fragments and other bodies): (kc (rc - r) / r) (x_i - x_j) with
+/// kc = stiffness * min(c_i, c_j) V_i V_j / min(delta_i, delta_j). j must be ContactPossible.
+SHARDMESH_HD void AddContact(int32_t i, int32_t j, Vec3d xi, int32_t bi, const BodyParams& pi, const Vec3d* x,
+                             const int32_t* body, const BodyParams* bodies, BondCsr csr, const uint8_t* broken,
+                             ContactParams cp, Vec3d* f) {
+  const int32_t bj = body[j];
+  const BodyParams pj = bodies[bj];
+  const Vec3d d = xi - x[j];
+  const double rc = cp.radius * 0.5 * (pi.spacing + pj.spacing);
+  const double r2 = Dot(d, d);
+  if (r2 >= rc * rc) return;
+  if (bi == bj && IntactBond(i, j, csr, broken)) return;
+  const double r = std::sqrt(r2);
+  const double cmin = pi.c < pj.c ? pi.c : pj.c;
+  const double dmin = pi.delta < pj.delta ? pi.delta : pj.delta;
+  const double kc = cp.stiffness * cmin * pi.volume * pj.volume / dmin;
+  if (r > 0) *f = *f + (kc * (rc - r) / r) * d;
+}
+
+/// Calls visit(j) for the particles j of grid cell `cell` (0..26, dx fastest, then dy, dz;
+/// each -1..1 around the cell of xs[i]), in the bucket's ascending order, that are
+/// ContactPossible for i and closer to it than reach (h_i + h_j) / 2, distances taken between
+/// the positions xs (the grid must have been built at xs).
+template <class Visit>
+SHARDMESH_HD void ForEachContactInCell(int32_t i, int32_t cell, const Vec3d* xs, const int32_t* body,
+                                       const BodyParams* bodies, GridView g, double reach, Visit visit) {
+  const Vec3d xi = xs[i];
   const int32_t bi = body[i];
   const BodyParams pi = bodies[bi];
   const int64_t dx = cell % 3 - 1, dy = (cell / 3) % 3 - 1, dz = cell / 9 - 1;
@@ -176,22 +233,67 @@ SHARDMESH_HD Vec3d ContactForceCell(int32_t i, int32_t cell, const Vec3d* x, con
   const uint32_t h = HashCell(cx, cy, cz, g.mask);
   for (int32_t k = g.start[h]; k < g.start[h + 1]; ++k) {
     const int32_t j = g.items[k];
-    if (j == i || g.key[j] != key) continue;
+    if (g.key[j] != key) continue;
     const int32_t bj = body[j];
     const BodyParams pj = bodies[bj];
-    if (bi == bj && pi.motion != 0) continue;
-    if (pi.motion == 2 && pj.motion == 2) continue;
-    const Vec3d d = xi - x[j];
-    const double rc = cp.radius * 0.5 * (pi.spacing + pj.spacing);
-    const double r2 = Dot(d, d);
-    if (r2 >= rc * rc) continue;
-    if (bi == bj && IntactBond(i, j, csr, broken)) continue;
-    const double r = std::sqrt(r2);
-    const double cmin = pi.c < pj.c ? pi.c : pj.c;
-    const double dmin = pi.delta < pj.delta ? pi.delta : pj.delta;
-    const double kc = cp.stiffness * cmin * pi.volume * pj.volume / dmin;
-    if (r > 0) f = f + (kc * (rc - r) / r) * d;
+    if (!ContactPossible(i, bi, pi, j, bj, pj)) continue;
+    const Vec3d d = xi - xs[j];
+    const double rs = reach * 0.5 * (pi.spacing + pj.spacing);
+    if (Dot(d, d) < rs * rs) visit(j);
   }
+}
+
+/// Particle i's contact candidates in list order (see ContactLists): calls visit(n, j) for
+/// n = 0, 1, ..., the particles of its 27 cells in cell order (ForEachContactInCell with reach
+/// radius + skin) at the positions xs the grid was built at. None for kinematic particles
+/// (they feel no force).
+template <class Visit>
+SHARDMESH_HD void ForEachContactCandidate(int32_t i, const Vec3d* xs, const int32_t* body, const BodyParams* bodies,
+                                          GridView g, ContactParams cp, Visit visit) {
+  if (bodies[body[i]].motion == 2) return;
+  int32_t n = 0;
+  for (int32_t c = 0; c < 27; ++c)
+    ForEachContactInCell(i, c, xs, body, bodies, g, cp.radius + cp.skin, [&](int32_t j) { visit(n++, j); });
+}
+
+/// Builds particle i's candidate list from the grid built at positions x (which become its
+/// x_build): candidate n < cap goes to list[i cap + n]. Returns the count (count[i]), which
+/// may exceed cap (the rest are enumerated again by the force, ContactLists).
+SHARDMESH_HD int32_t BuildContactList(int32_t i, const Vec3d* x, const int32_t* body, const BodyParams* bodies,
+                                      GridView g, ContactParams cp, int32_t cap, int32_t* list) {
+  int32_t count = 0;
+  int32_t* row = list + int64_t(i) * cap;
+  ForEachContactCandidate(i, x, body, bodies, g, cp, [&](int32_t n, int32_t j) {
+    if (n < cap) row[n] = j;
+    count = n + 1;
+  });
+  return count;
+}
+
+/// Relative slack of the rebuild test: a particle that moved a hair less than half the skin
+/// (1e-9 of it, far above the rounding of the distances) already triggers a rebuild, so a
+/// pair the lists miss is never found inside the contact distance by rounding.
+constexpr double kSkinSlack = 1e-9;
+
+/// Whether a particle at x (spacing h) has moved more than half the skin from x_build, its
+/// position at the last list build; any such particle makes the lists stale (ContactLists).
+SHARDMESH_HD bool MovedPastHalfSkin(Vec3d x, Vec3d x_build, double spacing, double skin) {
+  const Vec3d d = x - x_build;
+  const double lim = 0.5 * skin * spacing * (1 - kSkinSlack);
+  return Dot(d, d) > lim * lim;
+}
+
+/// The direct contact search the candidate lists replace: the repulsion on particle i from
+/// the particles of grid cell `cell` (ForEachContactInCell with reach radius, at the current
+/// positions). Not used by the step; the tests' reference for the lists.
+SHARDMESH_HD Vec3d ContactForceCell(int32_t i, int32_t cell, const Vec3d* x, const int32_t* body,
+                                    const BodyParams* bodies, BondCsr csr, const uint8_t* broken, GridView g,
+                                    ContactParams cp) {
+  Vec3d f{0, 0, 0};
+  const int32_t bi = body[i];
+  const BodyParams pi = bodies[bi];
+  ForEachContactInCell(i, cell, x, body, bodies, g, cp.radius,
+                       [&](int32_t j) { AddContact(i, j, x[i], bi, pi, x, body, bodies, csr, broken, cp, &f); });
   return f;
 }
 
@@ -269,7 +371,8 @@ struct ForceArgs {
   BondCsr csr;
   const uint8_t* broken;     ///< B: 1 once broken (committed before this evaluation)
   uint8_t* broken_new;       ///< B: set by BondForceLane, committed after the evaluation
-  GridView grid;
+  GridView grid;              ///< the grid of the last list build (ContactLists)
+  ContactLists lists;
   ContactParams cp;
   const ColliderParams* colliders;
   int32_t num_colliders;
@@ -278,40 +381,77 @@ struct ForceArgs {
   double dt;       ///< s (friction cap)
 };
 
+/// Calls visit(j) for particle i's contact candidates in list order: the listed ones, then
+/// those past the capacity, enumerated again at the build positions (ContactLists).
+template <class Visit>
+SHARDMESH_HD void ForEachListedContact(int32_t i, const ForceArgs& a, Visit visit) {
+  const ContactLists& L = a.lists;
+  const int32_t count = L.count[i], listed = count < L.cap ? count : L.cap;
+  for (int32_t n = 0; n < listed; ++n) visit(L.j[int64_t(i) * L.cap + n]);
+  if (count > L.cap)
+    ForEachContactCandidate(i, L.x_build, a.body, a.bodies, a.grid, a.cp, [&](int32_t n, int32_t j) {
+      if (n >= L.cap) visit(j);
+    });
+}
+
 /// Lane `lane` of particle i's force (see kLanes): its share of the bond forces (dynamic
-/// bodies) plus, for lane < 27, contact cell `lane` (all but kinematic bodies).
+/// bodies), then of the contact candidates (all but kinematic bodies): candidates n = lane,
+/// lane + kLanes, ... of the list, then those past its capacity (enumerated again at the build
+/// positions, ContactLists). kWithOverflow = false leaves the latter out: only for particles
+/// whose list holds all their candidates (count[i] <= cap), for which it is the same function;
+/// the CUDA backend's common-case kernel uses it, so that the enumeration's registers do not
+/// weigh on it.
+template <bool kWithOverflow = true>
 SHARDMESH_HD Vec3d ForceLane(int32_t i, int32_t lane, const ForceArgs& a, int32_t* breaks, int32_t* intact) {
-  const BodyParams p = a.bodies[a.body[i]];
+  const int32_t bi = a.body[i];
+  const BodyParams p = a.bodies[bi];
   Vec3d f{0, 0, 0};
   *breaks = 0;
   *intact = 0;
   if (p.motion == 2) return f;
   if (p.motion == 0) f = BondForceLane(i, lane, a.x, a.csr, a.broken, p, a.broken_new, breaks, intact);
-  if (lane < 27) f = f + ContactForceCell(i, lane, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
+  const Vec3d xi = a.x[i];
+  const int32_t count = a.lists.count[i], cap = a.lists.cap, listed = count < cap ? count : cap;
+  const int32_t* row = a.lists.j + int64_t(i) * cap;
+  for (int32_t n = lane; n < listed; n += kLanes)
+    AddContact(i, row[n], xi, bi, p, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &f);
+  if (kWithOverflow && count > cap)
+    ForEachContactCandidate(i, a.lists.x_build, a.body, a.bodies, a.grid, a.cp, [&](int32_t n, int32_t j) {
+      if (n >= cap && (n & (kLanes - 1)) == lane)
+        AddContact(i, j, xi, bi, p, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &f);
+    });
   return f;
 }
 
 /// All kLanes lanes of particle i at once, as the CPU runs them: one pass over the slots in
-/// ascending order, slot offsets[i] + l + kLanes t adding into lanes[l] (so each lane adds the
-/// same terms in the same order as ForceLane(i, l)), then contact cell c into lanes[c]. The
-/// result equals ForceLane(i, l) for every l bit for bit (tested), with one loop instead of
+/// ascending order, slot offsets[i] + l + kLanes t adding into lanes[l], then one pass over the
+/// contact candidates (the listed ones, then those past the capacity), candidate n into
+/// lanes[n mod kLanes] (so each lane adds the same terms in the same order as ForceLane(i, l)).
+/// The result equals ForceLane(i, l) for every l bit for bit (tested), with one loop instead of
 /// kLanes strided ones. *breaks, *intact: the lanes' totals.
 SHARDMESH_HD void ForceLanesInOrder(int32_t i, const ForceArgs& a, Vec3d* lanes, int32_t* breaks, int32_t* intact) {
-  const BodyParams p = a.bodies[a.body[i]];
+  const int32_t bi = a.body[i];
+  const BodyParams p = a.bodies[bi];
   for (int32_t l = 0; l < kLanes; ++l) lanes[l] = Vec3d{0, 0, 0};
   *breaks = 0;
   *intact = 0;
   if (p.motion == 2) return;
+  const Vec3d xi = a.x[i];
   if (p.motion == 0) {
     const double cvv = p.c * p.volume * p.volume;
-    const Vec3d xi = a.x[i];
     const int32_t k0 = a.csr.offsets[i], end = a.csr.offsets[i + 1];
     for (int32_t k = k0; k < end; ++k)
       BondSlot(i, k, xi, a.x, a.csr, a.broken, cvv, p.s0 > 0, p.s0, a.broken_new, &lanes[(k - k0) & (kLanes - 1)], breaks,
                intact);
   }
-  for (int32_t c = 0; c < 27; ++c)
-    lanes[c] = lanes[c] + ContactForceCell(i, c, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
+  const int32_t count = a.lists.count[i], cap = a.lists.cap, listed = count < cap ? count : cap;
+  const int32_t* row = a.lists.j + int64_t(i) * cap;
+  for (int32_t n = 0; n < listed; ++n)
+    AddContact(i, row[n], xi, bi, p, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &lanes[n & (kLanes - 1)]);
+  if (count > cap)
+    ForEachContactCandidate(i, a.lists.x_build, a.body, a.bodies, a.grid, a.cp, [&](int32_t n, int32_t j) {
+      if (n >= cap) AddContact(i, j, xi, bi, p, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &lanes[n & (kLanes - 1)]);
+    });
 }
 
 /// The fixed combining tree of the lane partials: for s = kLanes/2, ..., 1, p[l] += p[l + s]

@@ -195,11 +195,12 @@ StatusOr<Scene> ParseJson(json j, const std::string& base_dir) {
   sc.seed = uint64_t(std::max(0.0, seed));
   if (j.contains("contact")) {
     const auto& c = j["contact"];
-    SHARDMESH_RETURN_IF_ERROR(CheckKeys(c, "scene.contact", {"radius", "stiffness", "damping", "safety"}));
+    SHARDMESH_RETURN_IF_ERROR(CheckKeys(c, "scene.contact", {"radius", "stiffness", "damping", "safety", "skin"}));
     SHARDMESH_RETURN_IF_ERROR(GetNumber(c, "scene.contact", "radius", &sc.sim.contact_radius));
     SHARDMESH_RETURN_IF_ERROR(GetNumber(c, "scene.contact", "stiffness", &sc.sim.contact_stiffness));
     SHARDMESH_RETURN_IF_ERROR(GetNumber(c, "scene.contact", "damping", &sc.sim.contact_damping));
     SHARDMESH_RETURN_IF_ERROR(GetNumber(c, "scene.contact", "safety", &sc.sim.safety));
+    SHARDMESH_RETURN_IF_ERROR(GetNumber(c, "scene.contact", "skin", &sc.sim.contact_skin));
   }
 
   if (!j.contains("materials") || !j["materials"].is_object() || j["materials"].empty())

@@ -98,6 +98,10 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
     return InvalidArgument("contact radius {} spacings: must be in (0, 1.5]", params.contact_radius);
   if (!(params.contact_damping >= 0 && params.contact_damping <= 1))
     return InvalidArgument("contact damping {}: must be in [0, 1]", params.contact_damping);
+  if (!(params.contact_skin >= 0 && params.contact_skin <= 1))
+    return InvalidArgument("contact skin {} spacings: must be in [0, 1]", params.contact_skin);
+  if (params.contact_list_capacity < 0)
+    return InvalidArgument("contact list capacity {}: must be >= 0 (0 = automatic)", params.contact_list_capacity);
 
   std::string reason;
   SHARDMESH_ASSIGN_OR_RETURN(const Device device, ChooseDevice(params.backend, &reason));
@@ -105,7 +109,7 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
   s->device_ = device;
   s->backend_reason_ = reason;
   s->notes_.push_back(reason);
-  s->cp_ = {params.contact_radius, params.contact_stiffness, params.contact_damping};
+  s->cp_ = {params.contact_radius, params.contact_stiffness, params.contact_damping, params.contact_skin};
 
   // Bodies.
   const int32_t nb = int32_t(model.bodies.size());
@@ -266,16 +270,19 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
                                     s->dt_, params.fps, s->substeps_, stable, int64_t(std::ceil(frame_dt / stable))));
   s->notes_.push_back(fmt::format("dt {:.3g} s, {} substeps per frame (stable dt {:.3g} s)", s->dt_, s->substeps_, stable));
 
-  // Grid: cells as large as the largest contact distance.
+  // Grid: cells as large as the largest reach of the candidate lists (contact distance plus
+  // skin), so a particle's candidates lie in its 27 cells.
   double hmax = 0;
   for (auto& p : s->bp_) hmax = std::max(hmax, p.spacing);
-  s->cell_ = params.contact_radius * hmax;
+  s->cell_ = (params.contact_radius + params.contact_skin) * hmax;
   uint32_t T = 1;
   while (T < uint32_t(2 * N)) T <<= 1;
   s->grid_start_.assign(size_t(T) + 1, 0);
   s->grid_items_.resize(size_t(N));
   s->grid_key_.resize(size_t(N));
   s->grid_hash_.resize(size_t(N));
+  s->list_cap_fixed_ = params.contact_list_capacity > 0;
+  s->list_cap_ = s->list_cap_fixed_ ? params.contact_list_capacity : kInitialListCapacity;
 
   s->model_ = std::move(model);
   s->params_ = std::move(params);
@@ -302,6 +309,7 @@ Status DeviceError(int code, const std::string& err) {
 Simulator::~Simulator() { delete gpu_; }
 
 size_t Simulator::device_bytes() const { return gpu_ ? gpu_->DeviceBytes() : 0; }
+int32_t Simulator::contact_list_capacity() const { return gpu_ ? gpu_->ListCapacity() : list_cap_; }
 
 void Simulator::ProfileDevice(bool on) {
   if (gpu_) gpu_->SetProfiling(on);
@@ -359,6 +367,8 @@ Status Simulator::StartDevice() {
   for (const auto& e : model_.bonds) a.dynamic_bonds += bp_[size_t(model_.body[size_t(e[0])])].motion == 0;
   a.inv_cell = 1.0 / cell_;
   a.grid_mask = uint32_t(grid_start_.size() - 2);
+  a.list_cap = list_cap_;
+  a.list_cap_fixed = list_cap_fixed_;
   int code = 0;
   std::string err;
   gpu_ = cuda::Session::Create(a, &code, &err);
@@ -381,6 +391,7 @@ Status Simulator::SyncFromDevice() {
   if (gpu_->Download(x_.data(), &breaks, &updates, &bad)) return DeviceError(cuda::kInternal, gpu_->error());
   v_stale_ = true;
   bond_updates_ += updates;
+  list_builds_ = gpu_->ListBuilds();
   for (const auto& e : breaks) RecordBreak(e.bond);
   if (bad >= 0) {
     const auto& b = model_.bodies[size_t(model_.body[size_t(bad)])];
@@ -403,6 +414,7 @@ const std::vector<Vec3d>& Simulator::velocities() const {
 #else
 Simulator::~Simulator() = default;
 size_t Simulator::device_bytes() const { return 0; }
+int32_t Simulator::contact_list_capacity() const { return list_cap_; }
 void Simulator::ProfileDevice(bool) {}
 DeviceStepTimes Simulator::device_step_times() const { return {}; }
 Status Simulator::StartDevice() { return FailedPrecondition("this build has no CUDA"); }
@@ -459,24 +471,79 @@ void Simulator::BuildGrid() {
   for (int32_t i = 0; i < N; ++i) grid_items_[size_t(grid_cursor_[grid_hash_[size_t(i)]]++)] = i;
 }
 
-void Simulator::ComputeForces() {
-  BuildGrid();
+void Simulator::BuildContactLists() {
   const int32_t N = model_.num_particles();
-  const ForceArgs a{x_.data(),
-                    v_.data(),
-                    model_.body.data(),
-                    bp_.data(),
-                    BondCsr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data()},
-                    broken_.data(),
-                    broken_new_.data(),
-                    GridView{1.0 / cell_, uint32_t(grid_start_.size() - 2), grid_start_.data(), grid_items_.data(),
-                             grid_key_.data()},
-                    cp_,
-                    colliders_.data(),
-                    int32_t(colliders_.size()),
-                    params_.gravity,
-                    params_.damping,
-                    dt_};
+  const GridView g{1.0 / cell_, uint32_t(grid_start_.size() - 2), grid_start_.data(), grid_items_.data(),
+                   grid_key_.data()};
+  list_count_.resize(size_t(N));
+  for (;;) {
+    list_j_.resize(size_t(N) * size_t(list_cap_));
+    int32_t most = 0;
+#pragma omp parallel for schedule(static) reduction(max : most) if (N >= kParallelMin)
+    for (int32_t i = 0; i < N; ++i) {
+      const int32_t n = BuildContactList(i, x_.data(), model_.body.data(), bp_.data(), g, cp_, list_cap_, list_j_.data());
+      list_count_[size_t(i)] = n;
+      most = std::max(most, n);
+    }
+    if (most <= list_cap_ || list_cap_fixed_) break;
+    list_cap_ = GrownListCapacity(most);  // the same lists again, all stored
+  }
+  x_build_ = x_;
+  ++list_builds_;
+}
+
+void Simulator::UpdateContactLists() {
+  const int32_t N = model_.num_particles();
+  bool moved = lists_stale_;
+  if (!moved) {
+    const int32_t* body = model_.body.data();
+#pragma omp parallel for schedule(static) reduction(|| : moved) if (N >= kParallelMin)
+    for (int32_t i = 0; i < N; ++i)
+      moved = moved || MovedPastHalfSkin(x_[size_t(i)], x_build_[size_t(i)], bp_[size_t(body[i])].spacing, cp_.skin);
+  }
+  if (!moved) return;
+  BuildGrid();
+  BuildContactLists();
+  lists_stale_ = false;
+}
+
+ForceArgs Simulator::CpuForceArgs() {
+  return ForceArgs{x_.data(),
+                   v_.data(),
+                   model_.body.data(),
+                   bp_.data(),
+                   BondCsr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data()},
+                   broken_.data(),
+                   broken_new_.data(),
+                   GridView{1.0 / cell_, uint32_t(grid_start_.size() - 2), grid_start_.data(), grid_items_.data(),
+                            grid_key_.data()},
+                   ContactLists{list_cap_, list_count_.data(), list_j_.data(), x_build_.data()},
+                   cp_,
+                   colliders_.data(),
+                   int32_t(colliders_.size()),
+                   params_.gravity,
+                   params_.damping,
+                   dt_};
+}
+
+std::vector<int32_t> Simulator::ContactCandidates(int32_t i) const {
+  std::vector<int32_t> out;
+  if (gpu_ || i < 0 || size_t(i) >= list_count_.size()) return out;
+  ForceArgs a{};
+  a.body = model_.body.data();
+  a.bodies = bp_.data();
+  a.grid = GridView{1.0 / cell_, uint32_t(grid_start_.size() - 2), grid_start_.data(), grid_items_.data(),
+                    grid_key_.data()};
+  a.lists = ContactLists{list_cap_, list_count_.data(), list_j_.data(), x_build_.data()};
+  a.cp = cp_;
+  ForEachListedContact(i, a, [&](int32_t j) { out.push_back(j); });
+  return out;
+}
+
+void Simulator::ComputeForces() {
+  UpdateContactLists();
+  const int32_t N = model_.num_particles();
+  const ForceArgs a = CpuForceArgs();
   int64_t nbreaks = 0, nintact = 0;
 #pragma omp parallel for schedule(static) reduction(+ : nbreaks, nintact) if (N >= kParallelMin)
   for (int32_t i = 0; i < N; ++i) {
@@ -622,6 +689,7 @@ Status Simulator::SetState(const std::vector<Vec3d>& x, const std::vector<Vec3d>
     if (!Finite(x[i]) || !Finite(v[i])) return InvalidArgument("state: particle {} not finite", i);
   x_ = x;
   v_ = v;
+  lists_stale_ = true;
 #ifdef SHARDMESH_HAVE_CUDA
   if (gpu_) {
     if (gpu_->SetState(x.data(), v.data()) || gpu_->Forces()) return DeviceError(cuda::kInternal, gpu_->error());

@@ -51,6 +51,14 @@ struct SimParams {
   double contact_radius = 0.9;     ///< see ContactParams
   double contact_stiffness = 15;   ///< see ContactParams
   double contact_damping = 0.2;    ///< collider damping ratio
+  /// Skin of the contact candidate lists, spacings (ContactParams::skin, ContactLists): a
+  /// particle lists the others within (contact_radius + contact_skin) (h_i + h_j) / 2, and the
+  /// lists are rebuilt only once some particle has moved more than contact_skin h / 2. 0.5:
+  /// measured against 0.3 and 0.8 on the CPU (docs/simulator.md, "Contact candidate lists").
+  double contact_skin = 0.5;
+  /// Candidates stored per particle; 0 = grown as needed. Where a particle has more, the rest
+  /// are enumerated again from the grid (same force, slower): tests pin it to check that.
+  int32_t contact_list_capacity = 0;
   std::vector<Collider> colliders;
   BackendChoice backend = BackendChoice::Auto;  ///< auto | cpu | cuda
 };
@@ -116,6 +124,14 @@ class Simulator {
   int64_t num_broken_edges() const { return num_broken_edges_; }
   /// Bond updates done so far (an intact bond evaluated once per step, both ends).
   int64_t bond_updates() const { return bond_updates_; }
+  /// Contact candidate list builds so far (creation and SetState included; on CUDA as of the
+  /// last frame downloaded). The same count on both backends.
+  int64_t contact_list_builds() const { return list_builds_; }
+  /// CPU backend: particle i's contact candidates of the last list build, in list order (the
+  /// ones past the capacity included). Empty on CUDA (the lists stay on the device).
+  std::vector<int32_t> ContactCandidates(int32_t i) const;
+  /// Slots per particle of the contact candidate lists now (on CUDA, on the device).
+  int32_t contact_list_capacity() const;
   /// Where it runs, and why (the backend choice's reason).
   Device device() const { return device_; }
   const std::string& backend_reason() const { return backend_reason_; }
@@ -139,6 +155,11 @@ class Simulator {
   void CpuStep();
   void ComputeForces();
   void BuildGrid();
+  /// CPU: rebuilds the grid and the contact candidate lists when stale (a particle moved past
+  /// half the skin, or lists_stale_).
+  void UpdateContactLists();
+  void BuildContactLists();
+  ForceArgs CpuForceArgs();
   void PlaceKinematic(double t);
   KinematicPose PoseAt(size_t body, double t) const;
   /// CUDA: fetches positions and the bonds broken since the last sync into the host state.
@@ -165,6 +186,12 @@ class Simulator {
   std::vector<int64_t> grid_key_;
   std::vector<uint32_t> grid_hash_;
   std::vector<int32_t> grid_cursor_;
+  // Contact candidate lists (ContactLists).
+  int32_t list_cap_ = 0;
+  bool list_cap_fixed_ = false, lists_stale_ = true;
+  std::vector<int32_t> list_count_, list_j_;
+  std::vector<Vec3d> x_build_;
+  int64_t list_builds_ = 0;
   // Rigid bodies (indexed by body; unused entries for other motions).
   std::vector<RigidState> rigid_;
   std::vector<Vec3d> rest_offset_;  // X_i - body centroid (rigid and kinematic bodies)

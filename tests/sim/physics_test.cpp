@@ -9,9 +9,11 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <iostream>
+#include <memory>
 #include <random>
 
 namespace shardmesh::sim {
@@ -421,55 +423,70 @@ Model ComparisonModel() {
 // The same scene on both backends: the same bonds break in the same frames, and positions and
 // velocities agree. Both use double and add in the same fixed order (kLanes, kRigidChunks),
 // without FMA contraction on the device, so they are expected to agree to the last bit; the
-// test allows 1e-9 m / 1e-6 m/s and prints how many values differ at all.
+// test allows 1e-9 m / 1e-6 m/s and prints how many values differ at all. Twice: with the
+// automatic contact list capacity, and with 2 slots a particle (most lists overflow: the
+// candidates past the capacity are enumerated again, KForcesOverflow on the device); both
+// backends rebuild the lists in the same steps.
 TEST(SimBackends, CpuAndCudaAgree) {
   std::string why;
   if (!ChooseDevice(BackendChoice::Cuda, &why).ok()) GTEST_SKIP() << "cuda backend not available here: no device to compare with the cpu";
-  SimParams p;
-  p.fps = 500;
-  p.damping = 2;
-  p.colliders.push_back(Collider{});  // ground y = 0
-  Collider box;
-  box.kind = Collider::Kind::Box;
-  box.point = {0.12, 0.02, 0};
-  box.size = {0.04, 0.04, 0.2};
-  p.colliders.push_back(box);
-  std::unique_ptr<Simulator> sims[2];
-  for (int k = 0; k < 2; ++k) {
-    p.backend = k == 0 ? BackendChoice::Cpu : BackendChoice::Cuda;
-    auto s = Simulator::Create(ComparisonModel(), p);
-    ASSERT_TRUE(s.ok()) << s.status();
-    sims[k] = std::move(s).value();
-  }
-  ASSERT_EQ(sims[1]->device(), Device::Cuda);
-  const double dt = sims[0]->dt();
-  double ex = 0, ev = 0;
-  int64_t differ = 0;
-  const int frames = 4;
-  for (int f = 0; f < frames; ++f) {
-    for (auto& s : sims) ASSERT_TRUE(s->StepFrame().ok());
-    EXPECT_EQ(sims[0]->broken_bonds_last_frame(), sims[1]->broken_bonds_last_frame()) << "frame " << f + 1;
-    EXPECT_EQ(sims[0]->broken_edges_last_frame(), sims[1]->broken_edges_last_frame()) << "frame " << f + 1;
-    const auto &x0 = sims[0]->positions(), &x1 = sims[1]->positions();
-    const auto &v0 = sims[0]->velocities(), &v1 = sims[1]->velocities();
-    for (size_t i = 0; i < x0.size(); ++i) {
-      ex = std::max(ex, Norm(x0[i] - x1[i]));
-      ev = std::max(ev, Norm(v0[i] - v1[i]));
-      differ += std::memcmp(&x0[i], &x1[i], sizeof(Vec3d)) != 0;
+  for (int32_t capacity : {0, 2}) {
+    SCOPED_TRACE("contact list capacity " + std::to_string(capacity));
+    SimParams p;
+    p.fps = 500;
+    p.damping = 2;
+    p.contact_list_capacity = capacity;
+    p.colliders.push_back(Collider{});  // ground y = 0
+    Collider box;
+    box.kind = Collider::Kind::Box;
+    box.point = {0.12, 0.02, 0};
+    box.size = {0.04, 0.04, 0.2};
+    p.colliders.push_back(box);
+    std::unique_ptr<Simulator> sims[2];
+    for (int k = 0; k < 2; ++k) {
+      p.backend = k == 0 ? BackendChoice::Cpu : BackendChoice::Cuda;
+      auto s = Simulator::Create(ComparisonModel(), p);
+      ASSERT_TRUE(s.ok()) << s.status();
+      sims[k] = std::move(s).value();
     }
+    ASSERT_EQ(sims[1]->device(), Device::Cuda);
+    const double dt = sims[0]->dt();
+    double ex = 0, ev = 0;
+    int64_t differ = 0;
+    const int frames = 4;
+    for (int f = 0; f < frames; ++f) {
+      for (auto& s : sims) ASSERT_TRUE(s->StepFrame().ok());
+      EXPECT_EQ(sims[0]->broken_bonds_last_frame(), sims[1]->broken_bonds_last_frame()) << "frame " << f + 1;
+      EXPECT_EQ(sims[0]->broken_edges_last_frame(), sims[1]->broken_edges_last_frame()) << "frame " << f + 1;
+      EXPECT_EQ(sims[0]->contact_list_builds(), sims[1]->contact_list_builds()) << "frame " << f + 1;
+      const auto &x0 = sims[0]->positions(), &x1 = sims[1]->positions();
+      const auto &v0 = sims[0]->velocities(), &v1 = sims[1]->velocities();
+      for (size_t i = 0; i < x0.size(); ++i) {
+        ex = std::max(ex, Norm(x0[i] - x1[i]));
+        ev = std::max(ev, Norm(v0[i] - v1[i]));
+        differ += std::memcmp(&x0[i], &x1[i], sizeof(Vec3d)) != 0;
+      }
+    }
+    EXPECT_GT(sims[0]->num_broken(), 0);
+    EXPECT_EQ(sims[0]->num_broken(), sims[1]->num_broken());
+    EXPECT_EQ(sims[0]->break_frame(), sims[1]->break_frame());
+    EXPECT_EQ(sims[0]->bond_updates(), sims[1]->bond_updates());
+    EXPECT_EQ(sims[0]->Fragments(), sims[1]->Fragments());
+    EXPECT_GT(sims[0]->contact_list_builds(), 1);
+    if (capacity > 0) {
+      EXPECT_EQ(sims[1]->contact_list_capacity(), capacity);
+    }
+    EXPECT_LE(ex, 1e-9);
+    EXPECT_LE(ev, 1e-6);
+    std::cout << "cpu vs cuda, contact list capacity " << capacity << " (cuda now " << sims[1]->contact_list_capacity()
+              << "), over " << frames << " frames (" << sims[0]->substeps() << " steps of " << dt << " s each): "
+              << sims[0]->num_broken() << " bonds broken on both; " << sims[0]->contact_list_builds()
+              << " list builds on the cpu, " << sims[1]->contact_list_builds() << " on cuda; max |dx| " << ex
+              << " m, max |dv| " << ev << " m/s; positions not bit-identical: " << differ << " of "
+              << 8 * sims[0]->positions().size() << "; device memory " << sims[1]->device_bytes() << " bytes\n";
+    RecordProperty(capacity == 0 ? "positions_not_bit_identical" : "positions_not_bit_identical_capacity_2",
+                   std::to_string(differ));
   }
-  EXPECT_GT(sims[0]->num_broken(), 0);
-  EXPECT_EQ(sims[0]->num_broken(), sims[1]->num_broken());
-  EXPECT_EQ(sims[0]->break_frame(), sims[1]->break_frame());
-  EXPECT_EQ(sims[0]->bond_updates(), sims[1]->bond_updates());
-  EXPECT_EQ(sims[0]->Fragments(), sims[1]->Fragments());
-  EXPECT_LE(ex, 1e-9);
-  EXPECT_LE(ev, 1e-6);
-  std::cout << "cpu vs cuda over " << frames << " frames (" << sims[0]->substeps() << " steps of " << dt << " s each): "
-            << sims[0]->num_broken() << " bonds broken on both; max |dx| " << ex << " m, max |dv| " << ev
-            << " m/s; positions not bit-identical: " << differ << " of " << 8 * sims[0]->positions().size()
-            << "; device memory " << sims[1]->device_bytes() << " bytes\n";
-  RecordProperty("positions_not_bit_identical", std::to_string(differ));
 }
 
 TEST(SimBackends, ChoiceIsReportedAndCudaWithoutADeviceIsAnError) {
@@ -498,83 +515,373 @@ TEST(SimBackends, ChoiceIsReportedAndCudaWithoutADeviceIsAnError) {
   }
 }
 
-// The CPU's one-pass lane order (ForceLanesInOrder) gives, bit for bit, what each CUDA lane
-// computes (ForceLane), breaks and counts included: a jittered, randomly displaced block with
-// random broken bonds (so non-bonded neighbours are in contact) and some bonds past s0.
-TEST(SimKernels, LanesInOrderEqualTheStridedLanes) {
-  Shape s;
-  s.kind = Shape::Kind::Box;
-  s.size = {0.06, 0.06, 0.06};
-  Model m = MakeModel({BodyDef{s, 0.01}}, {Soft(0.02)});
-  const int32_t N = m.num_particles();
-  const int64_t B = m.num_bonds();
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<double> u(-1, 1);
-  std::vector<Vec3d> x = m.X, v(size_t(N), {0, 0, 0});
-  for (auto& p : x) p = p + 0.002 * Vec3d{u(rng), u(rng), u(rng)};
-  std::vector<uint8_t> broken(size_t(B), 0);
-  for (auto& b : broken) b = u(rng) > 0.6;
-  // CSR over both directions, neighbours ascending (as Simulator::Create builds it).
-  std::vector<int32_t> off(size_t(N) + 1, 0), nbr(size_t(2 * B)), bond(size_t(2 * B));
-  std::vector<double> len(size_t(2 * B));
-  for (auto e : m.bonds) off[size_t(e[0]) + 1]++, off[size_t(e[1]) + 1]++;
-  for (int32_t i = 0; i < N; ++i) off[size_t(i) + 1] += off[size_t(i)];
-  std::vector<int32_t> fill(off.begin(), off.end() - 1);
-  for (int64_t b = 0; b < B; ++b)
-    for (int side = 0; side < 2; ++side) {
-      const int32_t a = m.bonds[size_t(b)][size_t(side)], o = m.bonds[size_t(b)][size_t(1 - side)];
-      const int32_t k = fill[size_t(a)]++;
-      nbr[size_t(k)] = o;
-      bond[size_t(k)] = int32_t(b);
-      len[size_t(k)] = Norm(m.X[size_t(o)] - m.X[size_t(a)]);
+// A hand-made kernel scene (no Simulator): a jittered, randomly displaced dynamic block with
+// random broken bonds (so non-bonded neighbours are in contact: fragments) and a second, rigid
+// block pressed into its side (two bodies colliding), with the bond CSR, a one-bucket grid
+// (every cell lookup scans all particles and filters by cell key) and the contact candidate
+// lists of `cap` slots built from it, as the simulator builds them.
+struct KernelScene {
+  int32_t N = 0;
+  int64_t B = 0;
+  std::vector<Vec3d> x, v;
+  std::vector<uint8_t> broken, new1, new2;
+  std::vector<int32_t> off, nbr, bond, body, start, items, count, list;
+  std::vector<double> len;
+  std::vector<int64_t> key;
+  std::vector<BodyParams> bodies;
+  ContactParams cp{0.9, 15, 0.2, 0.3};
+  double inv_cell = 0;
+
+  explicit KernelScene(int32_t cap) {
+    Shape s;
+    s.kind = Shape::Kind::Box;
+    s.size = {0.06, 0.06, 0.06};
+    Shape t = s;
+    t.size = {0.03, 0.06, 0.06};
+    // The rigid block's face 0.6 spacings inside the dynamic block's: overlapping contacts.
+    Model m = MakeModel({BodyDef{s, 0.01}, BodyDef{t, 0.01, {0.0455 - 0.006, 0, 0}, {0, 0, 0}, Motion::Rigid}},
+                        {Soft(0.02)});
+    N = m.num_particles();
+    B = m.num_bonds();
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(-1, 1);
+    x = m.X;
+    v.assign(size_t(N), {0, 0, 0});
+    for (int32_t i = 0; i < m.bodies[0].count; ++i) x[size_t(i)] = x[size_t(i)] + 0.002 * Vec3d{u(rng), u(rng), u(rng)};
+    broken.assign(size_t(B), 0);
+    for (auto& b : broken) b = u(rng) > 0.6;
+    // CSR over both directions, neighbours ascending (as Simulator::Create builds it).
+    off.assign(size_t(N) + 1, 0);
+    nbr.resize(size_t(2 * B));
+    bond.resize(size_t(2 * B));
+    len.resize(size_t(2 * B));
+    for (auto e : m.bonds) off[size_t(e[0]) + 1]++, off[size_t(e[1]) + 1]++;
+    for (int32_t i = 0; i < N; ++i) off[size_t(i) + 1] += off[size_t(i)];
+    std::vector<int32_t> fill(off.begin(), off.end() - 1);
+    for (int64_t b = 0; b < B; ++b)
+      for (int side = 0; side < 2; ++side) {
+        const int32_t a = m.bonds[size_t(b)][size_t(side)], o = m.bonds[size_t(b)][size_t(1 - side)];
+        const int32_t k = fill[size_t(a)]++;
+        nbr[size_t(k)] = o;
+        bond[size_t(k)] = int32_t(b);
+        len[size_t(k)] = Norm(m.X[size_t(o)] - m.X[size_t(a)]);
+      }
+    // Cells as large as the lists' reach, (radius + skin) h.
+    inv_cell = 1.0 / ((cp.radius + cp.skin) * 0.01);
+    start = {0, N};
+    items.resize(size_t(N));
+    key.resize(size_t(N));
+    for (int32_t i = 0; i < N; ++i) {
+      items[size_t(i)] = i;
+      uint32_t h = 0;
+      GridCell(x[size_t(i)], inv_cell, 0, &key[size_t(i)], &h);
     }
-  // A one-bucket grid: every cell lookup scans all particles and filters by cell key.
-  const double inv_cell = 1.0 / 0.009;
-  std::vector<int32_t> start{0, N}, items(static_cast<size_t>(N));
-  std::vector<int64_t> key(static_cast<size_t>(N));
-  for (int32_t i = 0; i < N; ++i) {
-    items[size_t(i)] = i;
-    uint32_t h = 0;
-    GridCell(x[size_t(i)], inv_cell, 0, &key[size_t(i)], &h);
+    BodyParams bp;
+    bp.c = 18.0 * 2e6 / (3.14159265358979323846 * std::pow(0.03015, 4));
+    bp.s0 = 0.02;
+    bp.volume = 1e-6;
+    bp.mass = 1e-3;
+    bp.spacing = 0.01;
+    bp.delta = 0.03015;
+    BodyParams rigid = bp;
+    rigid.s0 = 0;
+    rigid.motion = 1;
+    bodies = {bp, rigid};
+    body = m.body;
+    new1.assign(size_t(B), 0);
+    new2.assign(size_t(B), 0);
+    count.resize(size_t(N));
+    list.resize(size_t(N) * size_t(cap));
+    for (int32_t i = 0; i < N; ++i)
+      count[size_t(i)] = BuildContactList(i, x.data(), body.data(), bodies.data(), Grid(), cp, cap, list.data());
+    cap_ = cap;
   }
-  BodyParams bp;
-  bp.c = 18.0 * 2e6 / (3.14159265358979323846 * std::pow(0.03015, 4));
-  bp.s0 = 0.02;
-  bp.volume = 1e-6;
-  bp.mass = 1e-3;
-  bp.spacing = 0.01;
-  bp.delta = 0.03015;
-  std::vector<int32_t> body(size_t(N), 0);
-  std::vector<uint8_t> new1(size_t(B), 0), new2(size_t(B), 0);
-  ForceArgs a{x.data(), v.data(), body.data(), &bp, BondCsr{off.data(), nbr.data(), bond.data(), len.data()},
-              broken.data(), new1.data(), GridView{inv_cell, 0, start.data(), items.data(), key.data()},
-              ContactParams{0.9, 15, 0.2}, nullptr, 0, {0, -9.81, 0}, 0, 1e-6};
+  GridView Grid() const { return GridView{inv_cell, 0, start.data(), items.data(), key.data()}; }
+  ForceArgs Args() {
+    return ForceArgs{x.data(),     v.data(),     body.data(),
+                     bodies.data(), BondCsr{off.data(), nbr.data(), bond.data(), len.data()},
+                     broken.data(), new1.data(), Grid(),
+                     ContactLists{cap_, count.data(), list.data(), x.data()},
+                     cp,           nullptr,      0,
+                     {0, -9.81, 0}, 0,           1e-6};
+  }
+  int32_t cap_ = 0;
+};
+
+// The CPU's one-pass lane order (ForceLanesInOrder) gives, bit for bit, what each CUDA lane
+// computes (ForceLane), breaks and counts included, whether every candidate is stored or most
+// are past the capacity (enumerated again from the grid); and both capacities give the same
+// bits.
+TEST(SimKernels, LanesInOrderEqualTheStridedLanes) {
+  KernelScene full(64), tight(2);
+  int32_t most = 0;
+  for (auto c : full.count) most = std::max(most, c);
+  ASSERT_LE(most, 64);
+  ASSERT_GT(most, 2);  // the tight lists overflow
+  ASSERT_EQ(full.count, tight.count);
   int64_t breaks = 0, contacts = 0;
-  for (int32_t i = 0; i < N; ++i) {
-    Vec3d lanes[kLanes];
-    int32_t nb = 0, ni = 0;
-    a.broken_new = new1.data();
-    ForceLanesInOrder(i, a, lanes, &nb, &ni);
-    a.broken_new = new2.data();
-    int32_t nb2 = 0, ni2 = 0;
-    for (int32_t l = 0; l < kLanes; ++l) {
-      int32_t b1 = 0, n1 = 0;
-      const Vec3d f = ForceLane(i, l, a, &b1, &n1);
-      ASSERT_EQ(std::memcmp(&f, &lanes[l], sizeof f), 0) << "particle " << i << " lane " << l;
-      nb2 += b1;
-      ni2 += n1;
-      if (l < 27) {
-        const Vec3d c = ContactForceCell(i, l, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
-        contacts += Dot(c, c) > 0;
+  std::vector<Vec3d> sums;
+  for (KernelScene* k : {&full, &tight}) {
+    ForceArgs a = k->Args();
+    for (int32_t i = 0; i < k->N; ++i) {
+      Vec3d lanes[kLanes];
+      int32_t nb = 0, ni = 0;
+      a.broken_new = k->new1.data();
+      ForceLanesInOrder(i, a, lanes, &nb, &ni);
+      a.broken_new = k->new2.data();
+      int32_t nb2 = 0, ni2 = 0;
+      for (int32_t l = 0; l < kLanes; ++l) {
+        int32_t b1 = 0, n1 = 0;
+        const Vec3d f = ForceLane(i, l, a, &b1, &n1);
+        ASSERT_EQ(std::memcmp(&f, &lanes[l], sizeof f), 0) << "particle " << i << " lane " << l << " cap " << k->cap_;
+        nb2 += b1;
+        ni2 += n1;
+      }
+      EXPECT_EQ(nb, nb2) << i;
+      EXPECT_EQ(ni, ni2) << i;
+      breaks += nb;
+      const Vec3d f = LaneTreeSum(lanes);
+      if (k == &full) {
+        sums.push_back(f);
+        for (int32_t c = 0; c < 27; ++c) {
+          const Vec3d cf = ContactForceCell(i, c, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
+          contacts += Dot(cf, cf) > 0;
+        }
+      } else {
+        ASSERT_EQ(std::memcmp(&f, &sums[size_t(i)], sizeof f), 0) << "particle " << i;
       }
     }
-    EXPECT_EQ(nb, nb2) << i;
-    EXPECT_EQ(ni, ni2) << i;
-    breaks += nb;
+    EXPECT_EQ(k->new1, k->new2);
   }
-  EXPECT_EQ(new1, new2);
   EXPECT_GT(breaks, 0);    // some bonds were past s0
   EXPECT_GT(contacts, 0);  // and some contacts were active
+}
+
+// The candidate lists' contact force equals the direct 27-cell search's (ContactForceCell, the
+// search the lists replace) on fragments and two bodies in contact: the same pairs in contact
+// for every particle and the same force up to the summation order.
+TEST(SimKernels, CandidateListContactsEqualTheCellSearch) {
+  KernelScene k(8);
+  ForceArgs a = k.Args();
+  int64_t pairs = 0, cross = 0;
+  for (int32_t i = 0; i < k.N; ++i) {
+    const int32_t bi = k.body[size_t(i)];
+    const BodyParams pi = k.bodies[size_t(bi)];
+    if (pi.motion == 2) continue;
+    // Pairs in contact (a non-zero term) and the force: through the lists, then cell by cell.
+    std::vector<int32_t> by_list, by_cell;
+    Vec3d fl{0, 0, 0}, fc{0, 0, 0};
+    double scale = 0;
+    ForEachListedContact(i, a, [&](int32_t j) {
+      Vec3d t{0, 0, 0};
+      AddContact(i, j, k.x[size_t(i)], bi, pi, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &t);
+      if (Dot(t, t) > 0) by_list.push_back(j);
+      fl = fl + t;
+      scale += Norm(t);
+    });
+    for (int32_t c = 0; c < 27; ++c) {
+      fc = fc + ContactForceCell(i, c, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
+      ForEachContactInCell(i, c, a.x, a.body, a.bodies, a.grid, a.cp.radius, [&](int32_t j) {
+        Vec3d t{0, 0, 0};
+        AddContact(i, j, k.x[size_t(i)], bi, pi, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &t);
+        if (Dot(t, t) > 0) by_cell.push_back(j);
+      });
+    }
+    std::sort(by_list.begin(), by_list.end());
+    std::sort(by_cell.begin(), by_cell.end());
+    ASSERT_EQ(by_list, by_cell) << "particle " << i;
+    EXPECT_LE(Norm(fl - fc), 1e-12 * scale) << "particle " << i;
+    pairs += int64_t(by_list.size());
+    for (int32_t j : by_list) cross += k.body[size_t(j)] != bi;
+  }
+  EXPECT_GT(pairs, 100);  // fragments in contact
+  EXPECT_GT(cross, 10);   // and the two bodies
+}
+
+// Every pair closer than the contact distance that the force must see (not the same rigid
+// body, not joined by an intact bond) is among the candidates of the last list build, after
+// every step of a rigid ball breaking a slab (brute force over all pairs); the lists were
+// rebuilt on the way, but not every step (the default skin).
+TEST(SimContactLists, ListsHoldEveryContactPairThroughAnImpact) {
+  Shape slab;
+  slab.kind = Shape::Kind::Box;
+  slab.size = {0.1, 0.03, 0.1};
+  Shape ball;
+  ball.kind = Shape::Kind::Sphere;
+  ball.radius = 0.025;
+  Material steel = Soft(1);
+  steel.density = 8000;
+  BodyDef a{slab, 0.01};
+  BodyDef b{ball, 0.01, {0, 0.045, 0}, {0, -10, 0}, Motion::Rigid, 1};
+  SimParams p;
+  p.backend = BackendChoice::Cpu;
+  p.fps = 500;
+  p.gravity = {0, 0, 0};
+  auto sim = Simulator::Create(MakeModel({a, b}, {Soft(0.003), steel}), p);
+  ASSERT_TRUE(sim.ok()) << sim.status();
+  Simulator& s = **sim;
+  const Model& m = s.model();
+  const int32_t N = m.num_particles();
+  // Intact-bond lookup: bonds are sorted (lo, hi).
+  auto intact = [&](int32_t i, int32_t j) {
+    const std::array<int32_t, 2> e{std::min(i, j), std::max(i, j)};
+    auto it = std::lower_bound(m.bonds.begin(), m.bonds.end(), e);
+    return it != m.bonds.end() && *it == e && !s.broken()[size_t(it - m.bonds.begin())];
+  };
+  const double rc = p.contact_radius * 0.01;
+  int64_t checked = 0, cross = 0;
+  const int steps = 4 * s.substeps();
+  for (int k = 0; k < steps; ++k) {
+    s.Step();
+    const auto& x = s.positions();
+    std::vector<std::vector<int32_t>> cand(static_cast<size_t>(N));
+    for (int32_t i = 0; i < N; ++i) {
+      cand[size_t(i)] = s.ContactCandidates(i);
+      std::sort(cand[size_t(i)].begin(), cand[size_t(i)].end());
+    }
+    for (int32_t i = 0; i < N; ++i)
+      for (int32_t j = i + 1; j < N; ++j) {
+        const Vec3d d = x[size_t(i)] - x[size_t(j)];
+        if (Dot(d, d) >= rc * rc) continue;
+        const bool same = m.body[size_t(i)] == m.body[size_t(j)];
+        if (same && (m.body[size_t(i)] == 1 || intact(i, j))) continue;
+        ++checked;
+        cross += !same;
+        ASSERT_TRUE(std::binary_search(cand[size_t(i)].begin(), cand[size_t(i)].end(), j))
+            << "step " << k + 1 << ": pair " << i << "-" << j << " in contact but not a candidate of " << i;
+        ASSERT_TRUE(std::binary_search(cand[size_t(j)].begin(), cand[size_t(j)].end(), i))
+            << "step " << k + 1 << ": pair " << i << "-" << j << " in contact but not a candidate of " << j;
+      }
+  }
+  std::cout << steps << " steps: " << s.contact_list_builds() << " list builds, " << checked << " contact pairs checked ("
+            << cross << " ball-slab), " << s.num_broken() << " bonds broken\n";
+  EXPECT_GT(s.num_broken(), 0);
+  EXPECT_GT(cross, 0);  // the ball touched the slab
+  EXPECT_GT(checked, cross);  // and fragments touched each other
+  EXPECT_GT(s.contact_list_builds(), 2);
+  EXPECT_LT(s.contact_list_builds(), steps / 2);
+}
+
+// Two lone particles 1.25 h apart (beyond the lists' reach with a skin of 0.3 h,
+// (0.9 + 0.3) h) on the x axis, at velocities va and vb along it, stepped at dt = 0.1 ms on
+// the CPU.
+std::unique_ptr<Simulator> TwoParticles(double va, double vb) {
+  const double h = 0.01;
+  Model m;
+  m.materials = {Soft()};
+  for (int b = 0; b < 2; ++b) {
+    BodyInfo info;
+    info.name = b == 0 ? "a" : "b";
+    info.first = b;
+    info.count = 1;
+    info.spacing = h;
+    info.horizon = 3.015 * h;
+    m.bodies.push_back(info);
+  }
+  m.X = {{0, 0, 0}, {1.25 * h, 0, 0}};
+  m.v0 = {{va, 0, 0}, {vb, 0, 0}};
+  m.body = {0, 1};
+  SimParams p;
+  p.backend = BackendChoice::Cpu;
+  p.fps = 1e4;
+  p.substeps = 1;
+  p.gravity = {0, 0, 0};
+  p.contact_skin = 0.3;
+  auto sim = Simulator::Create(std::move(m), p);
+  EXPECT_TRUE(sim.ok()) << sim.status();
+  return sim.ok() ? std::move(sim).value() : nullptr;
+}
+
+// a moves towards b at 0.7 m/s. The lists are rebuilt exactly in the first step a has moved
+// past half the skin, 0.15 h (not before, not later); that build lists b for a (now within
+// contact distance + skin), and the contact that follows pushes b.
+TEST(SimContactLists, RebuiltOnceAParticleMovesPastHalfTheSkin) {
+  auto sim = TwoParticles(0.7, 0);
+  ASSERT_TRUE(sim);
+  Simulator& s = *sim;
+  ASSERT_EQ(s.params().contact_skin, 0.3);
+  ASSERT_EQ(s.contact_list_builds(), 1);  // at creation
+  EXPECT_TRUE(s.ContactCandidates(0).empty());
+  const double half_skin = 0.5 * 0.3 * 0.01;
+  int first_build = -1;
+  for (int k = 1; k <= 80; ++k) {
+    const int64_t before = s.contact_list_builds();
+    const double x_before = s.positions()[0].x;  // a moves freely until it touches b
+    s.Step();
+    if (first_build >= 0) continue;
+    const bool past = s.positions()[0].x > half_skin;
+    EXPECT_EQ(s.contact_list_builds(), before + (past ? 1 : 0)) << "step " << k << ", a at " << s.positions()[0].x;
+    if (past) {
+      first_build = k;
+      EXPECT_LE(x_before, half_skin);
+      EXPECT_EQ(s.ContactCandidates(0), std::vector<int32_t>{1});
+      EXPECT_EQ(s.ContactCandidates(1), std::vector<int32_t>{0});
+    } else {
+      EXPECT_TRUE(s.ContactCandidates(0).empty()) << "step " << k;
+    }
+  }
+  EXPECT_EQ(first_build, 22);  // 22 x 0.07 mm > 1.5 mm > 21 x 0.07 mm
+  // b was pushed (the contact starts once a is within 0.9 h, about step 51), and the lists
+  // were rebuilt about every 21 steps of a's travel, not every step.
+  EXPECT_GT(s.velocities()[1].x, 0);
+  EXPECT_GE(s.contact_list_builds(), 4);
+  EXPECT_LE(s.contact_list_builds(), 8);
+}
+
+// a and b close head on at 0.7 m/s each, so their distance shrinks by the whole skin between
+// two builds: whenever they are within the contact distance, each lists the other (a rebuild
+// only once a particle has moved a whole skin would miss them), and they bounce apart.
+TEST(SimContactLists, HeadOnPairIsListedWheneverInContact) {
+  auto sim = TwoParticles(0.7, -0.7);
+  ASSERT_TRUE(sim);
+  Simulator& s = *sim;
+  const double rc = 0.9 * 0.01;
+  int in_contact = 0;
+  for (int k = 1; k <= 60; ++k) {
+    s.Step();
+    if (s.positions()[1].x - s.positions()[0].x >= rc) continue;
+    ++in_contact;
+    ASSERT_EQ(s.ContactCandidates(0), std::vector<int32_t>{1}) << "step " << k;
+    ASSERT_EQ(s.ContactCandidates(1), std::vector<int32_t>{0}) << "step " << k;
+  }
+  EXPECT_GT(in_contact, 0);
+  EXPECT_LT(s.velocities()[0].x, 0);  // bounced
+  EXPECT_GT(s.velocities()[1].x, 0);
+}
+
+// The capacity of the lists changes nothing: a tiny one (most candidates past it, enumerated
+// again from the grid every step) gives the automatic one's bits.
+TEST(SimContactLists, CapacityDoesNotChangeTheResult) {
+  std::vector<Vec3d> x[2];
+  int64_t builds[2] = {0, 0};
+  std::vector<int32_t> broken[2];
+  for (int k = 0; k < 2; ++k) {
+    SimParams p;
+    p.backend = BackendChoice::Cpu;
+    p.fps = 500;
+    p.damping = 2;
+    p.colliders.push_back(Collider{});
+    p.contact_list_capacity = k == 0 ? 0 : 1;
+    auto sim = Simulator::Create(ComparisonModel(), p);
+    ASSERT_TRUE(sim.ok()) << sim.status();
+    for (int f = 0; f < 2; ++f) {
+      ASSERT_TRUE((*sim)->StepFrame().ok());
+      broken[k].insert(broken[k].end(), (*sim)->broken_bonds_last_frame().begin(),
+                       (*sim)->broken_bonds_last_frame().end());
+    }
+    if (k == 0) {
+      EXPECT_GT((*sim)->contact_list_capacity(), 1);
+    } else {
+      EXPECT_EQ((*sim)->contact_list_capacity(), 1);
+    }
+    x[k] = (*sim)->positions();
+    builds[k] = (*sim)->contact_list_builds();
+  }
+  EXPECT_GT(broken[0].size(), 0u);
+  EXPECT_EQ(broken[0], broken[1]);
+  EXPECT_EQ(builds[0], builds[1]);
+  ASSERT_EQ(x[0].size(), x[1].size());
+  EXPECT_EQ(std::memcmp(x[0].data(), x[1].data(), x[0].size() * sizeof(Vec3d)), 0);
 }
 
 }  // namespace

@@ -71,6 +71,16 @@ TEST(SimScenes, ErrorsNameTheKey) {
   EXPECT_NE(std::string(s.status().message()).find("bodies[0].colour: unknown key"), std::string::npos) << s.status();
 }
 
+TEST(SimScenes, ContactSkinIsASceneParameter) {
+  const char* body = R"("materials": {"m": {}}, "bodies": [{"shape": {"type": "sphere", "radius": 0.05}, "material": "m"}])";
+  auto plain = ParseScene(std::string("{") + body + "}", ".");
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  EXPECT_EQ(plain->sim.contact_skin, SimParams{}.contact_skin);
+  auto skin = ParseScene(std::string(R"({"contact": {"skin": 0.25}, )") + body + "}", ".");
+  ASSERT_TRUE(skin.ok()) << skin.status();
+  EXPECT_EQ(skin->sim.contact_skin, 0.25);
+}
+
 TEST(SimScenes, FractureEnergyGivesTheCriticalStretchOfEachSpacing) {
   // s0 = sqrt(5 G0 / (9 k delta)) (Silling & Askari 2005): with G0 fixed, halving the spacing
   // raises s0 by sqrt 2, so the work to open a unit crack stays G0.
