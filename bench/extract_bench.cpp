@@ -177,7 +177,7 @@ BENCHMARK_CAPTURE(BM_IncrTopology, CUDA, kCuda)->Arg(55)->Arg(110)->Iterations(5
 
 // Transform step: scene n^3 cells with range(1) % of edges broken (many vertices; 20% of n=99
 // gives the 1M particles and about 4M output vertices). Minimal bytes:
-// per particle x (12) + rest X (24) + CSR offset (4) + rotation read+write (32), per bond slot
+// per particle x (12) + rest row (16, RestRows) + CSR offset (4) + rotation read+write (32), per bond slot
 // neighbour + id + flag (9), per vertex owner (4) + offset (12) + rest normal (12) + position
 // and normal written (24); the owner's rotation and anchor gathers are not counted.
 void BM_Transform(benchmark::State& st, Dev d) {
@@ -187,7 +187,7 @@ void BM_Transform(benchmark::State& st, Dev d) {
   std::vector<float> x = Rest(*m);
   (void)ex->Feed(x.data(), x.size(), BondsOf(*m, RandomEdges(*m, 0.01 * double(st.range(1)), 5)));
   const double V = double(ex->surface().num_vertices());
-  const double bytes = double(m->num_particles()) * (12 + 24 + 4 + 32) + double(m->bond_adj.size()) * 9 + V * 52;
+  const double bytes = double(m->num_particles()) * (12 + 16 + 4 + 32) + double(m->bond_adj.size()) * 9 + V * 52;
   double rot_ms = 0, pos_ms = 0;
   for (auto _ : st) {
     (void)ex->Feed(x.data(), x.size(), {});
