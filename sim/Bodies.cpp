@@ -154,7 +154,7 @@ StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
   const double h = o.spacing;
   if (!(h > 0) || !std::isfinite(h)) return InvalidArgument("spacing {}: must be positive", h);
   if (!(o.horizon >= 1.8)) return InvalidArgument("horizon {} spacings: must be at least sqrt(3) so tet edges are bonds", o.horizon);
-  if (!(o.jitter >= 0 && o.jitter < 0.1)) return InvalidArgument("jitter {}: must be in [0, 0.1)", o.jitter);
+  if (!(o.jitter >= 0 && o.jitter < 0.5)) return InvalidArgument("jitter {}: must be in [0, 0.5)", o.jitter);
   if (shape.kind == Shape::Kind::Vase && shape.profile.size() < 2)
     return InvalidArgument("vase: profile needs at least 2 (y, r) points");
   if (shape.kind == Shape::Kind::Mesh && shape.mesh_faces.empty())
@@ -262,22 +262,85 @@ StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
   out.X.resize(size_t(count));
   out.part.assign(size_t(count), 0);
   std::vector<std::array<int32_t, 3>> ijk(static_cast<size_t>(count));
+  std::vector<Vec3d> offset(size_t(count), Vec3d{0, 0, 0});  // jitter, in units of h
   uint64_t rng = o.seed * 0x2545F4914F6CDD1Dull + 0x1234567ull;
   for (int64_t k = 0; k < n[2]; ++k)
     for (int64_t j = 0; j < n[1]; ++j)
       for (int64_t i = 0; i < n[0]; ++i) {
         int32_t p = id[size_t(node(i, j, k))];
         if (p < 0) continue;
-        Vec3d x = lattice_pos(i, j, k);
         if (o.jitter > 0)
-          for (int a = 0; a < 3; ++a) x[a] += (2 * Uniform(rng) - 1) * o.jitter * h;
-        out.X[size_t(p)] = x;
+          for (int a = 0; a < 3; ++a) offset[size_t(p)][a] = (2 * Uniform(rng) - 1) * o.jitter;
         if (!part.empty()) out.part[size_t(p)] = part[size_t(node(i, j, k))];
         ijk[size_t(p)] = {int32_t(i), int32_t(j), int32_t(k)};
       }
-  out.tets.reserve(ltets.size());
-  for (auto& lt : ltets) {
-    std::array<int32_t, 4> t{id[size_t(lt[0])], id[size_t(lt[1])], id[size_t(lt[2])], id[size_t(lt[3])]};
+  std::vector<std::array<int32_t, 4>> tets;
+  tets.reserve(ltets.size());
+  for (auto& lt : ltets) tets.push_back({id[size_t(lt[0])], id[size_t(lt[1])], id[size_t(lt[2])], id[size_t(lt[3])]});
+  auto place = [&](int32_t p) {
+    auto c = ijk[size_t(p)];
+    return lattice_pos(c[0], c[1], c[2]) + h * offset[size_t(p)];
+  };
+  // A Freudenthal tet has |det| = h^3 on the lattice. A large jitter (>= 0.25) can flatten or
+  // invert one; then its particles' offsets are halved until every tet keeps its lattice
+  // orientation with |det| >= kMinDet h^3 (deterministic: a fixed order of passes).
+  const double kMinDet = o.jitter >= 0.1 ? 0.1 : 1e-3;
+  // From jitter 0.1 on, the particles are also pushed apart (Gauss-Seidel passes over lattice
+  // neighbours, in id order) until no two are closer than min_gap h: two particles that start
+  // inside each other's contact range would be thrown apart by the contact force the moment
+  // their bond breaks. Offsets stay within +-kMaxOffset h of their lattice node.
+  const double kMinGap = o.min_gap, kMaxOffset = 0.49;
+  auto relax = [&]() {
+    if (o.jitter < 0.1) return;
+    for (int pass = 0; pass < 100; ++pass) {
+      bool moved = false;
+      for (int32_t p = 0; p < int32_t(count); ++p) {
+        const auto c = ijk[size_t(p)];
+        for (int dz = -1; dz <= 1; ++dz)
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              if (dz < 0 || (dz == 0 && (dy < 0 || (dy == 0 && dx <= 0)))) continue;  // each pair once
+              const int64_t i = c[0] + dx, j = c[1] + dy, k = c[2] + dz;
+              if (i < 0 || j < 0 || k < 0 || i >= n[0] || j >= n[1] || k >= n[2]) continue;
+              const int32_t q = id[size_t(node(i, j, k))];
+              if (q < 0) continue;
+              const Vec3d dv = Vec3d{double(dx), double(dy), double(dz)} + offset[size_t(q)] - offset[size_t(p)];
+              const double r = Norm(dv);
+              if (r >= kMinGap) continue;
+              const Vec3d u = (1.0 / r) * dv;
+              const double push = 0.5 * (kMinGap - r) + 1e-6;
+              offset[size_t(p)] = offset[size_t(p)] - push * u;
+              offset[size_t(q)] = offset[size_t(q)] + push * u;
+              for (int32_t w : {p, q})
+                for (int a = 0; a < 3; ++a)
+                  offset[size_t(w)][a] = std::max(-kMaxOffset, std::min(kMaxOffset, offset[size_t(w)][a]));
+              moved = true;
+            }
+      }
+      if (!moved) return;
+    }
+  };
+  relax();
+  for (int pass = 0; pass < 40; ++pass) {
+    std::vector<uint8_t> shrink(size_t(count), 0);
+    bool any = false;
+    for (auto& t : tets) {
+      auto l = [&](int v) { auto c = ijk[size_t(t[size_t(v)])]; return lattice_pos(c[0], c[1], c[2]); };
+      const double sgn = Det(l(0), l(1), l(2), l(3)) < 0 ? -1.0 : 1.0;
+      const double det = sgn * Det(place(t[0]), place(t[1]), place(t[2]), place(t[3]));
+      if (det >= kMinDet * h * h * h) continue;
+      any = true;
+      for (auto v : t) shrink[size_t(v)] = 1;
+    }
+    if (!any) break;
+    if (pass == 39) return Internal("body tets degenerate after jitter {}", o.jitter);
+    for (int32_t p = 0; p < int32_t(count); ++p)
+      if (shrink[size_t(p)]) offset[size_t(p)] = 0.5 * offset[size_t(p)];
+    if (pass < 3) relax();
+  }
+  for (int32_t p = 0; p < int32_t(count); ++p) out.X[size_t(p)] = place(p);
+  out.tets.reserve(tets.size());
+  for (auto t : tets) {
     double det = Det(out.X[size_t(t[0])], out.X[size_t(t[1])], out.X[size_t(t[2])], out.X[size_t(t[3])]);
     if (det < 0) std::swap(t[2], t[3]);
     if (!(std::abs(det) > 1e-3 * h * h * h))
@@ -287,13 +350,19 @@ StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
 
   // 4. Bonds: every pair whose lattice offset is within the horizon.
   const double r = o.horizon;
-  const int R = int(std::floor(r + 1e-9));
+  // From jitter 0.1 on, a pair is bonded by its jittered distance (|X_q - X_p| <= delta), so the
+  // bond family is no longer the lattice's; tet edges are always bonds. Below, by lattice offset.
+  const bool by_distance = o.jitter >= 0.1;
+  double max_off = 0;  // largest offset coordinate, in h (relaxing can push one past the jitter)
+  for (auto& d : offset) max_off = std::max({max_off, std::abs(d.x), std::abs(d.y), std::abs(d.z)});
+  const int R = int(std::floor(r + (by_distance ? 2 * max_off : 0.0) + 1e-9));
   std::vector<std::array<int32_t, 3>> offsets;
   for (int dz = -R; dz <= R; ++dz)
     for (int dy = -R; dy <= R; ++dy)
       for (int dx = -R; dx <= R; ++dx) {
         if (dx == 0 && dy == 0 && dz == 0) continue;
-        if (double(dx * dx + dy * dy + dz * dz) <= r * r + 1e-9) offsets.push_back({dx, dy, dz});
+        const double rr = by_distance ? (r + 2 * std::sqrt(3.0) * max_off) : r;
+        if (double(dx * dx + dy * dy + dz * dz) <= rr * rr + 1e-9) offsets.push_back({dx, dy, dz});
       }
   std::vector<int32_t> nbrs;
   for (int32_t p = 0; p < int32_t(count); ++p) {
@@ -304,6 +373,11 @@ StatusOr<LatticeBody> FillLattice(const Shape& shape, const LatticeOptions& o) {
       if (i < 0 || j < 0 || k < 0 || i >= n[0] || j >= n[1] || k >= n[2]) continue;
       int32_t q = id[size_t(node(i, j, k))];
       if (q <= p) continue;
+      if (by_distance) {
+        const bool edge = (d[0] >= 0 && d[1] >= 0 && d[2] >= 0 && d[0] <= 1 && d[1] <= 1 && d[2] <= 1) ||
+                          (d[0] <= 0 && d[1] <= 0 && d[2] <= 0 && d[0] >= -1 && d[1] >= -1 && d[2] >= -1);
+        if (!edge && Norm(out.X[size_t(q)] - out.X[size_t(p)]) > r * h * (1 + 1e-12)) continue;
+      }
       // Keep the bond only when the lattice nodes nearest to the points at 1/3, 1/2 and 2/3
       // of it are inside: no bonds across a gap of one lattice layer or more (between limbs,
       // or between a handle and its wall). Tet edges always pass (their samples are corners).

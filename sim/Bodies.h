@@ -7,11 +7,18 @@
 // its 4 particles lie inside the shape (the carving rule); particles in no kept tet are
 // dropped. On an unjittered lattice this is one of the Delaunay triangulations of the
 // particles (the 8 corners of a cube are cospherical); it needs no predicates, so it stays
-// valid with jitter (|jitter| < 0.1). The bonds are all particle pairs whose lattice offset
+// valid with a small jitter (< 0.1). The bonds are all particle pairs whose lattice offset
 // is within the horizon delta (|offset| * h <= delta) and that do not cross a gap of the
 // shape (the lattice nodes nearest to 1/3, 1/2, 2/3 of the way must be inside); tet edges
 // have lattice offsets of length 1, sqrt 2 or sqrt 3, so with delta >= sqrt(3) h every tet
 // edge is a bond (checked).
+//
+// A large jitter (0.1 <= jitter < 0.5; ~0.5 is one random point per lattice cell) makes an
+// irregular body, so that cracks do not follow the lattice planes: the particles are pushed
+// apart until no two are closer than `min_gap` h (the contact radius: a pair closer than that
+// would be thrown apart by contact the moment its bond breaks), tets that the jitter
+// flattens below 0.1 h^3 (or inverts) get their particles' offsets halved until none is, and
+// pairs are bonded by their jittered distance (|X_q - X_p| <= delta; tet edges always).
 #pragma once
 
 #include "core/common/Status.h"
@@ -76,7 +83,8 @@ struct LatticeBody {
 struct LatticeOptions {
   double spacing = 0.05;       ///< h, m
   double horizon = 3.015;      ///< delta / h
-  double jitter = 0.0;         ///< max offset per coordinate, in units of h; [0, 0.1)
+  double jitter = 0.0;         ///< max offset per coordinate, in units of h; [0, 0.5)
+  double min_gap = 0.9;        ///< jitter >= 0.1: least distance between particles, in h
   uint64_t seed = 1;
   int64_t max_particles = 4000000;  ///< refuse larger bodies (ResourceExhausted)
 };

@@ -369,6 +369,7 @@ StatusOr<Model> BuildModel(const Scene& scene) {
     lo.spacing = spec.spacing * scene.spacing_scale;
     lo.horizon = scene.horizon;
     lo.jitter = spec.jitter;
+    lo.min_gap = scene.sim.contact_radius;
     lo.seed = scene.seed * 1000003ull + b;
     auto lb = FillLattice(spec.shape, lo);
     if (!lb.ok()) return Status(lb.status().code(), fmt::format("body '{}': {}", spec.name, std::string(lb.status().message())));
