@@ -11,6 +11,9 @@ namespace shardmesh::sim {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+// A ring sector is cracked when this share of its bonds is broken: a crack across a sector
+// breaks 20..60% of them; the scattered bonds that a stress wave breaks, a few percent.
+constexpr double kCrackedShare = 0.08;
 
 // Particles on the boundary surface of the rest tet mesh: vertices of faces used by one tet.
 std::vector<uint8_t> SurfaceParticles(const Model& m) {
@@ -59,16 +62,23 @@ RadialCracks Radial(const Simulator& sim, const BodyInfo& b, const std::vector<i
   cu /= double(broken_bonds.size());
   cv /= double(broken_bonds.size());
   constexpr int kSectors = 36;
-  std::array<uint8_t, kSectors> hit{};
-  for (auto k : broken_bonds) {
-    const auto& e = m.bonds[size_t(k)];
+  // Bonds of the body, and broken ones, with their midpoint in each sector of the ring.
+  std::array<int64_t, kSectors> all{}, cut{};
+  const auto& broken = sim.broken();
+  for (size_t k = 0; k < m.bonds.size(); ++k) {
+    const auto& e = m.bonds[k];
+    if (e[0] < b.first || e[0] >= b.first + b.count) continue;
     const double du = 0.5 * (m.X[size_t(e[0])][u] + m.X[size_t(e[1])][u]) - cu;
     const double dv = 0.5 * (m.X[size_t(e[0])][v] + m.X[size_t(e[1])][v]) - cv;
     const double r = std::sqrt(du * du + dv * dv);
     if (r < 0.5 * half || r > 0.8 * half) continue;
     const double ang = std::atan2(dv, du) + kPi;  // [0, 2 pi]
-    hit[size_t(std::min(kSectors - 1, int(ang / (2 * kPi) * kSectors)))] = 1;
+    const size_t s = size_t(std::min(kSectors - 1, int(ang / (2 * kPi) * kSectors)));
+    all[s]++;
+    cut[s] += broken[k] ? 1 : 0;
   }
+  std::array<uint8_t, kSectors> hit{};
+  for (int s = 0; s < kSectors; ++s) hit[size_t(s)] = all[size_t(s)] > 0 && cut[size_t(s)] >= kCrackedShare * double(all[size_t(s)]);
   RadialCracks rc;
   for (int s = 0; s < kSectors; ++s) {
     rc.sectors_cracked += hit[size_t(s)];

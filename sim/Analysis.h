@@ -29,8 +29,9 @@ struct PartStats {
 
 /// Radial cracks of a flat body around the centre of its broken bonds (rest positions, in the
 /// plane of its two longer extents): the ring from 0.5 to 0.8 of its half extent (past the
-/// crater, short of the rim) is cut into 36 sectors of 10 degrees; a sector is cracked when a
-/// broken bond's midpoint lies in it.
+/// crater, short of the rim) is cut into 36 sectors of 10 degrees; a sector is cracked when at least
+/// 8% of the body's bonds with their midpoint in it are broken (one broken bond used to do:
+/// the scattered bonds a stress wave breaks then counted as cracks).
 struct RadialCracks {
   int32_t sectors_cracked = 0;  ///< of 36
   int32_t runs = 0;             ///< maximal runs of cracked sectors (circularly): separate cracks

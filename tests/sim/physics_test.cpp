@@ -134,6 +134,49 @@ TEST(SimBodies, LatticeBoxCountsAndBondsMatchABruteForceHorizon) {
   EXPECT_EQ(edges, 300 + 240 + 64);
 }
 
+// Jitter >= 0.1: an irregular body. Particles at least min_gap h apart, every tet keeps its
+// lattice orientation with det >= 0.1 h^3, and the bonds are exactly the pairs within the
+// horizon by their jittered distance, plus the tet edges.
+TEST(SimBodies, LargeJitterMakesAnIrregularBodyBondedByDistance) {
+  Shape s;
+  s.kind = Shape::Kind::Box;
+  s.size = {0.2, 0.1, 0.1};
+  LatticeOptions o;
+  o.spacing = 0.02;
+  o.jitter = 0.49;
+  o.min_gap = 0.65;
+  auto lb = FillLattice(s, o);
+  ASSERT_TRUE(lb.ok()) << lb.status();
+  const double h = o.spacing, delta = o.horizon * h;
+  ASSERT_EQ(lb->X.size(), 11u * 6u * 6u);
+  ASSERT_EQ(lb->tets.size(), 10u * 5u * 5u * 6u);
+  for (auto& t : lb->tets)
+    EXPECT_GE(Det(lb->X[size_t(t[0])], lb->X[size_t(t[1])], lb->X[size_t(t[2])], lb->X[size_t(t[3])]), 0.1 * h * h * h * (1 - 1e-9));
+  double off = 0, least = 1e300;
+  const size_t n = lb->X.size();
+  std::vector<std::array<int32_t, 2>> expect;
+  std::vector<std::array<int32_t, 2>> edges;
+  for (size_t k = 0; k < lb->bonds.size(); ++k)
+    if (lb->bond_edge[k]) edges.push_back(lb->bonds[k]);
+  for (int32_t a = 0; a < int32_t(n); ++a)
+    for (int32_t b = a + 1; b < int32_t(n); ++b) {
+      const double d = Norm(lb->X[size_t(b)] - lb->X[size_t(a)]);
+      least = std::min(least, d);
+      if (d <= delta * (1 + 1e-12) || std::binary_search(edges.begin(), edges.end(), std::array<int32_t, 2>{a, b}))
+        expect.push_back({a, b});
+    }
+  EXPECT_GE(least, o.min_gap * h * (1 - 1e-6));
+  EXPECT_EQ(lb->bonds, expect);
+  // Irregular: offsets from the lattice nodes spread over most of a cell.
+  for (auto& x : lb->X) off = std::max(off, std::abs(x.x - (-0.1 + h * std::round((x.x + 0.1) / h))));
+  EXPECT_GT(off, 0.3 * h);
+  // Same options, same body.
+  auto again = FillLattice(s, o);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->X.size(), lb->X.size());
+  for (size_t i = 0; i < n; ++i) EXPECT_EQ(Norm(again->X[i] - lb->X[i]), 0.0);
+}
+
 TEST(SimBodies, BondsDoNotCrossAGap) {
   // Two slabs 3 spacings apart in one box-shaped lattice would be joined by horizon bonds;
   // a vase handle near its wall is the real case. Here: a plate with a 1-layer slot.
