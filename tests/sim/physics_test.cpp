@@ -62,6 +62,20 @@ Model MakeModel(const std::vector<BodyDef>& defs, std::vector<Material> material
   return m;
 }
 
+Shape BoxShape(Vec3d size) {
+  Shape s;
+  s.kind = Shape::Kind::Box;
+  s.size = size;
+  return s;
+}
+
+Shape SphereShape(double radius) {
+  Shape s;
+  s.kind = Shape::Kind::Sphere;
+  s.radius = radius;
+  return s;
+}
+
 Material Soft(double s0 = 0.01) {
   Material m;
   m.name = "soft";
@@ -105,9 +119,7 @@ class SimPhysics : public ::testing::TestWithParam<BackendChoice> {
 };
 
 TEST(SimBodies, LatticeBoxCountsAndBondsMatchABruteForceHorizon) {
-  Shape s;
-  s.kind = Shape::Kind::Box;
-  s.size = {0.1, 0.1, 0.1};
+  const Shape s = BoxShape({0.1, 0.1, 0.1});
   LatticeOptions o;
   o.spacing = 0.025;
   o.jitter = 0.05;
@@ -138,9 +150,7 @@ TEST(SimBodies, LatticeBoxCountsAndBondsMatchABruteForceHorizon) {
 // lattice orientation with det >= 0.1 h^3, and the bonds are exactly the pairs within the
 // horizon by their jittered distance, plus the tet edges.
 TEST(SimBodies, LargeJitterMakesAnIrregularBodyBondedByDistance) {
-  Shape s;
-  s.kind = Shape::Kind::Box;
-  s.size = {0.2, 0.1, 0.1};
+  const Shape s = BoxShape({0.2, 0.1, 0.1});
   LatticeOptions o;
   o.spacing = 0.02;
   o.jitter = 0.49;
@@ -205,9 +215,7 @@ TEST(SimBodies, BondsDoNotCrossAGap) {
 }
 
 TEST_P(SimPhysics, FreeFlightKeepsShapeAndMomentum) {
-  Shape s;
-  s.kind = Shape::Kind::Sphere;
-  s.radius = 0.08;
+  const Shape s = SphereShape(0.08);
   BodyDef d{s, 0.02, {0, 1, 0}, {3, -1, 2}};
   SimParams p = Params();
   p.fps = 100;
@@ -233,9 +241,7 @@ TEST_P(SimPhysics, FreeFlightKeepsShapeAndMomentum) {
 }
 
 TEST_P(SimPhysics, SpinningBodyConservesMomentumAndStaysWhole) {
-  Shape s;
-  s.kind = Shape::Kind::Box;
-  s.size = {0.12, 0.08, 0.08};
+  const Shape s = BoxShape({0.12, 0.08, 0.08});
   BodyDef d{s, 0.02};
   Model m = MakeModel({d}, {Soft()});
   const Vec3d c = Centroid(m.X), w{0, 0, 6};
@@ -256,9 +262,7 @@ TEST_P(SimPhysics, SpinningBodyConservesMomentumAndStaysWhole) {
 }
 
 TEST_P(SimPhysics, UniformStretchBreaksExactlyPastTheCriticalStretch) {
-  Shape s;
-  s.kind = Shape::Kind::Box;
-  s.size = {0.2, 0.04, 0.04};
+  const Shape s = BoxShape({0.2, 0.04, 0.04});
   const double s0 = 0.01;
   for (double factor : {1 - 1e-6, 1 + 1e-6}) {
     Model m = MakeModel({BodyDef{s, 0.01}}, {Soft(s0)});
@@ -283,9 +287,7 @@ TEST_P(SimPhysics, UniformStretchBreaksExactlyPastTheCriticalStretch) {
 // c = sqrt(E / rho) the bar's wave speed. Below s0 c it holds, well above it breaks; and no
 // intact bond is ever left stretched past s0.
 TEST_P(SimPhysics, BarPulledApartBreaksAtTheCriticalStretchAndNotBefore) {
-  Shape s;
-  s.kind = Shape::Kind::Box;
-  s.size = {0.3, 0.04, 0.04};
+  const Shape s = BoxShape({0.3, 0.04, 0.04});
   const double s0 = 0.01;
   const Material mat = Soft(s0);
   const double E = 1.5 * mat.bulk_modulus, c = std::sqrt(E / mat.density);
@@ -325,9 +327,7 @@ TEST_P(SimPhysics, BarPulledApartBreaksAtTheCriticalStretchAndNotBefore) {
 }
 
 TEST_P(SimPhysics, BodyRestingOnTheGroundSettlesWithoutGainingEnergy) {
-  Shape s;
-  s.kind = Shape::Kind::Box;
-  s.size = {0.1, 0.06, 0.1};
+  const Shape s = BoxShape({0.1, 0.06, 0.1});
   const double h = 0.02;
   SimParams p = Params();
   p.fps = 100;
@@ -361,12 +361,8 @@ TEST_P(SimPhysics, BodyRestingOnTheGroundSettlesWithoutGainingEnergy) {
 // A rigid ball thrown into a brittle slab: some bonds break; two runs, one on 1 thread and
 // one on 2, give the same bits and the same fragments.
 TEST_P(SimPhysics, SameFragmentsOnEveryRun) {
-  Shape slab;
-  slab.kind = Shape::Kind::Box;
-  slab.size = {0.16, 0.04, 0.16};
-  Shape ball;
-  ball.kind = Shape::Kind::Sphere;
-  ball.radius = 0.03;
+  const Shape slab = BoxShape({0.16, 0.04, 0.16});
+  const Shape ball = SphereShape(0.03);
   Material stone = Soft(0.003);
   Material steel = Soft(1);
   steel.name = "steel";
@@ -412,9 +408,7 @@ TEST_P(SimPhysics, SameFragmentsOnEveryRun) {
 }
 
 TEST_P(SimPhysics, WarnsWhenTheStepIsTooLarge) {
-  Shape s;
-  s.kind = Shape::Kind::Sphere;
-  s.radius = 0.05;
+  const Shape s = SphereShape(0.05);
   SimParams p = Params();
   p.fps = 10;
   p.substeps = 1;
@@ -438,15 +432,9 @@ INSTANTIATE_TEST_SUITE_P(Backends, SimPhysics, ::testing::Values(BackendChoice::
 // Every motion and force at once: a brittle slab on the ground, a rigid ball thrown into it, a
 // kinematic pusher sliding along it, a box collider, gravity and damping.
 Model ComparisonModel() {
-  Shape slab;
-  slab.kind = Shape::Kind::Box;
-  slab.size = {0.16, 0.04, 0.16};
-  Shape ball;
-  ball.kind = Shape::Kind::Sphere;
-  ball.radius = 0.03;
-  Shape pusher;
-  pusher.kind = Shape::Kind::Box;
-  pusher.size = {0.03, 0.03, 0.03};
+  const Shape slab = BoxShape({0.16, 0.04, 0.16});
+  const Shape ball = SphereShape(0.03);
+  const Shape pusher = BoxShape({0.03, 0.03, 0.03});
   Material stone = Soft(0.02);
   Material steel = Soft(1);
   steel.name = "steel";
@@ -533,9 +521,7 @@ TEST(SimBackends, CpuAndCudaAgree) {
 }
 
 TEST(SimBackends, ChoiceIsReportedAndCudaWithoutADeviceIsAnError) {
-  Shape s;
-  s.kind = Shape::Kind::Sphere;
-  s.radius = 0.05;
+  const Shape s = SphereShape(0.05);
   SimParams p;
   p.backend = BackendChoice::Auto;
   auto a = Simulator::Create(MakeModel({BodyDef{s, 0.02}}, {Soft()}), p);
@@ -576,9 +562,7 @@ struct KernelScene {
   double inv_cell = 0;
 
   explicit KernelScene(int32_t cap) {
-    Shape s;
-    s.kind = Shape::Kind::Box;
-    s.size = {0.06, 0.06, 0.06};
+    const Shape s = BoxShape({0.06, 0.06, 0.06});
     Shape t = s;
     t.size = {0.03, 0.06, 0.06};
     // The rigid block's face 0.6 spacings inside the dynamic block's: overlapping contacts.
@@ -746,12 +730,8 @@ TEST(SimKernels, CandidateListContactsEqualTheCellSearch) {
 // every step of a rigid ball breaking a slab (brute force over all pairs); the lists were
 // rebuilt on the way, but not every step (the default skin).
 TEST(SimContactLists, ListsHoldEveryContactPairThroughAnImpact) {
-  Shape slab;
-  slab.kind = Shape::Kind::Box;
-  slab.size = {0.1, 0.03, 0.1};
-  Shape ball;
-  ball.kind = Shape::Kind::Sphere;
-  ball.radius = 0.025;
+  const Shape slab = BoxShape({0.1, 0.03, 0.1});
+  const Shape ball = SphereShape(0.025);
   Material steel = Soft(1);
   steel.density = 8000;
   BodyDef a{slab, 0.01};
