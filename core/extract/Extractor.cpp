@@ -8,6 +8,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -127,12 +128,24 @@ class CpuExtractor final : public Extractor {
   }
 
  private:
+  // The rest-space surface into surface_. Owner and rest point are append-only, so only new
+  // vertices are copied; the buffers grow geometrically, so a growing surface does not
+  // reallocate (and first-touch) them every frame.
   void CopyTopology() {
     surface_.topology_version = topo_.version();
-    surface_.owner = topo_.vertex_owner();
-    surface_.rest = topo_.vertex_rest();
-    surface_.indices = topo_.triangles();
-    surface_.interior = topo_.triangle_interior();
+    const size_t V = size_t(topo_.num_vertices());
+    const size_t v0 = std::min(surface_.owner.size(), V);
+    AppendTail(surface_.owner, topo_.vertex_owner(), v0);
+    AppendTail(surface_.rest, topo_.vertex_rest(), 3 * v0);
+    AppendTail(surface_.indices, topo_.triangles(), 0);
+    AppendTail(surface_.interior, topo_.triangle_interior(), 0);
+  }
+  /// dst = src, where dst already equals src's first `keep` elements.
+  template <class T>
+  static void AppendTail(std::vector<T>& dst, const std::vector<T>& src, size_t keep) {
+    if (src.size() > dst.capacity()) dst.reserve(std::max(src.size(), 2 * dst.capacity()));
+    dst.resize(keep);
+    dst.insert(dst.end(), src.begin() + std::ptrdiff_t(keep), src.end());
   }
 
   std::shared_ptr<const RestMesh> mesh_;

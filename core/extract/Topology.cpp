@@ -103,7 +103,8 @@ void Topology::EmitInto(int32_t emitter, Emitted& out) const {
 }
 
 int64_t Topology::BreakEdges(const std::vector<int32_t>& edges) {
-  std::vector<int32_t> emitters;
+  std::vector<int32_t>& emitters = scratch_.emitters;
+  emitters.clear();
   const int32_t nbf = int32_t(boundary_faces_.size());
   for (int32_t e : edges) {
     if (edge_broken_[e]) continue;
@@ -164,12 +165,22 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
   // 3. one pass over the segments between changed emitters: copy each unchanged run, emit each
   // changed emitter straight into place. A key with no vertex yet is parked (position, key).
   constexpr uint32_t kPending = 0xffffffffu;
-  std::vector<std::pair<int64_t, int64_t>> pending;
+  int nthreads = 1;
+#ifdef _OPENMP
+  nthreads = omp_get_max_threads();
+#endif
+  std::vector<std::vector<std::pair<int64_t, int64_t>>>& pending_of = scratch_.pending;
+  pending_of.resize(size_t(nthreads));
   const int64_t nseg = nch + 1;
-#pragma omp parallel
+#pragma omp parallel num_threads(nthreads)
   {
     Emitted buf;
-    std::vector<std::pair<int64_t, int64_t>> mine;
+    int tid = 0;
+#ifdef _OPENMP
+    tid = omp_get_thread_num();
+#endif
+    std::vector<std::pair<int64_t, int64_t>>& mine = pending_of[size_t(tid)];
+    mine.clear();
 #pragma omp for schedule(dynamic, 256) nowait
     for (int64_t sg = 0; sg < nseg; ++sg) {
       const int64_t e_begin = sg == 0 ? 0 : changed[sg - 1] + 1;
@@ -190,24 +201,24 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
         std::copy(buf.interior, buf.interior + buf.count, new_int.begin() + n0);
       }
     }
-#pragma omp critical
-    pending.insert(pending.end(), mine.begin(), mine.end());
   }
 
   // 4. new vertex identities, appended in ascending key order (backend-independent ids)
-  if (!pending.empty()) {
-    // each key once (key_to_vid_ -2 marks one already taken; AppendVertices overwrites it),
-    // so only the distinct keys are sorted
-    std::vector<int64_t> fresh;
-    fresh.reserve(pending.size() / 3 + 1);
-    for (const auto& pk : pending)
+  // each key once (key_to_vid_ -2 marks one already taken; AppendVertices overwrites it),
+  // so only the distinct keys are sorted
+  std::vector<int64_t>& fresh = scratch_.fresh;
+  fresh.clear();
+  for (const auto& mine : pending_of)
+    for (const auto& pk : mine)
       if (key_to_vid_[pk.second] == -1) {
         key_to_vid_[pk.second] = -2;
         fresh.push_back(pk.second);
       }
+  if (!fresh.empty()) {
     std::sort(fresh.begin(), fresh.end());
     AppendVertices(fresh);
-    for (const auto& pk : pending) new_tri[size_t(pk.first)] = uint32_t(key_to_vid_[pk.second]);
+    for (const auto& mine : pending_of)
+      for (const auto& pk : mine) new_tri[size_t(pk.first)] = uint32_t(key_to_vid_[pk.second]);
   }
   // Rest normals: a few changed emitters update the running sums; many, a full recompute.
   if (nch * 8 < nem) {

@@ -15,6 +15,7 @@
 #include "core/mesh/RestMesh.h"
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace shardmesh {
@@ -100,6 +101,9 @@ class Topology {
     std::vector<std::vector<double>> normal_acc;
     std::vector<uint32_t> touched;     // vertices whose rest normal sums changed, each once
     std::vector<uint8_t> touched_mark;  // V, all 0 between updates
+    std::vector<int32_t> emitters;      // BreakEdges: the emitters to re-derive
+    std::vector<std::vector<std::pair<int64_t, int64_t>>> pending;  // per thread: (slot, key) without a vertex yet
+    std::vector<int64_t> fresh;         // the distinct keys of `pending`
   } scratch_;
 };
 

@@ -31,6 +31,33 @@ Transformer::Transformer(const RestMesh& mesh, TransformMethod method)
   BondsChanged(std::vector<uint8_t>(mesh.num_bonds(), 0));
 }
 
+void Transformer::SyncBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken) {
+  const std::vector<int32_t>& off = mesh_.bond_adj_offsets;
+  // Drop j from i's list, keeping the rest in order.
+  auto drop = [&](int32_t i, int32_t j) {
+    int32_t* b = live_nbr_.data() + off[i];
+    int32_t* e = b + live_cnt_[i];
+    int32_t* at = std::lower_bound(b, e, j);
+    if (at == e || *at != j) return;
+    std::copy(at + 1, e, at);
+    --live_cnt_[i];
+  };
+  if (live_broken_.size() == bond_broken.size())
+    for (int32_t bnd : newly_broken)
+      if (!live_broken_[size_t(bnd)]) {
+        live_broken_[size_t(bnd)] = 1;
+        drop(mesh_.bonds[bnd][0], mesh_.bonds[bnd][1]);
+        drop(mesh_.bonds[bnd][1], mesh_.bonds[bnd][0]);
+      }
+  if (live_broken_ == bond_broken) return;
+  live_broken_ = bond_broken;
+  live_nbr_.resize(mesh_.bond_adj.size());
+  live_cnt_.assign(size_t(mesh_.num_particles()), 0);
+  for (int32_t i = 0; i < mesh_.num_particles(); ++i)
+    for (int32_t k = off[i]; k < off[i + 1]; ++k)
+      if (!bond_broken[size_t(mesh_.bond_adj_id[k])]) live_nbr_[size_t(off[i] + live_cnt_[i]++)] = mesh_.bond_adj[k];
+}
+
 void Transformer::BondsChanged(const std::vector<uint8_t>& bond_broken) {
   if (method_ != TransformMethod::PerComponent) return;
   const std::vector<int32_t> comp = BondComponents(mesh_, bond_broken);
@@ -52,16 +79,29 @@ namespace {
 
 constexpr int kNewtonBatch = 16;
 
+/// The bonds a fit runs over: particle i's list entries [off[i], off[i] + count(i)) of nbr,
+/// with cnt (per particle) or, null, up to off[i + 1]; entries skipped where br[bid[k]] (br
+/// null: every entry is intact).
+struct BondLists {
+  const int32_t* off;
+  const int32_t* cnt;
+  const int32_t* nbr;
+  const int32_t* bid;
+  const uint8_t* br;
+  int32_t end(int32_t i) const { return cnt ? off[i] + cnt[i] : off[i + 1]; }
+};
+
 /// Per-particle fits of the particles ids[0..n) (n <= kNewtonBatch): the covariances in SSE
 /// rows (ParticleCovariance<CovarianceRow>), the rotations as one NewtonBatch.
-void FitBatch(const int32_t* ids, int n, const int32_t* off, const int32_t* nbr, const int32_t* bid,
-              const uint8_t* br, const float* Xr, const float* x, Quatf* rot) {
+void FitBatch(const int32_t* ids, int n, const BondLists& bl, const float* Xr, const float* x, Quatf* rot) {
   double A[kNewtonBatch][9];
   bool valid[kNewtonBatch] = {};
   Quatf r[kNewtonBatch];
   for (int l = 0; l < n; ++l) {
     Mat3d M;
-    valid[l] = ParticleCovariance<CovarianceRow>(ids[l], off, nbr, bid, br, Xr, x, M.m) && NormalizedCovariance(M, A[l]);
+    const int32_t i = ids[l];
+    valid[l] = ParticleCovariance<CovarianceRow>(i, bl.off[i], bl.end(i), bl.nbr, bl.bid, bl.br, Xr, x, M.m) &&
+               NormalizedCovariance(M, A[l]);
     r[l] = rot[ids[l]];
   }
   NewtonBatch(n, A, valid, r);
@@ -70,8 +110,7 @@ void FitBatch(const int32_t* ids, int n, const int32_t* off, const int32_t* nbr,
 
 /// FitParticleRotation for every particle i < N with sel(i), in batches (parallel).
 template <class Sel>
-void FitParticles(int32_t N, Sel sel, const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
-                  const float* Xr, const float* x, Quatf* rot) {
+void FitParticles(int32_t N, Sel sel, const BondLists& bl, const float* Xr, const float* x, Quatf* rot) {
   constexpr int32_t kChunk = 1024;
 #pragma omp parallel for schedule(dynamic, 1)
   for (int32_t c = 0; c < (N + kChunk - 1) / kChunk; ++c) {
@@ -82,11 +121,11 @@ void FitParticles(int32_t N, Sel sel, const int32_t* off, const int32_t* nbr, co
       if (!sel(i)) continue;
       ids[n++] = i;
       if (n == kNewtonBatch) {
-        FitBatch(ids, n, off, nbr, bid, br, Xr, x, rot);
+        FitBatch(ids, n, bl, Xr, x, rot);
         n = 0;
       }
     }
-    if (n > 0) FitBatch(ids, n, off, nbr, bid, br, Xr, x, rot);
+    if (n > 0) FitBatch(ids, n, bl, Xr, x, rot);
   }
 }
 
@@ -111,13 +150,13 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
     return;
   }
   if (method_ == TransformMethod::PerParticle) {
+    // Over the intact-bond lists, so the fit reads only neighbour ids.
     const int32_t* off = mesh_.bond_adj_offsets.data();
-    const int32_t* nbr = mesh_.bond_adj.data();
-    const int32_t* bid = mesh_.bond_adj_id.data();
-    const uint8_t* br = bond_broken.data();
+    SyncBondLists(bond_broken, newly_broken);
+    const BondLists live{off, live_cnt_.data(), live_nbr_.data(), nullptr, nullptr};
     const float* Xr = rest_rows_.data();
     if (!only) {
-      FitParticles(N, [](int32_t) { return true; }, off, nbr, bid, br, Xr, x, rot_.data());
+      FitParticles(N, [](int32_t) { return true; }, live, Xr, x, rot_.data());
     } else {
       fitted_.resize(size_t(N), 0);
       // Catch-up: newcomers to the set are fitted on the last frame first (bonds as they were).
@@ -127,12 +166,13 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
       if (newcomers) {
         prev_broken_ = bond_broken;
         for (int32_t b : newly_broken) prev_broken_[b] = 0;
-        const uint8_t* pb = prev_broken_.data();
+        // the full CSR with the old flags (the lists hold this frame's bonds)
+        const BondLists before{off, nullptr, mesh_.bond_adj.data(), mesh_.bond_adj_id.data(), prev_broken_.data()};
         const float* xp = anchor_.data();  // per particle, the anchors are the last frame's positions
         const uint8_t* was = fitted_.data();
-        FitParticles(N, [&](int32_t i) { return only[i] && !was[i]; }, off, nbr, bid, pb, Xr, xp, rot_.data());
+        FitParticles(N, [&](int32_t i) { return only[i] && !was[i]; }, before, Xr, xp, rot_.data());
       }
-      FitParticles(N, [&](int32_t i) { return only[i] != 0; }, off, nbr, bid, br, Xr, x, rot_.data());
+      FitParticles(N, [&](int32_t i) { return only[i] != 0; }, live, Xr, x, rot_.data());
       std::copy(only, only + N, fitted_.begin());
       have_prev_ = true;
     }

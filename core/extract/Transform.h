@@ -27,6 +27,8 @@ class Transformer {
   /// so that its history, which decides where it has no intact bond left or a rank-deficient
   /// neighbourhood (spec section 6), is its last frame's fit, as if it had been fitted all along.
   /// (The two agree exactly wherever the previous frame's fit was well determined.)
+  /// The per-particle fit runs over lists of the intact bonds, updated from `newly_broken`
+  /// (and rebuilt whenever `bond_broken` says otherwise, e.g. after a restore).
   void Fit(const float* x, const std::vector<uint8_t>& bond_broken, const uint8_t* only = nullptr,
            const std::vector<int32_t>& newly_broken = {});
 
@@ -46,6 +48,12 @@ class Transformer {
   TransformMethod method_;
   std::vector<Quatf> rot_;
   std::vector<float> rest_rows_;  // RestRows(mesh_) (per particle)
+  // Per particle: its intact bonds' neighbours, ascending, in live_nbr_[off_i, off_i + live_cnt_[i])
+  // with off the mesh's bond CSR (the fit's summation order is the full CSR's, broken skipped).
+  // Kept by SyncBondLists from each Fit's bonds; live_broken_ is the bond state they hold.
+  std::vector<int32_t> live_nbr_, live_cnt_;
+  std::vector<uint8_t> live_broken_;
+  void SyncBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken);
   std::vector<float> anchor_;
   std::vector<uint8_t> fitted_;  // per particle: fitted in the last frame (`only` set)
   bool have_prev_ = false;       // anchor_ holds the last frame's positions (a frame was fitted with `only`)

@@ -310,13 +310,15 @@ SHARDMESH_HD Row LoadRow(const float* p) {
   return r;
 }
 
-/// Covariance of particle i over its intact bonds (CSR bond_off/bond_nbr/bond_id, bond_broken
-/// per bond): A = sum_j (x_j - x_i)(X_j - X_i)^T (row-major), in float: the world positions x
-/// (N x 3) are float, and so is the rest Xr (N x 4, RestRows: the rest positions less the rest
-/// bounding box's centre, 16-byte rows). Row holds 4 floats (Row4, or a CPU vector register).
+/// Covariance of particle i over its intact bonds, the list entries k in [begin, end) of
+/// bond_nbr (neighbour ids, ascending), entry k skipped where bond_broken[bond_id[k]] (both
+/// null: every listed bond is intact, a list kept of the intact ones only):
+/// A = sum_j (x_j - x_i)(X_j - X_i)^T (row-major), in float: the world positions x (N x 3) are
+/// float, and so is the rest Xr (N x 4, RestRows: the rest positions less the rest bounding
+/// box's centre, 16-byte rows). Row holds 4 floats (Row4, or a CPU vector register).
 /// Returns false where i has no intact bond.
 template <class Row = Row4>
-SHARDMESH_HD bool ParticleCovariance(int32_t i, const int32_t* bond_off, const int32_t* bond_nbr,
+SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
                                      const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
                                      const float* x, double A_out[9]) {
   const Row zero = 0.f * LoadRow<Row>(Xr + 4 * size_t(i));
@@ -324,8 +326,8 @@ SHARDMESH_HD bool ParticleCovariance(int32_t i, const int32_t* bond_off, const i
   bool any = false;
   const float xi0 = x[3 * i], xi1 = x[3 * i + 1], xi2 = x[3 * i + 2];
   const Row Xi = LoadRow<Row>(Xr + 4 * size_t(i));
-  for (int32_t k = bond_off[i]; k < bond_off[i + 1]; ++k) {
-    if (bond_broken[bond_id[k]]) continue;
+  for (int32_t k = begin; k < end; ++k) {
+    if (bond_broken && bond_broken[bond_id[k]]) continue;
     const int32_t j = bond_nbr[k];
     const Row p = LoadRow<Row>(Xr + 4 * size_t(j)) - Xi;
     A0 += (x[3 * j] - xi0) * p;
@@ -341,14 +343,15 @@ SHARDMESH_HD bool ParticleCovariance(int32_t i, const int32_t* bond_off, const i
   return any;
 }
 
-/// Per-particle fit of particle i (ParticleCovariance, then ExtractRotation warm-started from
-/// `prev`). Returns the new rotation; with no intact bond it returns `prev` unchanged (spec
-/// section 6).
+/// Per-particle fit of particle i over the CSR bond_off/bond_nbr/bond_id with bond_broken per
+/// bond (ParticleCovariance, then ExtractRotation warm-started from `prev`). Returns the new
+/// rotation; with no intact bond it returns `prev` unchanged (spec section 6).
 SHARDMESH_HD Quatf FitParticleRotation(int32_t i, const int32_t* bond_off, const int32_t* bond_nbr,
                                        const int32_t* bond_id, const uint8_t* bond_broken,
                                        const float* Xr, const float* x, Quatf prev) {
   Mat3d M;
-  if (!ParticleCovariance(i, bond_off, bond_nbr, bond_id, bond_broken, Xr, x, M.m)) return prev;
+  if (!ParticleCovariance(i, bond_off[i], bond_off[i + 1], bond_nbr, bond_id, bond_broken, Xr, x, M.m))
+    return prev;
   return ExtractRotation(M, prev);
 }
 
