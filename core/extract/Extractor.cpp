@@ -47,6 +47,7 @@ class CpuExtractor final : public Extractor {
   CpuExtractor(std::shared_ptr<const RestMesh> mesh, ExtractOptions opt)
       : mesh_(std::move(mesh)), opt_(std::move(opt)), topo_(*mesh_, opt_.f3, opt_.cut_t),
         xf_(*mesh_, opt_.method), bond_broken_(mesh_->num_bonds(), 0) {
+    topo_.SwapTriangles(surface_.indices, surface_.interior);  // the surface holds them from now on
     CopyTopology();
   }
 
@@ -64,7 +65,7 @@ class CpuExtractor final : public Extractor {
       if (mesh_->bond_edge[b] >= 0) new_edges.push_back(mesh_->bond_edge[b]);
     }
     const auto t1 = Clock::now();
-    stats_.tets_rederived = new_edges.empty() ? 0 : topo_.BreakEdges(new_edges);
+    stats_.tets_rederived = new_edges.empty() ? 0 : BreakEdges(new_edges);
     const auto t2 = Clock::now();
     if (!new_bonds.empty()) xf_.BondsChanged(bond_broken_);
     // Per particle, only the particles some vertex follows are fitted (spec section 8: work
@@ -118,7 +119,7 @@ class CpuExtractor final : public Extractor {
       if (s.bond_broken[b] && !bond_broken_[b] && mesh_->bond_edge[b] >= 0) edges.push_back(mesh_->bond_edge[b]);
     SHARDMESH_RETURN_IF_ERROR(topo_.PreassignVertices(s.vertex_keys));
     bond_broken_ = s.bond_broken;
-    topo_.BreakEdges(edges);
+    BreakEdges(edges);
     xf_.BondsChanged(bond_broken_);
     xf_.mutable_rotations() = q;
     xf_.RestoreHistory(topo_.owns_vertex().data(), s.last_positions);
@@ -128,17 +129,23 @@ class CpuExtractor final : public Extractor {
   }
 
  private:
-  // The rest-space surface into surface_. Owner and rest point are append-only, so only new
-  // vertices are copied; the buffers grow geometrically, so a growing surface does not
-  // reallocate (and first-touch) them every frame.
+  // The triangles live in surface_ and are never copied: they go back to the topology for a
+  // change (which edits them in place) and come out again.
+  int64_t BreakEdges(const std::vector<int32_t>& edges) {
+    topo_.SwapTriangles(surface_.indices, surface_.interior);
+    const int64_t n = topo_.BreakEdges(edges);
+    topo_.SwapTriangles(surface_.indices, surface_.interior);
+    return n;
+  }
+  // The rest of the rest-space surface into surface_. Owner and rest point are append-only,
+  // so only new vertices are copied; the buffers grow geometrically, so a growing surface does
+  // not reallocate (and first-touch) them every frame.
   void CopyTopology() {
     surface_.topology_version = topo_.version();
     const size_t V = size_t(topo_.num_vertices());
     const size_t v0 = std::min(surface_.owner.size(), V);
     AppendTail(surface_.owner, topo_.vertex_owner(), v0);
     AppendTail(surface_.rest, topo_.vertex_rest(), 3 * v0);
-    AppendTail(surface_.indices, topo_.triangles(), 0);
-    AppendTail(surface_.interior, topo_.triangle_interior(), 0);
   }
   /// dst = src, where dst already equals src's first `keep` elements.
   template <class T>

@@ -8,6 +8,7 @@
 #endif
 
 #include <algorithm>
+#include <cstring>
 #include <numeric>
 
 namespace shardmesh {
@@ -142,28 +143,74 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
     tet_pattern_[em - nbf] = TetPatternOf(em - nbf, &mesh_.tet_edges[0][0], edge_broken_.data());
   }
 
-  // 2. new counts and offsets (old counts for unchanged emitters). Scratch arrays live in the
-  // object and keep their capacity, so a frame allocates nothing.
+  // 2. new counts of the changed emitters, then the new offsets: an unchanged emitter keeps its
+  // count and moves by the change in count of the changed emitters before it. Scratch arrays
+  // live in the object and keep their capacity, so a frame allocates nothing.
+  std::vector<int32_t>& cnt = scratch_.cnt;  // per changed emitter
+  cnt.resize(size_t(nch));
+  {
+    const EmitMesh em = MakeEmitMesh(mesh_, ks_, boundary_faces_, edge_broken_, tet_pattern_, set_);
+#pragma omp parallel for schedule(static)
+    for (int64_t c = 0; c < nch; ++c) cnt[c] = EmitterCount(em, changed[c]);
+  }
   std::vector<int64_t>& new_off = scratch_.new_off;
   new_off.resize(size_t(nem) + 1);
   new_off[0] = 0;
-  {
-    std::vector<int32_t>& cnt = scratch_.cnt;
-    cnt.resize(size_t(nem));
-    const EmitMesh em = MakeEmitMesh(mesh_, ks_, boundary_faces_, edge_broken_, tet_pattern_, set_);
-#pragma omp parallel for schedule(static)
-    for (int64_t e = 0; e < nem; ++e) cnt[e] = int32_t(emit_off_[e + 1] - emit_off_[e]);
-#pragma omp parallel for schedule(static)
-    for (int64_t c = 0; c < nch; ++c) cnt[changed[c]] = EmitterCount(em, changed[c]);
-    for (int64_t e = 0; e < nem; ++e) new_off[e + 1] = new_off[e] + cnt[e];
+  for (int64_t c = 0, e = 0; c <= nch; ++c) {
+    const int64_t stop = c < nch ? changed[c] : nem;  // unchanged emitters e < stop
+    const int64_t shift = new_off[e] - emit_off_[e];
+    for (; e < stop; ++e) new_off[e + 1] = emit_off_[e + 1] + shift;
+    if (c < nch) {
+      new_off[e + 1] = new_off[e] + cnt[c];
+      ++e;
+    }
   }
-  std::vector<uint32_t>& new_tri = scratch_.new_tri;
-  std::vector<uint8_t>& new_int = scratch_.new_int;
-  new_tri.resize(static_cast<size_t>(3 * new_off[nem]));
-  new_int.resize(static_cast<size_t>(new_off[nem]));
+  const int64_t T_old = emit_off_[nem], T_new = new_off[nem];
 
-  // 3. one pass over the segments between changed emitters: copy each unchanged run, emit each
-  // changed emitter straight into place. A key with no vertex yet is parked (position, key).
+  // 3. rest normals: a few changed emitters update the running sums at the end (their old
+  // triangles are kept aside here, before the moves overwrite them); many, a full recompute.
+  const bool incremental_normals = nch * 8 < nem;
+  std::vector<uint32_t>& old_tri = scratch_.old_tri;  // the changed emitters' old triangles, in order
+  old_tri.clear();
+  if (incremental_normals)
+    for (int64_t c = 0; c < nch; ++c) {
+      const int32_t em = changed[c];
+      old_tri.insert(old_tri.end(), tri_.begin() + 3 * emit_off_[em], tri_.begin() + 3 * emit_off_[em + 1]);
+    }
+  std::vector<int64_t>& old_off = scratch_.old_off;  // where changed emitter c's begin in old_tri
+  old_off.resize(size_t(nch) + 1);
+  old_off[0] = 0;
+  for (int64_t c = 0; c < nch; ++c)
+    old_off[c + 1] = old_off[c] + (incremental_normals ? emit_off_[changed[c] + 1] - emit_off_[changed[c]] : 0);
+
+  // 4. in place: the runs of unchanged emitters between changed ones move by their shift, those
+  // moving down in ascending order, then those moving up in descending order (no run is
+  // overwritten before it moves: the offsets stay ordered), so only what shifts is touched.
+  tri_.resize(size_t(3 * std::max(T_old, T_new)));
+  tri_interior_.resize(size_t(std::max(T_old, T_new)));
+  auto move_run = [&](int64_t sg) {
+    const int64_t e_begin = sg == 0 ? 0 : changed[sg - 1] + 1;
+    const int64_t e_end = sg < nch ? changed[sg] : nem;
+    if (e_end <= e_begin) return;
+    const int64_t o0 = emit_off_[e_begin], o1 = emit_off_[e_end], n0 = new_off[e_begin];
+    if (n0 == o0) return;
+    std::memmove(tri_.data() + 3 * n0, tri_.data() + 3 * o0, sizeof(uint32_t) * size_t(3 * (o1 - o0)));
+    std::memmove(tri_interior_.data() + n0, tri_interior_.data() + o0, size_t(o1 - o0));
+  };
+  auto shift_of = [&](int64_t sg) {
+    const int64_t e_begin = sg == 0 ? 0 : changed[sg - 1] + 1;
+    return new_off[e_begin] - emit_off_[e_begin];
+  };
+  const int64_t nseg = nch + 1;
+  for (int64_t sg = 0; sg < nseg; ++sg)
+    if (shift_of(sg) < 0) move_run(sg);
+  for (int64_t sg = nseg - 1; sg >= 0; --sg)
+    if (shift_of(sg) > 0) move_run(sg);
+  tri_.resize(size_t(3 * T_new));
+  tri_interior_.resize(size_t(T_new));
+
+  // 5. emit each changed emitter into its place. A key with no vertex yet is parked
+  // (position, key).
   constexpr uint32_t kPending = 0xffffffffu;
   int nthreads = 1;
 #ifdef _OPENMP
@@ -171,7 +218,6 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
 #endif
   std::vector<std::vector<std::pair<int64_t, int64_t>>>& pending_of = scratch_.pending;
   pending_of.resize(size_t(nthreads));
-  const int64_t nseg = nch + 1;
 #pragma omp parallel num_threads(nthreads)
   {
     Emitted buf;
@@ -182,28 +228,20 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
     std::vector<std::pair<int64_t, int64_t>>& mine = pending_of[size_t(tid)];
     mine.clear();
 #pragma omp for schedule(dynamic, 256) nowait
-    for (int64_t sg = 0; sg < nseg; ++sg) {
-      const int64_t e_begin = sg == 0 ? 0 : changed[sg - 1] + 1;
-      const int64_t e_end = sg < nch ? changed[sg] : nem;
-      if (e_end > e_begin) {
-        const int64_t o0 = emit_off_[e_begin], o1 = emit_off_[e_end], n0 = new_off[e_begin];
-        std::copy(tri_.begin() + 3 * o0, tri_.begin() + 3 * o1, new_tri.begin() + 3 * n0);
-        std::copy(tri_interior_.begin() + o0, tri_interior_.begin() + o1, new_int.begin() + n0);
+    for (int64_t c = 0; c < nch; ++c) {
+      EmitInto(changed[c], buf);
+      const int64_t n0 = new_off[changed[c]];
+      for (int k = 0; k < 3 * buf.count; ++k) {
+        const int32_t v = key_to_vid_[buf.keys[k]];
+        if (v < 0) mine.push_back({3 * n0 + k, buf.keys[k]});
+        tri_[size_t(3 * n0 + k)] = v < 0 ? kPending : uint32_t(v);
       }
-      if (sg < nch) {
-        EmitInto(changed[sg], buf);
-        const int64_t n0 = new_off[changed[sg]];
-        for (int k = 0; k < 3 * buf.count; ++k) {
-          const int32_t v = key_to_vid_[buf.keys[k]];
-          if (v < 0) mine.push_back({3 * n0 + k, buf.keys[k]});
-          new_tri[3 * n0 + k] = v < 0 ? kPending : uint32_t(v);
-        }
-        std::copy(buf.interior, buf.interior + buf.count, new_int.begin() + n0);
-      }
+      std::copy(buf.interior, buf.interior + buf.count, tri_interior_.begin() + n0);
     }
   }
+  emit_off_.swap(new_off);
 
-  // 4. new vertex identities, appended in ascending key order (backend-independent ids)
+  // 6. new vertex identities, appended in ascending key order (backend-independent ids):
   // each key once (key_to_vid_ -2 marks one already taken; AppendVertices overwrites it),
   // so only the distinct keys are sorted
   std::vector<int64_t>& fresh = scratch_.fresh;
@@ -218,29 +256,24 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
     std::sort(fresh.begin(), fresh.end());
     AppendVertices(fresh);
     for (const auto& mine : pending_of)
-      for (const auto& pk : mine) new_tri[size_t(pk.first)] = uint32_t(key_to_vid_[pk.second]);
+      for (const auto& pk : mine) tri_[size_t(pk.first)] = uint32_t(key_to_vid_[pk.second]);
   }
-  // Rest normals: a few changed emitters update the running sums; many, a full recompute.
-  if (nch * 8 < nem) {
+
+  // 7. rest normals
+  if (incremental_normals) {
     std::vector<uint32_t>& touched = scratch_.touched;
     touched.clear();
     scratch_.touched_mark.resize(vowner_.size(), 0);
     for (int64_t c = 0; c < nch; ++c) {
       const int32_t em = changed[c];
-      AccumulateNormals(tri_.data() + 3 * emit_off_[em], emit_off_[em + 1] - emit_off_[em], -1.0, touched);
-      AccumulateNormals(new_tri.data() + 3 * new_off[em], new_off[em + 1] - new_off[em], 1.0, touched);
+      AccumulateNormals(old_tri.data() + 3 * old_off[c], old_off[c + 1] - old_off[c], -1.0, touched);
+      AccumulateNormals(tri_.data() + 3 * emit_off_[em], emit_off_[em + 1] - emit_off_[em], 1.0, touched);
     }
-    tri_.swap(new_tri);
-    tri_interior_.swap(new_int);
-    emit_off_.swap(new_off);
     for (uint32_t v : touched) {  // each once (marked in AccumulateNormals); order is immaterial
       NormalizeRestNormal(v);
       scratch_.touched_mark[v] = 0;
     }
   } else {
-    tri_.swap(new_tri);
-    tri_interior_.swap(new_int);
-    emit_off_.swap(new_off);
     RecomputeRestNormals();
   }
   ++version_;

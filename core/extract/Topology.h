@@ -4,7 +4,8 @@
 // every tet with a broken edge and the face triangles of every boundary face, as indexed
 // triangles over vertex identities (TopologyImpl.h). Incremental: Update() re-derives only the
 // tets whose pattern changed and the boundary faces whose broken edges changed; intact
-// interior tets cost nothing. Vertex ids are append-only (new cracks append vertices).
+// interior tets cost nothing; the triangle buffer is edited in place (only the runs after a
+// change in count move). Vertex ids are append-only (new cracks append vertices).
 //
 // Emitter order (the documented triangle order): boundary faces in ascending face id, then
 // tets in ascending tet id; within an emitter, the case table's order.
@@ -47,6 +48,14 @@ class Topology {
   const std::vector<float>& vertex_rest_normal() const { return vnormal_; }  ///< V x 3
   const std::vector<uint32_t>& triangles() const { return tri_; }      ///< T x 3
   const std::vector<uint8_t>& triangle_interior() const { return tri_interior_; }  ///< T
+  /// Exchanges the triangle buffers (indices T x 3, interior T) with the caller's. A caller
+  /// that hands the triangles out (the CPU extractor's Surface) takes them after each change
+  /// and gives them back before the next one, with this same call, so they are never copied;
+  /// in between, triangles() and triangle_interior() are the caller's old buffers.
+  void SwapTriangles(std::vector<uint32_t>& indices, std::vector<uint8_t>& interior) {
+    tri_.swap(indices);
+    tri_interior_.swap(interior);
+  }
   /// Per particle: 1 if some vertex has it as owner (append-only, like the vertices).
   const std::vector<uint8_t>& owns_vertex() const { return owns_; }
   int64_t num_vertices() const { return int64_t(vowner_.size()); }
@@ -95,9 +104,9 @@ class Topology {
   uint64_t version_ = 0;
   struct Scratch {
     std::vector<int64_t> new_off;
-    std::vector<int32_t> cnt, all;
-    std::vector<uint8_t> new_int;
-    std::vector<uint32_t> new_tri;
+    std::vector<int32_t> cnt, all;  // new counts of the changed emitters; every emitter
+    std::vector<uint32_t> old_tri;  // the changed emitters' triangles before the change
+    std::vector<int64_t> old_off;   // changed emitter c's in old_tri: [old_off[c], old_off[c + 1])
     std::vector<std::vector<double>> normal_acc;
     std::vector<uint32_t> touched;     // vertices whose rest normal sums changed, each once
     std::vector<uint8_t> touched_mark;  // V, all 0 between updates
