@@ -31,9 +31,21 @@ Transformer::Transformer(const RestMesh& mesh, TransformMethod method)
   BondsChanged(std::vector<uint8_t>(mesh.num_bonds(), 0));
 }
 
-void Transformer::SyncBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken) {
+void Transformer::RebuildBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken) {
   const std::vector<int32_t>& off = mesh_.bond_adj_offsets;
-  // Drop j from i's list, keeping the rest in order.
+  std::vector<uint8_t> before = bond_broken;  // the bonds of the last frame: newly_broken intact
+  for (int32_t bnd : newly_broken) before[size_t(bnd)] = 0;
+  live_nbr_.resize(mesh_.bond_adj.size());
+  live_cnt_.assign(size_t(mesh_.num_particles()), 0);
+  for (int32_t i = 0; i < mesh_.num_particles(); ++i)
+    for (int32_t k = off[i]; k < off[i + 1]; ++k)
+      if (!before[size_t(mesh_.bond_adj_id[k])]) live_nbr_[size_t(off[i] + live_cnt_[i]++)] = mesh_.bond_adj[k];
+  lists_valid_ = true;
+}
+
+void Transformer::DropFromBondLists(const std::vector<int32_t>& newly_broken) {
+  const std::vector<int32_t>& off = mesh_.bond_adj_offsets;
+  // Drop j from i's list, keeping the rest in order (absent: already dropped).
   auto drop = [&](int32_t i, int32_t j) {
     int32_t* b = live_nbr_.data() + off[i];
     int32_t* e = b + live_cnt_[i];
@@ -42,20 +54,10 @@ void Transformer::SyncBondLists(const std::vector<uint8_t>& bond_broken, const s
     std::copy(at + 1, e, at);
     --live_cnt_[i];
   };
-  if (live_broken_.size() == bond_broken.size())
-    for (int32_t bnd : newly_broken)
-      if (!live_broken_[size_t(bnd)]) {
-        live_broken_[size_t(bnd)] = 1;
-        drop(mesh_.bonds[bnd][0], mesh_.bonds[bnd][1]);
-        drop(mesh_.bonds[bnd][1], mesh_.bonds[bnd][0]);
-      }
-  if (live_broken_ == bond_broken) return;
-  live_broken_ = bond_broken;
-  live_nbr_.resize(mesh_.bond_adj.size());
-  live_cnt_.assign(size_t(mesh_.num_particles()), 0);
-  for (int32_t i = 0; i < mesh_.num_particles(); ++i)
-    for (int32_t k = off[i]; k < off[i + 1]; ++k)
-      if (!bond_broken[size_t(mesh_.bond_adj_id[k])]) live_nbr_[size_t(off[i] + live_cnt_[i]++)] = mesh_.bond_adj[k];
+  for (int32_t bnd : newly_broken) {
+    drop(mesh_.bonds[bnd][0], mesh_.bonds[bnd][1]);
+    drop(mesh_.bonds[bnd][1], mesh_.bonds[bnd][0]);
+  }
 }
 
 void Transformer::BondsChanged(const std::vector<uint8_t>& bond_broken) {
@@ -132,6 +134,7 @@ void FitParticles(int32_t N, Sel sel, const BondLists& bl, const float* Xr, cons
 }  // namespace
 
 void Transformer::RestoreHistory(const uint8_t* fitted, const std::vector<float>& x_prev) {
+  lists_valid_ = false;
   fitted_.assign(fitted, fitted + mesh_.num_particles());
   have_prev_ = x_prev.size() == anchor_.size();
   if (have_prev_) anchor_ = x_prev;
@@ -150,12 +153,14 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
     return;
   }
   if (method_ == TransformMethod::PerParticle) {
-    // Over the intact-bond lists, so the fit reads only neighbour ids.
+    // Over the intact-bond lists, so the fit reads only neighbour ids. They hold the last
+    // frame's bonds until the catch-up below has run.
     const int32_t* off = mesh_.bond_adj_offsets.data();
-    SyncBondLists(bond_broken, newly_broken);
+    if (!lists_valid_) RebuildBondLists(bond_broken, newly_broken);
     const BondLists live{off, live_cnt_.data(), live_nbr_.data(), nullptr, nullptr};
     const float* Xr = rest_rows_.data();
     if (!only) {
+      DropFromBondLists(newly_broken);
       FitParticles(N, [](int32_t) { return true; }, live, Xr, x, rot_.data());
     } else {
       fitted_.resize(size_t(N), 0);
@@ -164,14 +169,11 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
       if (have_prev_)
         for (int32_t i = 0; i < N && !newcomers; ++i) newcomers = only[i] && !fitted_[i];
       if (newcomers) {
-        prev_broken_ = bond_broken;
-        for (int32_t b : newly_broken) prev_broken_[b] = 0;
-        // the full CSR with the old flags (the lists hold this frame's bonds)
-        const BondLists before{off, nullptr, mesh_.bond_adj.data(), mesh_.bond_adj_id.data(), prev_broken_.data()};
         const float* xp = anchor_.data();  // per particle, the anchors are the last frame's positions
         const uint8_t* was = fitted_.data();
-        FitParticles(N, [&](int32_t i) { return only[i] && !was[i]; }, before, Xr, xp, rot_.data());
+        FitParticles(N, [&](int32_t i) { return only[i] && !was[i]; }, live, Xr, xp, rot_.data());
       }
+      DropFromBondLists(newly_broken);
       FitParticles(N, [&](int32_t i) { return only[i] != 0; }, live, Xr, x, rot_.data());
       std::copy(only, only + N, fitted_.begin());
       have_prev_ = true;

@@ -27,8 +27,9 @@ class Transformer {
   /// so that its history, which decides where it has no intact bond left or a rank-deficient
   /// neighbourhood (spec section 6), is its last frame's fit, as if it had been fitted all along.
   /// (The two agree exactly wherever the previous frame's fit was well determined.)
-  /// The per-particle fit runs over lists of the intact bonds, updated from `newly_broken`
-  /// (and rebuilt whenever `bond_broken` says otherwise, e.g. after a restore).
+  /// The per-particle fit runs over lists of the intact bonds kept from call to call, so
+  /// `bond_broken` must be the previous call's with `newly_broken` added (any state on the
+  /// first call and after RestoreHistory).
   void Fit(const float* x, const std::vector<uint8_t>& bond_broken, const uint8_t* only = nullptr,
            const std::vector<int32_t>& newly_broken = {});
 
@@ -50,14 +51,14 @@ class Transformer {
   std::vector<float> rest_rows_;  // RestRows(mesh_) (per particle)
   // Per particle: its intact bonds' neighbours, ascending, in live_nbr_[off_i, off_i + live_cnt_[i])
   // with off the mesh's bond CSR (the fit's summation order is the full CSR's, broken skipped).
-  // Kept by SyncBondLists from each Fit's bonds; live_broken_ is the bond state they hold.
+  // Kept by each Fit from its newly_broken, rebuilt after construction or a restore.
   std::vector<int32_t> live_nbr_, live_cnt_;
-  std::vector<uint8_t> live_broken_;
-  void SyncBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken);
+  bool lists_valid_ = false;
+  void RebuildBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken);
+  void DropFromBondLists(const std::vector<int32_t>& newly_broken);
   std::vector<float> anchor_;
   std::vector<uint8_t> fitted_;  // per particle: fitted in the last frame (`only` set)
   bool have_prev_ = false;       // anchor_ holds the last frame's positions (a frame was fitted with `only`)
-  std::vector<uint8_t> prev_broken_;  // scratch: the bonds as they were before this frame
   std::vector<int32_t> seg_;    // dense component number of each particle (PerComponent)
   std::vector<int32_t> roots_;  // root particle of each component, ascending
   struct Scratch {              // per-component sums, reused every frame

@@ -218,7 +218,7 @@ TEST(Transform, FittingOnlyVertexOwnersKeepsEveryHistory) {
     if (k == kChipFrame) saved = ex->SaveState();
     ASSERT_TRUE(ex->Feed(xs[k].data(), xs[k].size(), breaks[k]).ok());
     for (int32_t b : breaks[k]) flags[b] = 1;
-    all.Fit(xs[k].data(), flags);
+    all.Fit(xs[k].data(), flags, nullptr, breaks[k]);
     const Surface& s = ex->surface();
     const bool chip_seen = std::count(s.owner.begin(), s.owner.end(), chip) > 0;
     ASSERT_EQ(chip_seen, k >= kChipFrame) << "frame " << k;
