@@ -157,14 +157,30 @@ void BM_IncrTopology(benchmark::State& st, Dev d) {
     cuda::Session* s = CudaSessionOf(*ex);
     int64_t r = 0;
     s->BreakEdges(first.data(), int64_t(first.size()), &r);
-    double ms = 0;
+    s->Order();
+    // device_ms: the step; order_ms: then putting the device's triangles in the documented
+    // order (what a download of the surface, every frame in the Extractor, does first).
+    std::vector<double> ms, order;
     for (auto _ : st) {
       if (next + batch > pool.size()) break;
       const auto b = take();
       s->BreakEdges(b.data(), int64_t(b.size()), &r);
-      ms += s->times().topology_ms;
+      ms.push_back(s->times().topology_ms);
+      s->Order();
+      order.push_back(s->times().order_ms);
     }
-    st.counters["device_ms"] = ms / double(std::max<int64_t>(1, st.iterations()));
+    auto mean = [](const std::vector<double>& v) {
+      return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / double(v.size());
+    };
+    auto median = [](std::vector<double> v) {
+      if (v.empty()) return 0.0;
+      std::nth_element(v.begin(), v.begin() + int64_t(v.size() / 2), v.end());
+      return v[v.size() / 2];
+    };
+    st.counters["device_ms"] = mean(ms);
+    st.counters["device_ms_median"] = median(ms);
+    st.counters["device_ms_max"] = ms.empty() ? 0.0 : *std::max_element(ms.begin(), ms.end());
+    st.counters["order_ms"] = mean(order);
     tris = double(s->num_triangles());
 #endif
   }
@@ -176,10 +192,14 @@ BENCHMARK_CAPTURE(BM_IncrTopology, CPU, kCpu)->Arg(55)->Iterations(50)->Unit(ben
 BENCHMARK_CAPTURE(BM_IncrTopology, CUDA, kCuda)->Arg(55)->Arg(110)->Iterations(50)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // Transform step: scene n^3 cells with range(1) % of edges broken (many vertices; 20% of n=99
-// gives the 1M particles and about 4M output vertices). Minimal bytes:
-// per particle x (12) + rest row (16, RestRows) + CSR offset (4) + rotation read+write (32), per bond slot
-// neighbour + id + flag (9), per vertex owner (4) + offset (12) + rest normal (12) + position
-// and normal written (24); the owner's rotation and anchor gathers are not counted.
+// gives the 1M particles and about 4M output vertices). Minimal bytes, each input read
+// once and each output written once: per particle x (12) + rest row (16, RestRows) + CSR offset
+// (4) + rotation read and written (32); per bond slot (each bond is in two particles' lists)
+// neighbour + bond id (8); per bond its broken flag (1); per vertex owner (4) + offset (12) +
+// rest normal (12) + position and normal written (24). Not counted, so the rate is a lower
+// bound: the gathers of neighbours' positions and rest rows, the owners' rotations and
+// anchors read by the vertex transform, and the covariances the split fit passes between its
+// two kernels.
 void BM_Transform(benchmark::State& st, Dev d) {
   if (!NeedGpu(st, d)) return;
   auto m = Lattice(int(st.range(0)));
@@ -187,7 +207,8 @@ void BM_Transform(benchmark::State& st, Dev d) {
   std::vector<float> x = Rest(*m);
   (void)ex->Feed(x.data(), x.size(), BondsOf(*m, RandomEdges(*m, 0.01 * double(st.range(1)), 5)));
   const double V = double(ex->surface().num_vertices());
-  const double bytes = double(m->num_particles()) * (12 + 16 + 4 + 32) + double(m->bond_adj.size()) * 9 + V * 52;
+  const double bytes = double(m->num_particles()) * (12 + 16 + 4 + 32) + double(m->bond_adj.size()) * 8 +
+                       double(m->num_bonds()) + V * 52;
   double rot_ms = 0, pos_ms = 0;
   for (auto _ : st) {
     (void)ex->Feed(x.data(), x.size(), {});

@@ -15,7 +15,8 @@
 
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
-#include <cub/device/device_select.cuh>
+#include <cub/block/block_reduce.cuh>
+#include <cub/block/block_scan.cuh>
 #include <cub/device/device_reduce.cuh>
 #include <thrust/iterator/counting_iterator.h>
 #include <thrust/iterator/transform_iterator.h>
@@ -34,18 +35,6 @@ namespace {
 constexpr int kBlock = 256;
 inline unsigned Grid(int64_t n) { return unsigned(std::max<int64_t>(1, (n + kBlock - 1) / kBlock)); }
 
-// First index in sorted a[0, n) with a[i] >= v.
-template <class T>
-__device__ int64_t LowerBound(const T* a, int64_t n, T v) {
-  int64_t lo = 0, hi = n;
-  while (lo < hi) {
-    const int64_t mid = (lo + hi) >> 1;
-    if (a[mid] < v) lo = mid + 1;
-    else hi = mid;
-  }
-  return lo;
-}
-
 // ---- kernels -------------------------------------------------------------------------------
 
 __global__ void KSetFlags(uint8_t* flags, const int32_t* idx, int64_t n) {
@@ -56,50 +45,188 @@ __global__ void KIota(int32_t* out, int64_t n) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (i < n) out[i] = int32_t(i);
 }
-// The new edges are marked broken and the emitters on them (CSR edge -> emitters) flagged.
-__global__ void KMarkEdges(const int32_t* edges, int64_t n, const int32_t* off, const int32_t* em,
-                           uint8_t* edge_broken, uint8_t* flag) {
-  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (i >= n) return;
-  const int32_t e = edges[i];
-  edge_broken[e] = 1;
-  for (int32_t k = off[e]; k < off[e + 1]; ++k) flag[em[k]] = 1;
+// ---- topology: each emitter's run of triangles in a pool ---------------------------------------
+//
+// Emitter e's triangles are the run pool[em_start[e], em_start[e] + em_cnt[e]), in the order
+// EmitTriangle writes them. A step allocates the changed emitters' new runs at the pool's top
+// (`top`; the old runs become garbage), so it never moves an unchanged triangle. Compact()
+// gathers every run in emitter order, which is the documented order (boundary faces in ascending
+// face id, then tets in ascending tet id), into the other pool: before a download of the
+// triangles, before a full recompute of the rest normals, and when the top runs out of room.
+//
+// Device counters (int64, `ctr`): the changed emitters of the step, the pool's top, the
+// new keys of the step, the live triangles. One small read of them is the step's only host
+// round trip (two for a large step, which learns its exact sizes first).
+constexpr int kMaxRun = kMaxInteriorTris;  // the longest run (kMaxFaceTris <= it)
+static_assert(kMaxInteriorTris <= 32 && kMaxFaceTris <= kMaxInteriorTris && kMaxInteriorTris < 256, "a run fits a warp");
+enum Counter { kNch = 0, kTop = 1, kFresh = 2, kLive = 3, kNumCounters = 4 };
+using u64 = unsigned long long;
+constexpr unsigned kFull = 0xffffffffu;
+
+__device__ inline unsigned LaneMaskLt() {
+  unsigned m;
+  asm("mov.u32 %0, %%lanemask_lt;" : "=r"(m));
+  return m;
 }
-// Per changed emitter c: its new pattern (tets), its new triangle count, where its old run
-// starts in the current triangle array (tri_em is ascending) and the change in its count.
-__global__ void KCountsAndRuns(EmitMesh m, uint8_t* tet_pattern, uint8_t* em_flag, const int32_t* changed, int64_t n,
-                               const int32_t* tri_em, int64_t ntri, int64_t* cnt, int64_t* old_start, int64_t* old_end,
-                               int64_t* delta) {
-  const int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (c >= n) return;
-  const int32_t em = changed[c];
-  em_flag[em] = 0;  // selected (BreakEdges): ready for the next frame
-  if (em >= m.num_boundary_faces) {
-    const int32_t t = em - m.num_boundary_faces;
-    tet_pattern[t] = TetPatternOf(t, m.tet_edges, m.edge_broken);
-  }
-  const int64_t k = EmitterCount(m, em);
-  const int64_t lo = LowerBound(tri_em, ntri, em);
-  int64_t hi = lo;  // a run is at most kMaxInteriorTris long
-  while (hi < ntri && tri_em[hi] == em) ++hi;
-  cnt[c] = k;
-  old_start[c] = lo;
-  old_end[c] = hi;
-  delta[c] = k - (hi - lo);
-}
-__global__ void KTwoScalars(const int64_t* a, const int64_t* b, int64_t* out) {
-  out[0] = *a;
-  out[1] = *b;
+__device__ inline int Lane() { return int(threadIdx.x & 31); }
+// Appends v (where `take`) to list[] at a warp-aggregated place: one atomic per warp. Every
+// lane of the warp must call it.
+template <class T>
+__device__ inline void WarpAppend(bool take, T v, T* list, u64* counter) {
+  const unsigned mask = __ballot_sync(kFull, take);
+  if (!mask) return;
+  const int leader = __ffs(mask) - 1;
+  u64 base = 0;
+  if (Lane() == leader) base = atomicAdd(counter, u64(__popc(mask)));
+  base = __shfl_sync(kFull, base, leader);
+  if (take) list[base + __popc(mask & LaneMaskLt())] = v;
 }
 
-// Keys with no vertex yet: the first thread to see one claims it (-1 -> -2), so each new key
-// is selected once; KAppend then writes its id.
-__global__ void KClaimNew(const int64_t* keys, int64_t n, int32_t* key_to_vid, uint8_t* flag) {
-  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (i >= n) return;
-  const int64_t k = keys[i];
-  flag[i] = key_to_vid[k] == -1 && atomicCAS(&key_to_vid[k], -1, -2) == -1 ? 1 : 0;
+__global__ void KBeginStep(u64* ctr, int64_t nch) {
+  ctr[kNch] = u64(nch);
+  ctr[kFresh] = 0;
 }
+__global__ void KSetCounter(u64* ctr, int which, int64_t v) { ctr[which] = u64(v); }
+
+// The new edges are marked broken and each emitter on them (CSR edge -> emitters) joins the
+// changed list once: the first lane to flag it appends it (so the list is in no particular order).
+__global__ void KMarkEdges(const int32_t* edges, int64_t n, const int32_t* off, const int32_t* em, uint8_t* edge_broken,
+                           uint32_t* flag, int32_t* changed, u64* ctr) {
+  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  const bool act = i < n;
+  const int32_t e = act ? edges[i] : 0;
+  const int32_t b = act ? off[e] : 0, len = act ? off[e + 1] - b : 0;
+  if (act) edge_broken[e] = 1;
+  const int trips = int(__reduce_max_sync(kFull, unsigned(len)));
+  for (int j = 0; j < trips; ++j) {
+    int32_t x = 0;
+    bool won = false;
+    if (j < len) {
+      x = em[b + j];
+      won = atomicExch(&flag[x], 1u) == 0u;
+    }
+    WarpAppend(won, x, changed, &ctr[kNch]);
+  }
+}
+
+// Per changed emitter c (c < ctr[kNch]; the grid covers an upper bound): its new pattern (tets),
+// its new count, its old run (kept in ch_old / ch_cnt for the normals) and its new run at the
+// pool's top (one allocation a block: a full re-derive has every emitter changed, and an
+// atomic a warp on the same counter would serialise); the live count moves by the change.
+__global__ void KChanged(EmitMesh m, uint8_t* tet_pattern, uint32_t* em_flag, const int32_t* changed, int64_t ub,
+                         uint32_t* em_start, uint8_t* em_cnt, uint32_t* ch_old, uint32_t* ch_new, uint32_t* ch_cnt,
+                         u64* ctr) {
+  const int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  const bool act = c < ub && c < int64_t(ctr[kNch]);
+  int k = 0, k0 = 0;
+  int32_t e = 0;
+  if (act) {
+    e = changed[c];
+    em_flag[e] = 0;  // ready for the next step
+    if (e >= m.num_boundary_faces) {
+      const int32_t t = e - m.num_boundary_faces;
+      tet_pattern[t] = TetPatternOf(t, m.tet_edges, m.edge_broken);
+    }
+    k = EmitterCount(m, e);
+    k0 = em_cnt[e];
+    ch_old[c] = em_start[e];
+  }
+  using BS = cub::BlockScan<int, kBlock>;
+  using BR = cub::BlockReduce<int, kBlock>;
+  __shared__ typename BS::TempStorage scan_tmp;
+  __shared__ typename BR::TempStorage red_tmp;
+  __shared__ u64 block_base;
+  int ex = 0, total = 0;
+  BS(scan_tmp).ExclusiveSum(k, ex, total);
+  const int d = BR(red_tmp).Sum(k - k0);  // valid in thread 0
+  if (threadIdx.x == 0) {
+    block_base = total ? atomicAdd(&ctr[kTop], u64(total)) : 0;
+    if (d) atomicAdd(&ctr[kLive], u64(int64_t(d)));  // two's complement: adds d < 0 too
+  }
+  __syncthreads();
+  const u64 base = block_base;
+  if (act) {
+    const uint32_t s = uint32_t(base + u64(ex));
+    ch_new[c] = s;
+    ch_cnt[c] = uint32_t(k) | uint32_t(k0) << 8;
+    em_start[e] = s;
+    em_cnt[e] = uint8_t(k);
+  }
+}
+
+// A group of g lanes per changed emitter (g a power of two <= 32); lane k of a group takes
+// triangles k, k + g, ... of the emitter's run. Wide groups suit a few changed emitters; a
+// full re-derive, where most emitters emit nothing, wants a thread per emitter (EmitGroupLog2).
+inline unsigned GroupGrid(int64_t n, int g) {
+  return unsigned(std::max<int64_t>(1, (n * g + kBlock - 1) / kBlock));
+}
+__device__ inline void GroupLane(int log2g, int64_t* c, int* k) {
+  const int64_t t = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  *c = t >> log2g;
+  *k = int(t & ((int64_t(1) << log2g) - 1));
+}
+
+// log2 of the group size: 1 lane (a thread per emitter) for a (near) full re-derive, 4 for an
+// incremental step. SHARDMESH_CUDA_EMIT_GROUPS="FULL,INCR" (powers of two up to 32) overrides
+// both, for benchmarking.
+int EmitGroupLog2(bool incremental) {
+  static const std::pair<int, int> groups = [] {
+    std::pair<int, int> g{0, 2};
+    if (const char* e = std::getenv("SHARDMESH_CUDA_EMIT_GROUPS")) {
+      int f = 0, i = 0;
+      if (std::sscanf(e, "%d,%d", &f, &i) == 2) {
+        auto lg = [](int n, int dflt) {
+          for (int l = 0; l <= 5; ++l)
+            if (n == 1 << l) return l;
+          return dflt;
+        };
+        g = {lg(f, g.first), lg(i, g.second)};
+      }
+    }
+    return g;
+  }();
+  return incremental ? groups.second : groups.first;
+}
+
+// The changed emitters' triangles as keys (keys[3 (run start - top0 + k) ..]) and interior
+// flags (straight into the pool); keys with no vertex yet are claimed once each (-1 -> -2,
+// atomic) and appended to `fresh`. Every lane of a warp runs the same trips (warp appends).
+__global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t ub, const uint32_t* ch_new, const uint32_t* ch_cnt,
+                      uint32_t top0, int64_t* keys, uint8_t* pool_int, int32_t* key_to_vid, int64_t* fresh, u64* ctr,
+                      int log2g) {
+  int64_t c;
+  int k0;
+  GroupLane(log2g, &c, &k0);
+  const bool act = c < ub && c < int64_t(ctr[kNch]);
+  int cnt = 0;
+  uint32_t s = 0;
+  int32_t e = 0;
+  if (act) {
+    cnt = int(ch_cnt[c] & 0xffu);
+    s = ch_new[c];
+    e = changed[c];
+  }
+  const int g = 1 << log2g;
+  const int trips = (int(__reduce_max_sync(kFull, unsigned(cnt))) + g - 1) >> log2g;
+  for (int it = 0; it < trips; ++it) {
+    const int k = k0 + (it << log2g);
+    const bool on = k < cnt;
+    int64_t kk[3] = {0, 0, 0};
+    if (on) {
+      uint8_t in = 0;
+      EmitTriangle(m, e, k, kk, &in);
+      const size_t at = size_t(s - top0) + size_t(k);
+      for (int j = 0; j < 3; ++j) keys[3 * at + j] = kk[j];
+      pool_int[size_t(s) + size_t(k)] = in;
+    }
+    for (int j = 0; j < 3; ++j) {
+      const bool won = on && key_to_vid[kk[j]] == -1 && atomicCAS(&key_to_vid[kk[j]], -1, -2) == -1;
+      WarpAppend(won, kk[j], fresh, &ctr[kFresh]);
+    }
+  }
+}
+
+// Keys with no vertex yet, sorted: ids v0 + i in ascending key order (as the CPU numbers them).
 struct VertexArrays {
   int64_t* key;
   int32_t* owner;
@@ -127,136 +254,126 @@ __global__ void KAppend(const int64_t* fresh, int64_t n, int64_t v0, KeySpace ks
   }
   for (int c = 0; c < 5; ++c) va.nacc[5 * v + c] = 0.0;
 }
-// Unchanged runs move by the count change of the changed emitters before them: triangle t
-// moves by shift[g], g = the number of changed runs ending at or before t (old_end ascending).
-// One binary search per warp (for its first triangle), then a short walk per lane.
-__global__ void KCopyUnchanged(int64_t ntri, const uint32_t* tri, const uint8_t* tri_int, const int32_t* tri_em,
-                               const int64_t* old_start, const int64_t* old_end, int64_t nch, const int64_t* shift,
-                               uint32_t* tri2, uint8_t* int2, int32_t* em2) {
-  const int64_t t = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  const int64_t t_warp = t - (threadIdx.x & 31);
-  int64_t g = 0;
-  if ((threadIdx.x & 31) == 0) g = LowerBound(old_end, nch, t_warp + 1);  // runs with end <= t_warp
-  g = __shfl_sync(0xffffffffu, g, 0);
-  if (t >= ntri) return;
-  while (g < nch && old_end[g] <= t) ++g;
-  if (g < nch && old_start[g] <= t) return;  // inside changed run g: rewritten by KWriteChanged
-  const int64_t n = t + shift[g];
-  for (int j = 0; j < 3; ++j) tri2[3 * n + j] = tri[3 * t + j];
-  int2[n] = tri_int[t];
-  em2[n] = tri_em[t];
-}
-// A group of g lanes per changed emitter (g a power of two <= 32); lane k of a group takes
-// triangles k, k + g, ... of the emitter's run (a run is at most kMaxInteriorTris <= 32).
-// Wide groups suit a few changed emitters with long runs; a full re-derive, where most
-// emitters emit nothing, wants a thread per emitter (EmitGroupLog2 picks).
-inline unsigned GroupGrid(int64_t n, int g) {
-  return unsigned(std::max<int64_t>(1, (n * g + kBlock - 1) / kBlock));
-}
-__device__ inline void GroupLane(int log2g, int64_t* c, int* k) {
-  const int64_t t = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  *c = t >> log2g;
-  *k = int(t & ((int64_t(1) << log2g) - 1));
-}
-static_assert(kMaxInteriorTris <= 32 && kMaxFaceTris <= 32, "a run fits a warp");
 
-// log2 of the group size: 1 lane (a thread per emitter) for a (near) full re-derive, 16 for an
-// incremental step (the best of 1..32 on an H200: docs/performance.md).
-// SHARDMESH_CUDA_EMIT_GROUPS="FULL,INCR" (powers of two up to 32) overrides both, for
-// benchmarking.
-int EmitGroupLog2(bool incremental) {
-  static const std::pair<int, int> groups = [] {
-    std::pair<int, int> g{0, 4};
-    if (const char* e = std::getenv("SHARDMESH_CUDA_EMIT_GROUPS")) {
-      int f = 0, i = 0;
-      if (std::sscanf(e, "%d,%d", &f, &i) == 2) {
-        auto lg = [](int n, int dflt) {
-          for (int l = 0; l <= 5; ++l)
-            if (n == 1 << l) return l;
-          return dflt;
-        };
-        g = {lg(f, g.first), lg(i, g.second)};
-      }
-    }
-    return g;
-  }();
-  return incremental ? groups.second : groups.first;
-}
-
-// The changed emitters' triangles.
-__global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t n, const int64_t* off, int64_t* keys, uint8_t* interior,
-                      int log2g) {
-  int64_t c;
-  int k;
-  GroupLane(log2g, &c, &k);
-  if (c >= n) return;
-  const int64_t o = off[c], cnt = off[c + 1] - o;
-  for (; k < cnt; k += 1 << log2g) EmitTriangle(m, changed[c], k, keys + 3 * (o + k), interior + o + k);
-}
-__global__ void KWriteChanged(const int32_t* changed, int64_t nch, const int64_t* ch_off, const int64_t* old_start,
-                              const int64_t* shift, const int64_t* keys, const uint8_t* ch_int,
-                              const int32_t* key_to_vid, uint32_t* tri2, uint8_t* int2, int32_t* em2, int log2g) {
-  int64_t c;
-  int k;
-  GroupLane(log2g, &c, &k);
-  if (c >= nch) return;
-  const int64_t n0 = old_start[c] + shift[c], s0 = ch_off[c], cnt = ch_off[c + 1] - s0;
-  for (; k < cnt; k += 1 << log2g) {
-    for (int j = 0; j < 3; ++j) tri2[3 * (n0 + k) + j] = uint32_t(key_to_vid[keys[3 * (s0 + k) + j]]);
-    int2[n0 + k] = ch_int[s0 + k];
-    em2[n0 + k] = changed[c];
-  }
-}
-// Adds sign x (area-weighted normal, area, 1) of triangles tri[t0, t1) to their vertices' sums.
-__device__ void AccumulateRun(const uint32_t* tri, int64_t t0, int64_t t1, const double* rest, double* acc, double sign) {
-  for (int64_t t = t0; t < t1; ++t) {
-    const uint32_t a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
-    const Vec3d pa{rest[3 * a], rest[3 * a + 1], rest[3 * a + 2]};
-    const Vec3d pb{rest[3 * b], rest[3 * b + 1], rest[3 * b + 2]};
-    const Vec3d pc{rest[3 * c], rest[3 * c + 1], rest[3 * c + 2]};
-    const Vec3d n = Cross(pb - pa, pc - pa);
-    const double area = Norm(n);
-    const uint32_t vs[3] = {a, b, c};
-    for (int i = 0; i < 3; ++i) {
-      for (int k = 0; k < 3; ++k) atomicAdd(&acc[5 * size_t(vs[i]) + k], sign * n[k]);
-      atomicAdd(&acc[5 * size_t(vs[i]) + 3], sign * area);
-      atomicAdd(&acc[5 * size_t(vs[i]) + 4], sign);
-    }
+// Adds sign x (area-weighted normal, area, 1) of triangle (a, b, c) to its vertices' sums.
+__device__ void AccumulateTri(uint32_t a, uint32_t b, uint32_t c, const double* rest, double* acc, double sign) {
+  const Vec3d pa{rest[3 * size_t(a)], rest[3 * size_t(a) + 1], rest[3 * size_t(a) + 2]};
+  const Vec3d pb{rest[3 * size_t(b)], rest[3 * size_t(b) + 1], rest[3 * size_t(b) + 2]};
+  const Vec3d pc{rest[3 * size_t(c)], rest[3 * size_t(c) + 1], rest[3 * size_t(c) + 2]};
+  const Vec3d n = Cross(pb - pa, pc - pa);
+  const double area = Norm(n);
+  const uint32_t vs[3] = {a, b, c};
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k) atomicAdd(&acc[5 * size_t(vs[i]) + k], sign * n[k]);
+    atomicAdd(&acc[5 * size_t(vs[i]) + 3], sign * area);
+    atomicAdd(&acc[5 * size_t(vs[i]) + 4], sign);
   }
 }
 __device__ void FinishVertex(const double* acc, uint32_t v, float* normal) {
   FinishRestNormal(&acc[5 * size_t(v)], acc[5 * size_t(v) + 3], int64_t(acc[5 * size_t(v) + 4]), &normal[3 * size_t(v)]);
 }
-// Running sums: the changed emitters' old triangles out, their new triangles in (a group of
-// lanes per emitter, as KEmit).
-__global__ void KNormalDelta(int64_t nch, const int64_t* ch_off, const int64_t* old_start, const int64_t* old_end,
-                             const int64_t* shift, const uint32_t* old_tri, const uint32_t* new_tri,
-                             const double* rest, double* acc, int log2g) {
+
+// The changed emitters' new runs as vertex ids; with `normals`, the running sums lose the old
+// runs' triangles (still in the pool, below top0) and gain the new ones.
+__global__ void KWrite(int64_t nch, const uint32_t* ch_old, const uint32_t* ch_new, const uint32_t* ch_cnt, uint32_t top0,
+                       const int64_t* keys, const int32_t* key_to_vid, uint32_t* pool_tri, const double* rest,
+                       double* acc, bool normals, int log2g) {
   int64_t c;
   int k0;
   GroupLane(log2g, &c, &k0);
   if (c >= nch) return;
-  const int64_t o0 = old_start[c], n0 = o0 + shift[c], cnt = ch_off[c + 1] - ch_off[c];
-  for (int k = k0; o0 + k < old_end[c]; k += 1 << log2g) AccumulateRun(old_tri, o0 + k, o0 + k + 1, rest, acc, -1.0);
-  for (int k = k0; k < cnt; k += 1 << log2g) AccumulateRun(new_tri, n0 + k, n0 + k + 1, rest, acc, 1.0);
+  const uint32_t cc = ch_cnt[c], s = ch_new[c], o = ch_old[c];
+  const int cnt = int(cc & 0xffu), old = int(cc >> 8);
+  for (int k = k0; k < cnt; k += 1 << log2g) {
+    const size_t at = size_t(s - top0) + size_t(k), t = size_t(s) + size_t(k);
+    uint32_t v[3];
+    for (int j = 0; j < 3; ++j) {
+      v[j] = uint32_t(key_to_vid[keys[3 * at + j]]);
+      pool_tri[3 * t + j] = v[j];
+    }
+    if (normals) AccumulateTri(v[0], v[1], v[2], rest, acc, 1.0);
+  }
+  if (!normals) return;
+  for (int k = k0; k < old; k += 1 << log2g) {
+    const size_t t = size_t(o) + size_t(k);
+    AccumulateTri(pool_tri[3 * t], pool_tri[3 * t + 1], pool_tri[3 * t + 2], rest, acc, -1.0);
+  }
 }
 // The normals of every vertex the changed emitters touched (old or new triangles).
-__global__ void KNormalTouched(int64_t nch, const int64_t* ch_off, const int64_t* old_start, const int64_t* old_end,
-                               const int64_t* shift, const uint32_t* old_tri, const uint32_t* new_tri,
-                               const double* acc, float* normal, int log2g) {
+__global__ void KNormalTouched(int64_t nch, const uint32_t* ch_old, const uint32_t* ch_new, const uint32_t* ch_cnt,
+                               const uint32_t* pool_tri, const double* acc, float* normal, int log2g) {
   int64_t c;
   int k0;
   GroupLane(log2g, &c, &k0);
   if (c >= nch) return;
-  const int64_t o0 = old_start[c], n0 = o0 + shift[c], cnt = ch_off[c + 1] - ch_off[c];
-  for (int k = k0; o0 + k < old_end[c]; k += 1 << log2g)
-    for (int j = 0; j < 3; ++j) FinishVertex(acc, old_tri[3 * (o0 + k) + j], normal);
+  const uint32_t cc = ch_cnt[c], s = ch_new[c], o = ch_old[c];
+  const int cnt = int(cc & 0xffu), old = int(cc >> 8);
+  for (int k = k0; k < old; k += 1 << log2g)
+    for (int j = 0; j < 3; ++j) FinishVertex(acc, pool_tri[3 * (size_t(o) + size_t(k)) + j], normal);
   for (int k = k0; k < cnt; k += 1 << log2g)
-    for (int j = 0; j < 3; ++j) FinishVertex(acc, new_tri[3 * (n0 + k) + j], normal);
+    for (int j = 0; j < 3; ++j) FinishVertex(acc, pool_tri[3 * (size_t(s) + size_t(k)) + j], normal);
 }
+
+// Compaction into the documented order: blocks of kCompactEm emitters (kCompactPer a thread).
+// KBlockCounts sums each block's counts; after a scan of those, KGather scans its block's
+// counts, moves its emitters' starts to their ordered places and copies the block's triangles
+// (consecutive output triangles per thread: coalesced writes).
+constexpr int kCompactPer = 4, kCompactEm = kBlock * kCompactPer;
+__global__ void KBlockCounts(const uint8_t* em_cnt, int64_t nem, uint32_t* bsum) {
+  using BR = cub::BlockReduce<uint32_t, kBlock>;
+  __shared__ typename BR::TempStorage tmp;
+  const int64_t e0 = int64_t(blockIdx.x) * kCompactEm + int64_t(threadIdx.x) * kCompactPer;
+  uint32_t s = 0;
+  for (int j = 0; j < kCompactPer; ++j)
+    if (e0 + j < nem) s += em_cnt[e0 + j];
+  s = BR(tmp).Sum(s);
+  if (threadIdx.x == 0) bsum[blockIdx.x] = s;
+}
+__global__ void KGather(const uint8_t* em_cnt, uint32_t* em_start, int64_t nem, const uint32_t* boff,
+                        const uint32_t* src_tri, const uint8_t* src_int, uint32_t* dst_tri, uint8_t* dst_int) {
+  using BS = cub::BlockScan<uint32_t, kBlock>;
+  __shared__ typename BS::TempStorage tmp;
+  __shared__ uint32_t loff[kCompactEm + 1], sstart[kCompactEm];
+  const int64_t b0 = int64_t(blockIdx.x) * kCompactEm;
+  uint32_t cnt[kCompactPer], s = 0;
+  for (int j = 0; j < kCompactPer; ++j) {
+    const int64_t e = b0 + int64_t(threadIdx.x) * kCompactPer + j;
+    cnt[j] = e < nem ? em_cnt[e] : 0u;
+    s += cnt[j];
+  }
+  uint32_t ex = 0, total = 0;
+  BS(tmp).ExclusiveSum(s, ex, total);
+  const uint32_t base = boff[blockIdx.x];
+  for (int j = 0; j < kCompactPer; ++j) {
+    const int l = int(threadIdx.x) * kCompactPer + j;
+    const int64_t e = b0 + l;
+    loff[l] = ex;
+    sstart[l] = 0;
+    if (e < nem) {
+      sstart[l] = em_start[e];
+      em_start[e] = base + ex;
+    }
+    ex += cnt[j];
+  }
+  if (threadIdx.x == 0) loff[kCompactEm] = total;
+  __syncthreads();
+  for (uint32_t t = threadIdx.x; t < total; t += kBlock) {
+    int lo = 0, hi = kCompactEm - 1;  // the last emitter whose run starts at or before t
+    while (lo < hi) {
+      const int mid = (lo + hi + 1) >> 1;
+      if (loff[mid] <= t) lo = mid;
+      else hi = mid - 1;
+    }
+    const size_t src = size_t(sstart[lo]) + (t - loff[lo]), dst = size_t(base) + t;
+    for (int j = 0; j < 3; ++j) dst_tri[3 * dst + j] = src_tri[3 * src + j];
+    dst_int[dst] = src_int[src];
+  }
+}
+
+// Every rest normal from scratch (over a compact pool).
 __global__ void KNormalAcc(const uint32_t* tri, int64_t nt, const double* rest, double* acc) {
   const int64_t t = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (t < nt) AccumulateRun(tri, t, t + 1, rest, acc, 1.0);
+  if (t < nt) AccumulateTri(tri[3 * t], tri[3 * t + 1], tri[3 * t + 2], rest, acc, 1.0);
 }
 __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
   const int64_t v = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
@@ -418,7 +535,12 @@ struct Session::Impl : ErrorState {
   unsigned recorded = 0;
   StepTimes times;
   uint64_t version = 0;
-  int64_t V = 0, vcap = 0, Ttri = 0;
+  int64_t V = 0, vcap = 0;
+  // the triangle pool (see the kernels): live triangles, the top, whether the runs are in
+  // the documented order and packed from 0 (then top == live)
+  int64_t live = 0, top = 0;
+  bool ordered = true;
+  int cur = 0;  // the pool in use; the other is the compaction's target
 
   // mesh
   double* X = nullptr;
@@ -426,10 +548,13 @@ struct Session::Impl : ErrorState {
   int32_t *tets = nullptr, *tet_edges = nullptr, *tet_faces = nullptr, *edges = nullptr, *faces = nullptr,
           *face_tets = nullptr, *bfaces = nullptr, *bond_off = nullptr, *bond_nbr = nullptr, *bond_id = nullptr,
           *edge_em_off = nullptr, *edge_em = nullptr, *iota = nullptr;
+  int64_t max_edge_em = 0;  // the most emitters on one edge: n new edges change at most n x this
   float* cut_t = nullptr;
   PackedTable* table = nullptr;
   // state
-  uint8_t *edge_broken = nullptr, *tet_pattern = nullptr, *bond_broken = nullptr, *em_flag = nullptr;
+  uint8_t *edge_broken = nullptr, *tet_pattern = nullptr, *bond_broken = nullptr, *em_cnt = nullptr;
+  uint32_t *em_flag = nullptr, *em_start = nullptr;
+  u64* ctr = nullptr;  // kNumCounters device counters
   int32_t* key_to_vid = nullptr;
   Quatf* rot = nullptr;
   float *x = nullptr, *anchor = nullptr;
@@ -440,20 +565,58 @@ struct Session::Impl : ErrorState {
   int32_t c_nseg = -1;  // -1: components not computed yet
   const float* anchor_now = nullptr;  // x (per particle, translation) or anchor (SetTransforms)
   VertexArrays va{};
-  uint32_t* tri = nullptr;     // = t_tri.p: T x 3, in emitter order
-  uint8_t* tri_int = nullptr;  // = t_trint.p
-  int32_t* tri_em = nullptr;   // = t_trem.p: each triangle's emitter (ascending)
   // per-frame uploads (device) and pinned host staging: edges (topo), bonds (xfer)
   int32_t *d_elist = nullptr, *h_elist = nullptr, *d_blist = nullptr, *h_blist = nullptr;
   int64_t elist_cap = 0, blist_cap = 0;
   float* h_x = nullptr;
-  int64_t* h_scalar = nullptr;  // pinned, 4 values
+  int64_t* h_scalar = nullptr;  // pinned, kNumCounters values
   // temporaries (grown on demand, with headroom)
   struct Tmp {
     void* p = nullptr;
     size_t bytes = 0;
-  } t_changed, t_cnt, t_choff, t_old, t_oend, t_delta, t_shift, t_keys, t_int, t_flag, t_cand, t_sorted, t_nsel, t_sc, t_cub,
-      t_tri, t_trint, t_trem, t_tri2, t_int2, t_em2, t_csum, t_ccov, t_cnruns, t_xcub;
+  } pool_tri[2], pool_int[2], t_changed, t_ch_old, t_ch_new, t_ch_cnt, t_keys, t_fresh, t_sorted, t_bsum, t_boff, t_cub,
+      t_csum, t_ccov, t_cnruns, t_xcub;
+
+  // Optional phase timing of the topology step (SHARDMESH_CUDA_PHASES=1): events on `topo`
+  // between phases, summed per phase and printed to stderr when the session ends.
+  struct Phases {
+    bool on = false;
+    std::vector<cudaEvent_t> ev;
+    std::vector<const char*> label;
+    size_t n = 0;
+    std::vector<std::pair<std::string, std::pair<double, int>>> sum;
+    void Mark(const char* l, cudaStream_t s) {
+      if (!on) return;
+      if (n == ev.size()) {
+        cudaEvent_t e = nullptr;
+        if (cudaEventCreate(&e) != cudaSuccess) return;
+        ev.push_back(e);
+        label.push_back(l);
+      }
+      label[n] = l;
+      cudaEventRecord(ev[n++], s);
+    }
+    void Collect() {
+      if (on && n >= 2 && cudaEventSynchronize(ev[n - 1]) == cudaSuccess)
+        for (size_t i = 1; i < n; ++i) {
+          float ms = 0;
+          cudaEventElapsedTime(&ms, ev[i - 1], ev[i]);
+          auto it = std::find_if(sum.begin(), sum.end(), [&](const auto& p) { return p.first == label[i]; });
+          if (it == sum.end()) it = sum.insert(sum.end(), {label[i], {0.0, 0}});
+          it->second.first += ms;
+          it->second.second += 1;
+        }
+      n = 0;
+    }
+    void Print(int64_t nem) {
+      for (const auto& p : sum)
+        std::fprintf(stderr, "phase[%lld emitters] %-22s %9.4f ms avg over %d\n", (long long)nem, p.first.c_str(),
+                     p.second.first / std::max(1, p.second.second), p.second.second);
+      for (cudaEvent_t e : ev) cudaEventDestroy(e);
+      ev.clear();
+    }
+  } phases;
+  void Mark(const char* l) { phases.Mark(l, topo); }
 
   // -- errors (Fail, Check: ErrorState) --
   bool SyncCheck(cudaStream_t s, const char* what) {
@@ -497,17 +660,19 @@ struct Session::Impl : ErrorState {
     }
     return true;
   }
-  // Grows t to at least b bytes (content not kept), with 50% headroom so that a session whose
-  // surface grows a little every frame reallocates rarely (cudaFree synchronises the device).
+  // Grows t to at least b bytes (content not kept), with 50% headroom and at least doubling, so
+  // that a session whose surface grows a little every frame reallocates rarely (cudaMalloc and
+  // cudaFree of large buffers cost milliseconds, and cudaFree synchronises the device).
   bool Need(Tmp& t, size_t b, const char* what) {
     if (t.bytes >= b && t.p) return true;
+    const size_t old = t.bytes;
     if (t.p) {
       cudaFree(t.p);
       bytes -= t.bytes;
       t.p = nullptr;
       t.bytes = 0;
     }
-    const size_t nb = std::max<size_t>(b + b / 2, 256);
+    const size_t nb = std::max<size_t>({b + b / 2, 2 * old, size_t(256)});  // growth at least doubles
     uint8_t* q = nullptr;
     if (!Alloc(q, nb, what)) return false;
     t.p = q;
@@ -519,7 +684,7 @@ struct Session::Impl : ErrorState {
 
   bool GrowVertices(int64_t need) {
     if (need <= vcap) return true;
-    const int64_t cap = std::max<int64_t>(need + need / 2, vcap + vcap / 2 + 1024);
+    const int64_t cap = std::max<int64_t>(need + need / 2, 2 * vcap + 1024);
     VertexArrays n{};
     auto free_all = [&](VertexArrays& a, int64_t c) {
       Free(a.key, c); Free(a.owner, c); Free(a.offset, 3 * c); Free(a.rest, 3 * c); Free(a.normal, 3 * c);
@@ -581,7 +746,7 @@ struct Session::Impl : ErrorState {
     return e;
   }
 
-  // Reads `n` int64 device values (n <= 4) on the topology stream.
+  // Reads `b` bytes (at most kNumCounters int64 values) on a stream (the topology's by default).
   bool Read(const void* d, size_t b, void* h, cudaStream_t s = nullptr) {
     s = s ? s : topo;
     cudaMemcpyAsync(h_scalar, d, b, cudaMemcpyDeviceToHost, s);
@@ -589,107 +754,149 @@ struct Session::Impl : ErrorState {
     std::memcpy(h, h_scalar, b);
     return true;
   }
+  bool ReadCounters(int64_t* h) { return Read(ctr, kNumCounters * sizeof(int64_t), h); }
   bool CubTemp(size_t b) { return Need(t_cub, b, "CUB temporary storage"); }
 
-  // Scan: out[0] = 0, out[1..n] = inclusive sum of in[0..n-1].
-  bool Scan(const int64_t* in, int64_t* out, int64_t n) {
-    cudaMemsetAsync(out, 0, sizeof(int64_t), topo);
-    if (n == 0) return true;
-    size_t tb = 0;
-    cub::DeviceScan::InclusiveSum(nullptr, tb, in, out + 1, n, topo);
-    if (!CubTemp(tb)) return false;
-    tb = t_cub.bytes;
-    cub::DeviceScan::InclusiveSum(t_cub.p, tb, in, out + 1, n, topo);
-    return Check("scan");
+  // -- the triangle pool --
+  uint32_t* Tri(int i) { return P<uint32_t>(pool_tri[i]); }
+  uint8_t* Int(int i) { return P<uint8_t>(pool_int[i]); }
+  int64_t PoolCap(int i) const {
+    return pool_tri[i].p ? std::min<int64_t>(int64_t(pool_tri[i].bytes / 12), int64_t(pool_int[i].bytes)) : 0;
   }
-
-  // The topology step over `changed` (device, nch ascending emitter ids), on `topo`. Work and
-  // traffic follow the changed emitters, except one pass that moves the unchanged triangles
-  // into the new array (12 + 1 + 4 bytes a triangle, read and written) and the selection of
-  // the changed emitters (one byte per emitter, in BreakEdges).
-  bool Rederive(const int32_t* changed, int64_t nch) {
-    const EmitMesh em = View();
-    const size_t n8 = size_t(std::max<int64_t>(nch, 1)) * sizeof(int64_t);
-    if (!Need(t_cnt, n8, "emitter counts") || !Need(t_choff, n8 + 8, "emitter offsets") ||
-        !Need(t_old, n8, "old runs") || !Need(t_oend, n8, "old run ends") || !Need(t_delta, n8, "count changes") || !Need(t_shift, n8 + 8, "run shifts") ||
-        !Need(t_sc, 4 * sizeof(int64_t), "scalars") || !Need(t_nsel, 2 * sizeof(int64_t), "selection count"))
-      return false;
-    KCountsAndRuns<<<Grid(nch), kBlock, 0, topo>>>(em, tet_pattern, em_flag, changed, nch, tri_em, Ttri, P<int64_t>(t_cnt),
-                                                   P<int64_t>(t_old), P<int64_t>(t_oend), P<int64_t>(t_delta));
-    if (!Check("counts") || !Scan(P<int64_t>(t_cnt), P<int64_t>(t_choff), nch) ||
-        !Scan(P<int64_t>(t_delta), P<int64_t>(t_shift), nch))
-      return false;
-    KTwoScalars<<<1, 1, 0, topo>>>(P<int64_t>(t_choff) + nch, P<int64_t>(t_shift) + nch, P<int64_t>(t_sc));
-    int64_t sc[2] = {0, 0};
-    if (!Check("counts") || !Read(t_sc.p, sizeof(sc), sc)) return false;
-    const int64_t ntri = sc[0], T2 = Ttri + sc[1], nk = 3 * ntri;
-    const size_t nk1 = size_t(std::max<int64_t>(nk, 1));
-    // emit keys
-    if (!Need(t_keys, nk1 * sizeof(int64_t), "emitted keys") || !Need(t_int, nk1, "emitted flags") ||
-        !Need(t_flag, nk1, "new-key flags") || !Need(t_cand, nk1 * sizeof(int64_t), "new keys") ||
-        !Need(t_sorted, nk1 * sizeof(int64_t), "sorted keys"))
-      return false;
-    const bool incremental = nch * 8 < nem;  // the CPU Topology's rule for the normals, too
-    const int lg = EmitGroupLog2(incremental), g = 1 << lg;
-    KEmit<<<GroupGrid(nch, g), kBlock, 0, topo>>>(em, changed, nch, P<int64_t>(t_choff), P<int64_t>(t_keys),
-                                                  P<uint8_t>(t_int), lg);
-    if (!Check("emit")) return false;
-    // keys not yet mapped: claimed once each, selected, sorted (ids in ascending key order)
-    if (nk > 0) {
-      KClaimNew<<<Grid(nk), kBlock, 0, topo>>>(P<int64_t>(t_keys), nk, key_to_vid, P<uint8_t>(t_flag));
+  bool NeedPool(int i, int64_t n) {  // content not kept
+    const size_t n1 = size_t(std::max<int64_t>(n, 1));
+    return Need(pool_tri[i], 12 * n1, "triangles") && Need(pool_int[i], n1, "triangle flags");
+  }
+  // Every run, in emitter order (the documented order), packed into the other pool, with room
+  // for `extra` more triangles at the top (and at least as many as are live, so that a full
+  // re-derive, which allocates every run anew, fits); that pool becomes the one in use.
+  bool Compact(int64_t extra = 0) {
+    const int o = cur ^ 1;
+    if (!NeedPool(o, live + std::max(extra, live))) return false;
+    const int64_t nb = (nem + kCompactEm - 1) / kCompactEm;
+    if (nb > 0) {
+      if (!Need(t_bsum, size_t(nb) * 4, "compaction counts") || !Need(t_boff, size_t(nb) * 4, "compaction offsets"))
+        return false;
+      KBlockCounts<<<unsigned(nb), kBlock, 0, topo>>>(em_cnt, nem, P<uint32_t>(t_bsum));
       size_t tb = 0;
-      cub::DeviceSelect::Flagged(nullptr, tb, P<int64_t>(t_keys), P<uint8_t>(t_flag), P<int64_t>(t_cand),
-                                 P<int>(t_nsel), nk, topo);
+      cub::DeviceScan::ExclusiveSum(nullptr, tb, P<uint32_t>(t_bsum), P<uint32_t>(t_boff), int(nb), topo);
       if (!CubTemp(tb)) return false;
       tb = t_cub.bytes;
-      cub::DeviceSelect::Flagged(t_cub.p, tb, P<int64_t>(t_keys), P<uint8_t>(t_flag), P<int64_t>(t_cand),
-                                 P<int>(t_nsel), nk, topo);
-      int nfresh = 0;
-      if (!Check("select new keys") || !Read(t_nsel.p, sizeof(int), &nfresh)) return false;
-      if (nfresh > 0) {
-        const int bits = BitsFor(ks.size());
-        tb = 0;
-        cub::DeviceRadixSort::SortKeys(nullptr, tb, P<uint64_t>(t_cand), P<uint64_t>(t_sorted), nfresh, 0, bits, topo);
-        if (!CubTemp(tb)) return false;
-        tb = t_cub.bytes;
-        cub::DeviceRadixSort::SortKeys(t_cub.p, tb, P<uint64_t>(t_cand), P<uint64_t>(t_sorted), nfresh, 0, bits, topo);
-        if (!Check("sort new keys") || !AppendDevice(P<int64_t>(t_sorted), nfresh)) return false;
-      }
+      cub::DeviceScan::ExclusiveSum(t_cub.p, tb, P<uint32_t>(t_bsum), P<uint32_t>(t_boff), int(nb), topo);
+      KGather<<<unsigned(nb), kBlock, 0, topo>>>(em_cnt, em_start, nem, P<uint32_t>(t_boff), Tri(cur), Int(cur), Tri(o),
+                                                 Int(o));
     }
-    // the new triangle array: unchanged runs moved, changed runs written
-    const size_t T1 = size_t(std::max<int64_t>(T2, 1));
-    if (!Need(t_tri2, 3 * T1 * sizeof(uint32_t), "triangles") || !Need(t_int2, T1, "triangle flags") ||
-        !Need(t_em2, T1 * sizeof(int32_t), "triangle emitters"))
+    cur = o;
+    top = live;
+    KSetCounter<<<1, 1, 0, topo>>>(ctr, kTop, live);
+    ordered = true;
+    return Check("compaction");
+  }
+  // A larger pool in use, keeping triangles [0, keep).
+  bool GrowKeep(int64_t need, int64_t keep) {
+    const int o = cur ^ 1;
+    if (!NeedPool(o, need)) return false;
+    if (keep > 0) {
+      cudaMemcpyAsync(Tri(o), Tri(cur), size_t(keep) * 12, cudaMemcpyDeviceToDevice, topo);
+      cudaMemcpyAsync(Int(o), Int(cur), size_t(keep), cudaMemcpyDeviceToDevice, topo);
+    }
+    cur = o;
+    return Check("triangle pool growth");
+  }
+  // Room for the keys of ntri emitted triangles and the new ones among them; with `sort`, also
+  // for their sort (so a step sized by its bound allocates nothing).
+  bool NeedKeys(int64_t ntri, bool sort) {
+    const int64_t nk = 3 * std::max<int64_t>(ntri, 1);
+    const size_t n = size_t(nk) * sizeof(int64_t);
+    if (!Need(t_keys, n, "emitted keys") || !Need(t_fresh, n, "new keys")) return false;
+    if (!sort) return true;
+    if (!Need(t_sorted, n, "sorted keys")) return false;
+    size_t tb = 0;
+    cub::DeviceRadixSort::SortKeys(nullptr, tb, P<uint64_t>(t_fresh), P<uint64_t>(t_sorted), int(nk), 0,
+                                   BitsFor(ks.size()), topo);
+    return CubTemp(tb);
+  }
+
+  // The topology step over the changed emitters: `changed` (device), their count on the
+  // device (ctr[kNch], set by KBeginStep or KMarkEdges) and `ub`, an upper bound of it. Work
+  // and traffic follow the changed emitters; the host waits once for the counts (twice for a
+  // large step, which first learns how many triangles it emits). *nch: emitters re-derived.
+  bool TopoStep(const int32_t* changed, int64_t ub, int64_t* nch_out) {
+    *nch_out = 0;
+    if (ub <= 0) return true;
+    const EmitMesh em = View();
+    // A small step sizes its buffers by the bound (kMaxRun triangles an emitter); a large one
+    // reads the counts first.
+    const bool big = ub * 8 >= nem || int64_t(kMaxRun) * ub > std::max<int64_t>(int64_t(1) << 20, live);
+    const size_t ub4 = size_t(ub) * sizeof(uint32_t);
+    if (!Need(t_ch_old, ub4, "old runs") || !Need(t_ch_new, ub4, "new runs") || !Need(t_ch_cnt, ub4, "run counts"))
       return false;
-    uint32_t* tri2 = P<uint32_t>(t_tri2);
-    if (Ttri > 0)
-      KCopyUnchanged<<<Grid(Ttri), kBlock, 0, topo>>>(Ttri, tri, tri_int, tri_em, P<int64_t>(t_old), P<int64_t>(t_oend),
-                                                      nch, P<int64_t>(t_shift), tri2, P<uint8_t>(t_int2),
-                                                      P<int32_t>(t_em2));
-    KWriteChanged<<<GroupGrid(nch, g), kBlock, 0, topo>>>(changed, nch, P<int64_t>(t_choff), P<int64_t>(t_old),
-                                                          P<int64_t>(t_shift), P<int64_t>(t_keys), P<uint8_t>(t_int),
-                                                          key_to_vid, tri2, P<uint8_t>(t_int2), P<int32_t>(t_em2), lg);
-    if (!Check("write triangles")) return false;
-    // rest normals: a few changed emitters update the running sums; many, a full recompute
-    // (the CPU Topology's rule, so both round alike)
-    if (incremental && V > 0) {
-      KNormalDelta<<<GroupGrid(nch, g), kBlock, 0, topo>>>(nch, P<int64_t>(t_choff), P<int64_t>(t_old),
-                                                           P<int64_t>(t_oend), P<int64_t>(t_shift), tri, tri2,
-                                                           va.rest_d, va.nacc, lg);
-      KNormalTouched<<<GroupGrid(nch, g), kBlock, 0, topo>>>(nch, P<int64_t>(t_choff), P<int64_t>(t_old),
-                                                             P<int64_t>(t_oend), P<int64_t>(t_shift), tri, tri2, va.nacc,
-                                                             va.normal, lg);
-      if (!Check("rest normals")) return false;
+    if (!big) {
+      const int64_t bound = int64_t(kMaxRun) * ub;
+      if (top + bound > PoolCap(cur) && !Compact(bound)) return false;
+      if (!NeedKeys(bound, true)) return false;
     }
-    // swap in: the temporaries become the triangle arrays and vice versa
-    std::swap(t_tri, t_tri2);
-    std::swap(t_trint, t_int2);
-    std::swap(t_trem, t_em2);
-    tri = P<uint32_t>(t_tri);
-    tri_int = P<uint8_t>(t_trint);
-    tri_em = P<int32_t>(t_trem);
-    Ttri = T2;
-    if (!incremental && !RestNormals()) return false;
+    const int64_t top0 = top;
+    uint32_t *ch_old = P<uint32_t>(t_ch_old), *ch_new = P<uint32_t>(t_ch_new), *ch_cnt = P<uint32_t>(t_ch_cnt);
+    KChanged<<<Grid(ub), kBlock, 0, topo>>>(em, tet_pattern, em_flag, changed, ub, em_start, em_cnt, ch_old, ch_new,
+                                            ch_cnt, ctr);
+    if (!Check("changed emitters")) return false;
+    Mark("runs");
+    int64_t h[kNumCounters] = {};
+    int64_t n_emit = ub;
+    bool incr_groups = true;
+    if (big) {
+      if (!ReadCounters(h)) return false;
+      n_emit = h[kNch];
+      incr_groups = n_emit * 8 < nem;
+      if (h[kTop] > PoolCap(cur) && !GrowKeep(h[kTop], top0)) return false;
+      if (!NeedKeys(h[kTop] - top0, false)) return false;
+      Mark("read sizes");
+    }
+    const int lg = EmitGroupLog2(incr_groups), g = 1 << lg;
+    int64_t* keys = P<int64_t>(t_keys);
+    KEmit<<<GroupGrid(n_emit, g), kBlock, 0, topo>>>(em, changed, n_emit, ch_new, ch_cnt, uint32_t(top0), keys,
+                                                     Int(cur), key_to_vid, P<int64_t>(t_fresh), ctr, lg);
+    if (!Check("emit")) return false;
+    Mark("emit");
+    if (!ReadCounters(h)) return false;
+    Mark("read counts");
+    const int64_t nch = h[kNch], nfresh = h[kFresh];
+    *nch_out = nch;
+    if (nch == 0) return true;
+    // keys not yet mapped, sorted: ids appended in ascending key order
+    if (nfresh > 0) {
+      if (!Need(t_sorted, size_t(nfresh) * sizeof(int64_t), "sorted keys")) return false;
+      const int bits = BitsFor(ks.size());
+      size_t tb = 0;
+      cub::DeviceRadixSort::SortKeys(nullptr, tb, P<uint64_t>(t_fresh), P<uint64_t>(t_sorted), int(nfresh), 0, bits,
+                                     topo);
+      if (!CubTemp(tb)) return false;
+      tb = t_cub.bytes;
+      cub::DeviceRadixSort::SortKeys(t_cub.p, tb, P<uint64_t>(t_fresh), P<uint64_t>(t_sorted), int(nfresh), 0, bits,
+                                     topo);
+      if (!Check("sort new keys") || !AppendDevice(P<int64_t>(t_sorted), nfresh)) return false;
+      Mark("new vertices");
+    }
+    // the new runs as vertex ids; rest normals: a few changed emitters update the running
+    // sums, many a full recompute (the CPU Topology's rule, so both round alike)
+    const bool incremental = nch * 8 < nem;
+    const bool sums = incremental && V > 0;
+    const int lw = EmitGroupLog2(incremental), gw = 1 << lw;
+    KWrite<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid,
+                                                    Tri(cur), va.rest_d, va.nacc, sums, lw);
+    if (sums)
+      KNormalTouched<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, Tri(cur), va.nacc, va.normal,
+                                                              lw);
+    if (!Check("write triangles")) return false;
+    Mark("write");
+    top = h[kTop];
+    live = h[kLive];
+    ordered = false;
+    if (!incremental) {
+      if (!RestNormals()) return false;
+      Mark("compact + normals");
+    }
     ++version;
     return true;
   }
@@ -704,11 +911,12 @@ struct Session::Impl : ErrorState {
     return true;
   }
 
-  // Every rest normal from scratch.
+  // Every rest normal from scratch (over the compacted pool).
   bool RestNormals() {
+    if (!ordered && !Compact()) return false;
     if (V == 0) return true;
     cudaMemsetAsync(va.nacc, 0, size_t(5 * V) * sizeof(double), topo);
-    if (Ttri) KNormalAcc<<<Grid(Ttri), kBlock, 0, topo>>>(tri, Ttri, va.rest_d, va.nacc);
+    if (live) KNormalAcc<<<Grid(live), kBlock, 0, topo>>>(Tri(cur), live, va.rest_d, va.nacc);
     KNormalFinish<<<Grid(V), kBlock, 0, topo>>>(va.nacc, V, va.normal);
     return Check("rest normals");
   }
@@ -785,14 +993,15 @@ struct Session::Impl : ErrorState {
   void Release() {
     if (topo) cudaStreamSynchronize(topo);
     if (xfer) cudaStreamSynchronize(xfer);
-    for (Tmp* t : {&t_changed, &t_cnt, &t_choff, &t_old, &t_oend, &t_delta, &t_shift, &t_keys, &t_int, &t_flag, &t_cand,
-                   &t_sorted, &t_nsel, &t_sc, &t_cub, &t_tri, &t_trint, &t_trem, &t_tri2, &t_int2, &t_em2, &t_csum,
-                   &t_ccov, &t_cnruns, &t_xcub})
+    if (phases.on) phases.Print(nem);
+    for (Tmp* t : {&pool_tri[0], &pool_tri[1], &pool_int[0], &pool_int[1], &t_changed, &t_ch_old, &t_ch_new, &t_ch_cnt,
+                   &t_keys, &t_fresh, &t_sorted, &t_bsum, &t_boff, &t_cub, &t_csum, &t_ccov, &t_cnruns, &t_xcub})
       if (t->p) cudaFree(t->p);
     for (void* p : {(void*)X, (void*)Xr, (void*)tets, (void*)tet_edges, (void*)tet_faces, (void*)edges, (void*)faces,
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
-                    (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)key_to_vid, (void*)rot, (void*)x,
+                    (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr,
+                    (void*)key_to_vid, (void*)rot, (void*)x,
                     (void*)anchor, (void*)d_elist, (void*)d_blist, (void*)va.key, (void*)va.owner, (void*)va.offset,
                     (void*)va.rest, (void*)va.normal, (void*)va.pos, (void*)va.nrm, (void*)va.rest_d, (void*)va.nacc,
                     (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
@@ -855,18 +1064,17 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
             (m.cut_t == nullptr || d->Upload(d->cut_t, m.cut_t, E, "cut parameters")) &&
             d->Alloc(d->iota, nem, "emitter ids") && d->Alloc(d->edge_broken, E, "edge flags") &&
             d->Alloc(d->tet_pattern, T, "tet patterns") && d->Alloc(d->bond_broken, size_t(m.B), "bond flags") &&
-            d->Alloc(d->em_flag, nem, "emitter flags") &&
+            d->Alloc(d->em_flag, nem, "emitter flags") && d->Alloc(d->em_start, nem, "emitter runs") &&
+            d->Alloc(d->em_cnt, nem, "emitter counts") && d->Alloc(d->ctr, kNumCounters, "step counters") &&
             d->Alloc(d->key_to_vid, size_t(d->ks.size()), "key -> vertex id map") && d->Alloc(d->rot, N, "rotations") &&
-            d->Alloc(d->x, 3 * N, "positions") && d->Alloc(d->anchor, 3 * N, "anchors") &&
-            d->Need(d->t_tri, 3 * sizeof(uint32_t), "triangles") && d->Need(d->t_trint, 1, "triangle flags") &&
-            d->Need(d->t_trem, sizeof(int32_t), "triangle emitters");
+            d->Alloc(d->x, 3 * N, "positions") && d->Alloc(d->anchor, 3 * N, "anchors") && d->NeedPool(0, 1);
   if (!ok) return fail();
-  d->tri = d->P<uint32_t>(d->t_tri);
-  d->tri_int = d->P<uint8_t>(d->t_trint);
-  d->tri_em = d->P<int32_t>(d->t_trem);
   d->anchor_now = d->x;
+  for (size_t e = 0; e < E; ++e)
+    d->max_edge_em = std::max<int64_t>(d->max_edge_em, m.edge_em_off[e + 1] - m.edge_em_off[e]);
+  d->phases.on = std::getenv("SHARDMESH_CUDA_PHASES") != nullptr;
   if (cudaMallocHost(&d->h_x, 3 * N * sizeof(float) + 16) != cudaSuccess ||
-      cudaMallocHost(&d->h_scalar, 4 * sizeof(int64_t)) != cudaSuccess) {
+      cudaMallocHost(&d->h_scalar, kNumCounters * sizeof(int64_t)) != cudaSuccess) {
     d->Fail(cudaErrorMemoryAllocation, "pinned host buffers");
     return fail();
   }
@@ -874,13 +1082,21 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   cudaMemsetAsync(d->edge_broken, 0, E, s);
   cudaMemsetAsync(d->tet_pattern, 0, T, s);
   cudaMemsetAsync(d->bond_broken, 0, size_t(m.B), s);
-  cudaMemsetAsync(d->em_flag, 0, nem, s);
+  cudaMemsetAsync(d->em_flag, 0, nem * sizeof(uint32_t), s);
+  cudaMemsetAsync(d->em_start, 0, nem * sizeof(uint32_t), s);
+  cudaMemsetAsync(d->em_cnt, 0, nem, s);
+  cudaMemsetAsync(d->ctr, 0, kNumCounters * sizeof(u64), s);
   cudaMemsetAsync(d->key_to_vid, 0xff, size_t(d->ks.size()) * sizeof(int32_t), s);  // -1
   KIota<<<Grid(int64_t(nem)), kBlock, 0, s>>>(d->iota, int64_t(nem));
   KIdentity<<<Grid(m.N), kBlock, 0, s>>>(m.N, d->rot);
   if (!d->Check("initialisation")) return fail();
   // The first derivation: every boundary face (the intact surface), as the CPU does.
-  if (m.NBF > 0 && !d->Rederive(d->iota, m.NBF)) return fail();
+  int64_t nch = 0;
+  if (m.NBF > 0) {
+    KBeginStep<<<1, 1, 0, s>>>(d->ctr, m.NBF);
+    if (!d->TopoStep(d->iota, m.NBF, &nch)) return fail();
+  }
+  d->phases.n = 0;
   cudaEventRecord(d->topo_done, s);
   if (!d->SyncCheck(s, "initial topology")) return fail();
   if (code) *code = kOk;
@@ -898,26 +1114,26 @@ int Session::BreakEdges(const int32_t* edges, int64_t n, int64_t* rederived) {
   d.times.topology_ms = 0;
   if (n == 0) return kOk;
   d.Record(8);
+  d.Mark("start");
   if (!d.GrowList(d.d_elist, d.h_elist, d.elist_cap, n, "break deltas (edges)")) return d.code;
   std::memcpy(d.h_elist, edges, size_t(n) * sizeof(int32_t));
+  // a bound of the changed emitters, O(1) on the host (a loop over the new edges' emitter
+  // counts, cache misses in a large table, cost 0.15 ms of idle GPU at 9.4k edges)
+  const int64_t ub = std::min(d.nem, n * d.max_edge_em);
+  if (!d.Need(d.t_changed, size_t(std::max<int64_t>(ub, 1)) * sizeof(int32_t), "changed emitters")) return d.code;
   cudaMemcpyAsync(d.d_elist, d.h_elist, size_t(n) * sizeof(int32_t), cudaMemcpyHostToDevice, d.topo);
-  KMarkEdges<<<Grid(n), kBlock, 0, d.topo>>>(d.d_elist, n, d.edge_em_off, d.edge_em, d.edge_broken, d.em_flag);
-  if (!d.Need(d.t_changed, size_t(d.nem) * sizeof(int32_t), "changed emitters") ||
-      !d.Need(d.t_nsel, 2 * sizeof(int64_t), "selection count"))
-    return d.code;
-  const thrust::counting_iterator<int32_t> ids(0);
-  size_t tb = 0;
-  cub::DeviceSelect::Flagged(nullptr, tb, ids, d.em_flag, d.P<int32_t>(d.t_changed), d.P<int>(d.t_nsel), d.nem, d.topo);
-  if (!d.CubTemp(tb)) return d.code;
-  tb = d.t_cub.bytes;
-  cub::DeviceSelect::Flagged(d.t_cub.p, tb, ids, d.em_flag, d.P<int32_t>(d.t_changed), d.P<int>(d.t_nsel), d.nem,
-                             d.topo);
-  int nch = 0;
-  if (!d.Check("changed emitters") || !d.Read(d.t_nsel.p, sizeof(int), &nch)) return d.code;
-  if (nch > 0 && !d.Rederive(d.P<int32_t>(d.t_changed), nch)) return d.code;
+  KBeginStep<<<1, 1, 0, d.topo>>>(d.ctr, 0);
+  KMarkEdges<<<Grid(n), kBlock, 0, d.topo>>>(d.d_elist, n, d.edge_em_off, d.edge_em, d.edge_broken, d.em_flag,
+                                            d.P<int32_t>(d.t_changed), d.ctr);
+  if (!d.Check("changed emitters")) return d.code;
+  d.Mark("mark edges");
+  int64_t nch = 0;
+  if (!d.TopoStep(d.P<int32_t>(d.t_changed), ub, &nch)) return d.code;
   d.Record(9);
+  d.Mark("end");
   cudaEventRecord(d.topo_done, d.topo);
   if (!d.SyncCheck(d.topo, "topology step")) return d.code;
+  d.phases.Collect();
   d.times.topology_ms = d.Between(8);
   if (rederived) *rederived = nch;
   return kOk;
@@ -926,12 +1142,30 @@ int Session::BreakEdges(const int32_t* edges, int64_t n, int64_t* rederived) {
 int Session::RederiveAll(int64_t* rederived) {
   Impl& d = *d_;
   d.Record(8);
-  if (!d.Rederive(d.iota, d.nem)) return d.code;
+  d.Mark("start");
+  KBeginStep<<<1, 1, 0, d.topo>>>(d.ctr, d.nem);
+  int64_t nch = 0;
+  if (!d.TopoStep(d.iota, d.nem, &nch)) return d.code;
   d.Record(9);
+  d.Mark("end");
   cudaEventRecord(d.topo_done, d.topo);
   if (!d.SyncCheck(d.topo, "full topology step")) return d.code;
+  d.phases.Collect();
   d.times.topology_ms = d.Between(8);
-  if (rederived) *rederived = d.nem;
+  if (rederived) *rederived = nch;
+  return kOk;
+}
+
+int Session::Order() {
+  Impl& d = *d_;
+  d.times.order_ms = 0;
+  if (d.ordered) return kOk;
+  d.Record(10);
+  if (!d.Compact()) return d.code;
+  d.Record(11);
+  if (!d.SyncCheck(d.topo, "ordering the triangles")) return d.code;
+  d.times.order_ms = d.Between(10);
+  d.recorded &= ~(1u << 5);
   return kOk;
 }
 
@@ -1040,11 +1274,13 @@ int Session::DownloadTopology(uint32_t* indices, uint8_t* interior, int32_t* own
   if (!async && !d.SyncBoth("topology download")) return d.code;
   const size_t v0 = size_t(std::min<int64_t>(std::max<int64_t>(v_from, 0), d.V)), nv = size_t(d.V) - v0;
   d.Record(10);
+  // the runs into the documented order first (they are not after an incremental step)
+  if ((indices || interior) && d.live > 0 && !d.ordered && !d.Compact()) return d.code;
   auto get = [&](void* h, const void* dv, size_t b) {
     if (h && b) cudaMemcpyAsync(h, dv, b, cudaMemcpyDeviceToHost, d.topo);
   };
-  get(indices, d.tri, 3 * size_t(d.Ttri) * sizeof(uint32_t));
-  get(interior, d.tri_int, size_t(d.Ttri));
+  get(indices, d.Tri(d.cur), 3 * size_t(d.live) * sizeof(uint32_t));
+  get(interior, d.Int(d.cur), size_t(d.live));
   get(owner ? owner + v0 : nullptr, d.va.owner + v0, nv * sizeof(int32_t));
   get(rest ? rest + 3 * v0 : nullptr, d.va.rest + 3 * v0, 3 * nv * sizeof(float));
   get(keys ? keys + v0 : nullptr, d.va.key + v0, nv * sizeof(int64_t));
@@ -1085,7 +1321,7 @@ void Session::UnregisterHost(void* p) {
 }
 
 int64_t Session::num_vertices() const { return d_->V; }
-int64_t Session::num_triangles() const { return d_->Ttri; }
+int64_t Session::num_triangles() const { return d_->live; }
 uint64_t Session::version() const { return d_->version; }
 size_t Session::DeviceBytes() const { return d_->bytes; }
 const StepTimes& Session::times() const { return d_->times; }

@@ -18,17 +18,21 @@
 // waits on the device for the topology. Sync() ends a frame. Host buffers handed to the
 // downloads are best page-locked (RegisterHost): then the copies run asynchronously.
 //
-// Topology step on the device, the same numbering as the CPU Topology (design.md):
-//   changed emitters (flags from the new edges, compacted in ascending order)
-//   -> patterns, counts, each one's old run (binary search in the triangles' emitter ids)
-//   -> scans (new runs, run shifts) -> emit keys (EmitImpl.h, the CPU's body)
-//   -> keys not yet mapped (claimed once each) -> radix sort (CUB) -> ids appended in
-//      ascending key order -> unchanged triangles moved by their shift, changed runs written
-//   -> rest normals: running double sums (the changed emitters' old triangles out, new ones
-//      in; a full recompute when many change, as on the CPU). Atomics make the sum order
+// Topology step on the device, the same numbering as the CPU Topology (design.md). Each emitter
+// (boundary face, then tet) owns a run of triangles in a pool (start and count per emitter):
+//   new edges marked; the emitters on them join a changed list once each (atomic flags)
+//   -> per changed emitter: pattern, count, its old run kept aside, a new run allocated at the
+//      pool's top (one atomic allocation a block; unchanged runs never move)
+//   -> emit keys (EmitImpl.h, the CPU's body); keys not yet mapped claimed once each (atomic
+//      CAS on the key map) -> one read of the step's counters (the host round trip)
+//   -> new keys radix-sorted (CUB), ids appended in ascending key order -> the new runs as ids
+//   -> rest normals: running double sums (the old runs' triangles out, the new ones in; a full
+//      recompute when many emitters change, as on the CPU). Atomics make the sum order
 //      differ from the CPU's serial loop, so normals agree to rounding, not bit for bit.
-// Work follows the changed emitters except two passes: one byte per emitter (selecting the
-// changed ones) and 17 bytes per triangle read and written (moving the unchanged runs).
+// Work follows the changed emitters. The runs are in the documented order only after a
+// compaction (a gather of every run in emitter order into the other pool: O(emitters +
+// triangles)), which DownloadTopology and Order() do first when a step has left them out of
+// order, and a step does when the pool's top runs out of room.
 #pragma once
 
 #include "core/common/CudaError.h"
@@ -71,6 +75,7 @@ struct MeshArrays {
 struct StepTimes {
   double upload_ms = 0, topology_ms = 0, rotations_ms = 0, positions_ms = 0, download_ms = 0;
   double topology_download_ms = 0;  ///< indices, flags and new vertices' owner and rest point
+  double order_ms = 0;              ///< the last Order(): the triangles into the documented order
 };
 
 class Session {
@@ -87,6 +92,10 @@ class Session {
   int BreakEdges(const int32_t* edges, int64_t n, int64_t* rederived);
   /// Re-derives every emitter (the full step).
   int RederiveAll(int64_t* rederived);
+  /// Puts the device's triangles in the documented order (they are not after an incremental
+  /// step; DownloadTopology does this itself) and waits; times().order_ms is its device time
+  /// (0 when they were in order).
+  int Order();
   /// Appends vertices for `keys` (host, n, not yet mapped, in range) in the given order.
   int AppendKeys(const int64_t* keys, int64_t n);
 
