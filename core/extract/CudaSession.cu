@@ -190,10 +190,11 @@ int EmitGroupLog2(bool incremental) {
 
 // The changed emitters' triangles as keys (keys[3 (run start - top0 + k) ..]) and interior
 // flags (straight into the pool); keys with no vertex yet are claimed once each (-1 -> -2,
-// atomic) and appended to `fresh`. Every lane of a warp runs the same trips (warp appends).
+// atomic), appended to `fresh` (in no particular order) and marked in the bitmap `fresh_bits`
+// over the key space. Every lane of a warp runs the same trips (warp appends).
 __global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t ub, const uint32_t* ch_new, const uint32_t* ch_cnt,
-                      uint32_t top0, int64_t* keys, uint8_t* pool_int, int32_t* key_to_vid, int64_t* fresh, u64* ctr,
-                      int log2g) {
+                      uint32_t top0, int64_t* keys, uint8_t* pool_int, int32_t* key_to_vid, int64_t* fresh,
+                      uint32_t* fresh_bits, u64* ctr, int log2g) {
   int64_t c;
   int k0;
   GroupLane(log2g, &c, &k0);
@@ -221,12 +222,12 @@ __global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t ub, const uint
     }
     for (int j = 0; j < 3; ++j) {
       const bool won = on && key_to_vid[kk[j]] == -1 && atomicCAS(&key_to_vid[kk[j]], -1, -2) == -1;
+      if (won) atomicOr(&fresh_bits[kk[j] >> 5], 1u << (kk[j] & 31));
       WarpAppend(won, kk[j], fresh, &ctr[kFresh]);
     }
   }
 }
 
-// Keys with no vertex yet, sorted: ids v0 + i in ascending key order (as the CPU numbers them).
 struct VertexArrays {
   int64_t* key;
   int32_t* owner;
@@ -234,13 +235,24 @@ struct VertexArrays {
   double* rest_d;
   double* nacc;  ///< running rest-normal sums: nx, ny, nz, doubled area, triangle count (5 a vertex)
 };
-__global__ void KAppend(const int64_t* fresh, int64_t n, int64_t v0, KeySpace ks, const double* X, const int32_t* tets,
-                        const int32_t* edges, const int32_t* faces, const float* cut_t, double b0, double b1, double b2,
-                        double b3, int32_t* key_to_vid, VertexArrays va) {
-  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (i >= n) return;
-  const int64_t k = fresh[i], v = v0 + i;
-  const double bary[4] = {b0, b1, b2, b3};
+struct AppendArgs {
+  KeySpace ks;
+  const double* X;
+  const int32_t *tets, *edges, *faces;
+  const float* cut_t;
+  double bary[4];
+  int32_t* key_to_vid;
+  VertexArrays va;
+};
+// Vertex v for key k: its id in the key map, owner, rest offset and point, zero normal sums.
+__device__ void AppendVertex(int64_t k, int64_t v, const AppendArgs& a) {
+  const KeySpace& ks = a.ks;
+  const double* X = a.X;
+  const int32_t *tets = a.tets, *edges = a.edges, *faces = a.faces;
+  const float* cut_t = a.cut_t;
+  const double* bary = a.bary;
+  int32_t* key_to_vid = a.key_to_vid;
+  const VertexArrays& va = a.va;
   key_to_vid[k] = int32_t(v);
   va.key[v] = k;
   const int32_t o = KeyOwnerOf(ks, k, tets, edges, faces);
@@ -254,6 +266,36 @@ __global__ void KAppend(const int64_t* fresh, int64_t n, int64_t v0, KeySpace ks
   }
   for (int c = 0; c < 5; ++c) va.nacc[5 * v + c] = 0.0;
 }
+// Keys in a given order (a restored session's): ids v0 + i.
+__global__ void KAppend(const int64_t* keys, int64_t n, int64_t v0, AppendArgs a) {
+  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  if (i < n) AppendVertex(keys[i], v0 + i, a);
+}
+// A step's new keys (in no particular order): ids v0 + the key's rank among them, so in
+// ascending key order as the CPU numbers them. The rank is the exclusive prefix count of the
+// bitmap's words (rank) plus the bits below the key's in its word.
+__global__ void KAppendRanked(const int64_t* fresh, int64_t n, int64_t v0, const uint32_t* bits, const uint32_t* rank,
+                              AppendArgs a) {
+  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  if (i >= n) return;
+  const int64_t k = fresh[i];
+  const uint32_t w = bits[k >> 5], below = w & ((1u << (k & 31)) - 1u);
+  AppendVertex(k, v0 + int64_t(rank[k >> 5]) + __popc(below), a);
+}
+// Clears the new keys' words of the bitmap (after KAppendRanked has read them).
+__global__ void KClearBits(const int64_t* fresh, int64_t n, uint32_t* bits) {
+  const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  if (i < n) bits[fresh[i] >> 5] = 0u;
+}
+struct PopCount {
+  __host__ __device__ uint32_t operator()(uint32_t w) const {
+#ifdef __CUDA_ARCH__
+    return uint32_t(__popc(w));
+#else
+    return uint32_t(__builtin_popcount(w));
+#endif
+  }
+};
 
 // Adds sign x (area-weighted normal, area, 1) of triangle (a, b, c) to its vertices' sums.
 __device__ void AccumulateTri(uint32_t a, uint32_t b, uint32_t c, const double* rest, double* acc, double sign) {
@@ -555,6 +597,8 @@ struct Session::Impl : ErrorState {
   uint8_t *edge_broken = nullptr, *tet_pattern = nullptr, *bond_broken = nullptr, *em_cnt = nullptr;
   uint32_t *em_flag = nullptr, *em_start = nullptr;
   u64* ctr = nullptr;  // kNumCounters device counters
+  uint32_t* fresh_bits = nullptr;  // a bit per key: the step's new keys (zero between steps)
+  int64_t nwords = 0;             // words of fresh_bits
   int32_t* key_to_vid = nullptr;
   Quatf* rot = nullptr;
   float *x = nullptr, *anchor = nullptr;
@@ -574,7 +618,7 @@ struct Session::Impl : ErrorState {
   struct Tmp {
     void* p = nullptr;
     size_t bytes = 0;
-  } pool_tri[2], pool_int[2], t_changed, t_ch_old, t_ch_new, t_ch_cnt, t_keys, t_fresh, t_sorted, t_bsum, t_boff, t_cub,
+  } pool_tri[2], pool_int[2], t_changed, t_ch_old, t_ch_new, t_ch_cnt, t_keys, t_fresh, t_sorted, t_rank, t_bsum, t_boff, t_cub,
       t_csum, t_ccov, t_cnruns, t_xcub;
 
   // Optional phase timing of the topology step (SHARDMESH_CUDA_PHASES=1): events on `topo`
@@ -803,18 +847,10 @@ struct Session::Impl : ErrorState {
     cur = o;
     return Check("triangle pool growth");
   }
-  // Room for the keys of ntri emitted triangles and the new ones among them; with `sort`, also
-  // for their sort (so a step sized by its bound allocates nothing).
-  bool NeedKeys(int64_t ntri, bool sort) {
-    const int64_t nk = 3 * std::max<int64_t>(ntri, 1);
-    const size_t n = size_t(nk) * sizeof(int64_t);
-    if (!Need(t_keys, n, "emitted keys") || !Need(t_fresh, n, "new keys")) return false;
-    if (!sort) return true;
-    if (!Need(t_sorted, n, "sorted keys")) return false;
-    size_t tb = 0;
-    cub::DeviceRadixSort::SortKeys(nullptr, tb, P<uint64_t>(t_fresh), P<uint64_t>(t_sorted), int(nk), 0,
-                                   BitsFor(ks.size()), topo);
-    return CubTemp(tb);
+  // Room for the keys of ntri emitted triangles and the new ones among them.
+  bool NeedKeys(int64_t ntri) {
+    const size_t n = 3 * size_t(std::max<int64_t>(ntri, 1)) * sizeof(int64_t);
+    return Need(t_keys, n, "emitted keys") && Need(t_fresh, n, "new keys");
   }
 
   // The topology step over the changed emitters: `changed` (device), their count on the
@@ -834,7 +870,7 @@ struct Session::Impl : ErrorState {
     if (!big) {
       const int64_t bound = int64_t(kMaxRun) * ub;
       if (top + bound > PoolCap(cur) && !Compact(bound)) return false;
-      if (!NeedKeys(bound, true)) return false;
+      if (!NeedKeys(bound)) return false;
     }
     const int64_t top0 = top;
     uint32_t *ch_old = P<uint32_t>(t_ch_old), *ch_new = P<uint32_t>(t_ch_new), *ch_cnt = P<uint32_t>(t_ch_cnt);
@@ -850,13 +886,13 @@ struct Session::Impl : ErrorState {
       n_emit = h[kNch];
       incr_groups = n_emit * 8 < nem;
       if (h[kTop] > PoolCap(cur) && !GrowKeep(h[kTop], top0)) return false;
-      if (!NeedKeys(h[kTop] - top0, false)) return false;
+      if (!NeedKeys(h[kTop] - top0)) return false;
       Mark("read sizes");
     }
     const int lg = EmitGroupLog2(incr_groups), g = 1 << lg;
     int64_t* keys = P<int64_t>(t_keys);
     KEmit<<<GroupGrid(n_emit, g), kBlock, 0, topo>>>(em, changed, n_emit, ch_new, ch_cnt, uint32_t(top0), keys,
-                                                     Int(cur), key_to_vid, P<int64_t>(t_fresh), ctr, lg);
+                                                     Int(cur), key_to_vid, P<int64_t>(t_fresh), fresh_bits, ctr, lg);
     if (!Check("emit")) return false;
     Mark("emit");
     if (!ReadCounters(h)) return false;
@@ -864,18 +900,23 @@ struct Session::Impl : ErrorState {
     const int64_t nch = h[kNch], nfresh = h[kFresh];
     *nch_out = nch;
     if (nch == 0) return true;
-    // keys not yet mapped, sorted: ids appended in ascending key order
+    // keys not yet mapped: ids appended in ascending key order, each new key's id from its
+    // rank in the bitmap (a scan of the bitmap's word counts, 4 bytes per 32 keys of the key
+    // space; it replaced a radix sort of the new keys, which cost 0.10-0.14 ms a step)
     if (nfresh > 0) {
-      if (!Need(t_sorted, size_t(nfresh) * sizeof(int64_t), "sorted keys")) return false;
-      const int bits = BitsFor(ks.size());
+      if (!GrowVertices(V + nfresh) || !Need(t_rank, size_t(nwords) * sizeof(uint32_t), "key ranks")) return false;
+      const auto counts = thrust::make_transform_iterator(static_cast<const uint32_t*>(fresh_bits), PopCount{});
       size_t tb = 0;
-      cub::DeviceRadixSort::SortKeys(nullptr, tb, P<uint64_t>(t_fresh), P<uint64_t>(t_sorted), int(nfresh), 0, bits,
-                                     topo);
+      cub::DeviceScan::ExclusiveSum(nullptr, tb, counts, P<uint32_t>(t_rank), int(nwords), topo);
       if (!CubTemp(tb)) return false;
       tb = t_cub.bytes;
-      cub::DeviceRadixSort::SortKeys(t_cub.p, tb, P<uint64_t>(t_fresh), P<uint64_t>(t_sorted), int(nfresh), 0, bits,
-                                     topo);
-      if (!Check("sort new keys") || !AppendDevice(P<int64_t>(t_sorted), nfresh)) return false;
+      cub::DeviceScan::ExclusiveSum(t_cub.p, tb, counts, P<uint32_t>(t_rank), int(nwords), topo);
+      Mark("rank new keys");
+      KAppendRanked<<<Grid(nfresh), kBlock, 0, topo>>>(P<int64_t>(t_fresh), nfresh, V, fresh_bits, P<uint32_t>(t_rank),
+                                                       Append());
+      KClearBits<<<Grid(nfresh), kBlock, 0, topo>>>(P<int64_t>(t_fresh), nfresh, fresh_bits);
+      if (!Check("new vertices")) return false;
+      V += nfresh;
       Mark("new vertices");
     }
     // the new runs as vertex ids; rest normals: a few changed emitters update the running
@@ -901,11 +942,15 @@ struct Session::Impl : ErrorState {
     return true;
   }
 
-  bool AppendDevice(const int64_t* fresh, int64_t n) {
+  AppendArgs Append() const {
+    AppendArgs a{ks, X, tets, edges, faces, cut_t, {}, key_to_vid, va};
+    for (int k = 0; k < 4; ++k) a.bary[k] = m.interior_bary[k];
+    return a;
+  }
+  // Vertices for keys in the given order (a restored session's).
+  bool AppendDevice(const int64_t* keys, int64_t n) {
     if (!GrowVertices(V + n)) return false;
-    const double* b = m.interior_bary;
-    KAppend<<<Grid(n), kBlock, 0, topo>>>(fresh, n, V, ks, X, tets, edges, faces, cut_t, b[0], b[1], b[2], b[3],
-                                          key_to_vid, va);
+    KAppend<<<Grid(n), kBlock, 0, topo>>>(keys, n, V, Append());
     if (!Check("append vertices")) return false;
     V += n;
     return true;
@@ -995,12 +1040,12 @@ struct Session::Impl : ErrorState {
     if (xfer) cudaStreamSynchronize(xfer);
     if (phases.on) phases.Print(nem);
     for (Tmp* t : {&pool_tri[0], &pool_tri[1], &pool_int[0], &pool_int[1], &t_changed, &t_ch_old, &t_ch_new, &t_ch_cnt,
-                   &t_keys, &t_fresh, &t_sorted, &t_bsum, &t_boff, &t_cub, &t_csum, &t_ccov, &t_cnruns, &t_xcub})
+                   &t_keys, &t_fresh, &t_sorted, &t_rank, &t_bsum, &t_boff, &t_cub, &t_csum, &t_ccov, &t_cnruns, &t_xcub})
       if (t->p) cudaFree(t->p);
     for (void* p : {(void*)X, (void*)Xr, (void*)tets, (void*)tet_edges, (void*)tet_faces, (void*)edges, (void*)faces,
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
-                    (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr,
+                    (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr, (void*)fresh_bits,
                     (void*)key_to_vid, (void*)rot, (void*)x,
                     (void*)anchor, (void*)d_elist, (void*)d_blist, (void*)va.key, (void*)va.owner, (void*)va.offset,
                     (void*)va.rest, (void*)va.normal, (void*)va.pos, (void*)va.nrm, (void*)va.rest_d, (void*)va.nacc,
@@ -1066,6 +1111,7 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
             d->Alloc(d->tet_pattern, T, "tet patterns") && d->Alloc(d->bond_broken, size_t(m.B), "bond flags") &&
             d->Alloc(d->em_flag, nem, "emitter flags") && d->Alloc(d->em_start, nem, "emitter runs") &&
             d->Alloc(d->em_cnt, nem, "emitter counts") && d->Alloc(d->ctr, kNumCounters, "step counters") &&
+            d->Alloc(d->fresh_bits, size_t(d->ks.size() + 32) / 32, "new-key bitmap") &&
             d->Alloc(d->key_to_vid, size_t(d->ks.size()), "key -> vertex id map") && d->Alloc(d->rot, N, "rotations") &&
             d->Alloc(d->x, 3 * N, "positions") && d->Alloc(d->anchor, 3 * N, "anchors") && d->NeedPool(0, 1);
   if (!ok) return fail();
@@ -1086,6 +1132,8 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   cudaMemsetAsync(d->em_start, 0, nem * sizeof(uint32_t), s);
   cudaMemsetAsync(d->em_cnt, 0, nem, s);
   cudaMemsetAsync(d->ctr, 0, kNumCounters * sizeof(u64), s);
+  d->nwords = (d->ks.size() + 32) / 32;
+  cudaMemsetAsync(d->fresh_bits, 0, size_t(d->nwords) * sizeof(uint32_t), s);
   cudaMemsetAsync(d->key_to_vid, 0xff, size_t(d->ks.size()) * sizeof(int32_t), s);  // -1
   KIota<<<Grid(int64_t(nem)), kBlock, 0, s>>>(d->iota, int64_t(nem));
   KIdentity<<<Grid(m.N), kBlock, 0, s>>>(m.N, d->rot);
