@@ -24,8 +24,10 @@
 //   -> per changed emitter: pattern, count, its old run kept aside, a new run allocated at the
 //      pool's top (one atomic allocation a block; unchanged runs never move)
 //   -> emit keys (EmitImpl.h, the CPU's body); keys not yet mapped claimed once each (atomic
-//      CAS on the key map) -> one read of the step's counters (the host round trip)
-//   -> new keys radix-sorted (CUB), ids appended in ascending key order -> the new runs as ids
+//      CAS on the key map) and marked in a bitmap over the key space -> one read of the step's
+//      counters (the host round trip)
+//   -> new keys numbered in ascending key order by their rank in the bitmap (a CUB scan of
+//      the words' bit counts) -> the new runs as ids
 //   -> rest normals: running double sums (the old runs' triangles out, the new ones in; a full
 //      recompute when many emitters change, as on the CPU). Atomics make the sum order
 //      differ from the CPU's serial loop, so normals agree to rounding, not bit for bit.
