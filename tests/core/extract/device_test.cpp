@@ -6,9 +6,11 @@
 #include "ExtractTestUtil.h"
 #include "core/extract/Backend.h"
 #include "core/extract/ExtractorCUDA.h"
+#include "core/mesh/Build.h"
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <random>
 #include <string>
 
@@ -158,6 +160,56 @@ TEST_P(DeviceTest, BigBlockWithFracturePatternMatchesCpu) {
     ASSERT_TRUE(dev->Feed(x.data(), x.size(), scatter).ok());
     ExpectSame(ref->surface(), dev->surface(), tol, std::string("big block scatter ") + TransformMethodName(method));
     EXPECT_GT(dev->surface().num_triangles(), 0u);
+  }
+}
+
+// The armadillo (CGAL's sample, extracted at configure time) filled with about 12k particles,
+// with a fracture pattern: two cuts (the head off, the body split front to back) plus 3% of
+// the bonds broken at random; the cut-off parts move rigidly, then everything rotates.
+TEST_P(DeviceTest, ArmadilloWithAFracturePatternMatchesCpu) {
+  const char* dir = std::getenv("SHARDMESH_ASSETS");
+  const std::string path = std::string(dir ? dir : "assets") + "/armadillo.off";
+  auto surf = ReadClosedSurface(path);
+  ASSERT_TRUE(surf.ok()) << "the armadillo asset (libcgal-demo, see README): " << surf.status();
+  LatticeOptions lo;
+  lo.spacing = std::cbrt(SurfaceVolume(*surf) / 12000.0);
+  auto m = BuildFromSurface(*surf, lo);
+  ASSERT_TRUE(m.ok()) << m.status();
+  auto mesh = std::make_shared<RestMesh>(std::move(m).value());
+  Vec3d lo_b = mesh->X[0], hi_b = mesh->X[0];
+  for (const Vec3d& p : mesh->X)
+    for (int k = 0; k < 3; ++k) lo_b[k] = std::min(lo_b[k], p[k]), hi_b[k] = std::max(hi_b[k], p[k]);
+  const Vec3d c = 0.5 * (lo_b + hi_b), ext = hi_b - lo_b;
+  const double head_y = lo_b.y + 0.75 * ext.y;  // the tallest axis of the sample is y
+  auto side = [&](const Vec3d& p) { return (p.y > head_y ? 2 : 0) + (p.z > c.z ? 1 : 0); };
+  std::vector<int32_t> cut;
+  for (int32_t b = 0; b < mesh->num_bonds(); ++b)
+    if (side(mesh->X[mesh->bonds[b][0]]) != side(mesh->X[mesh->bonds[b][1]])) cut.push_back(b);
+  ASSERT_FALSE(cut.empty());
+  const auto scatter = RandomBonds(*mesh, 0.03, 11);
+  const double tol = 1e-5 * SceneSize(*mesh);
+  for (TransformMethod method : {TransformMethod::PerParticle, TransformMethod::PerComponent}) {
+    auto ref = Make(mesh, method, F3Set::Six, Device::Cpu);
+    auto dev = Make(mesh, method, F3Set::Six, GetParam());
+    ASSERT_TRUE(ref && dev);
+    for (int k = 0; k < 3; ++k) {
+      std::vector<float> x = RestPositions(*mesh);
+      const double a = 0.3 * k;
+      for (int32_t i = 0; i < mesh->num_particles(); ++i) {
+        const int sd = side(mesh->X[i]);
+        Vec3d p = mesh->X[i] - c;
+        p = p + double(k) * 0.05 * ext.y * Vec3d{0, (sd & 2) ? 1.0 : 0.0, (sd & 1) ? 1.0 : -1.0};
+        const Vec3d q{std::cos(a) * p.x - std::sin(a) * p.z, p.y, std::sin(a) * p.x + std::cos(a) * p.z};
+        for (int d = 0; d < 3; ++d) x[3 * size_t(i) + d] = float(q[d] + c[d]);
+      }
+      const std::vector<int32_t> broken = k == 0 ? std::vector<int32_t>{} : (k == 1 ? cut : scatter);
+      ASSERT_TRUE(ref->Feed(x.data(), x.size(), broken).ok());
+      ASSERT_TRUE(dev->Feed(x.data(), x.size(), broken).ok());
+      ExpectSame(ref->surface(), dev->surface(), tol,
+                 std::string("armadillo frame ") + std::to_string(k) + " " + TransformMethodName(method));
+    }
+    const auto& in = ref->surface().interior;
+    EXPECT_GT(std::count(in.begin(), in.end(), uint8_t(1)), 1000) << "the cuts make crack surfaces";
   }
 }
 
