@@ -64,6 +64,27 @@ void ExpectSame(const Surface& ref, const Surface& got, double tol, const std::s
   EXPECT_LE(en, 1e-4) << what << ": normals";
 }
 
+// Feeds one frame to both and compares their surfaces.
+void FeedBoth(Extractor& ref, Extractor& dev, const std::vector<float>& x, const std::vector<int32_t>& broken,
+              double tol, const std::string& what) {
+  ASSERT_TRUE(ref.Feed(x.data(), x.size(), broken).ok()) << what;
+  ASSERT_TRUE(dev.Feed(x.data(), x.size(), broken).ok()) << what;
+  ExpectSame(ref.surface(), dev.surface(), tol, what);
+}
+
+// Runs body(method, cpu, device) for the per-particle and per-component methods, each on a
+// fresh CPU extractor and a fresh one on device d.
+template <class Body>
+void ForBothMethods(const std::shared_ptr<RestMesh>& mesh, Device d, Body body) {
+  for (TransformMethod method : {TransformMethod::PerParticle, TransformMethod::PerComponent}) {
+    auto ref = Make(mesh, method, F3Set::Six, Device::Cpu);
+    auto dev = Make(mesh, method, F3Set::Six, d);
+    ASSERT_TRUE(ref && dev);
+    body(method, *ref, *dev);
+  }
+}
+
+
 struct Case {
   TransformMethod method;
   F3Set set;
@@ -147,20 +168,13 @@ TEST_P(DeviceTest, BigBlockWithFracturePatternMatchesCpu) {
   }
   const auto scatter = RandomBonds(*mesh, 0.02, 5);
   const double tol = 1e-5 * SceneSize(*mesh);
-  for (TransformMethod method : {TransformMethod::PerParticle, TransformMethod::PerComponent}) {
-    auto ref = Make(mesh, method, F3Set::Six, Device::Cpu);
-    auto dev = Make(mesh, method, F3Set::Six, GetParam());
-    ASSERT_TRUE(ref && dev);
+  ForBothMethods(mesh, GetParam(), [&](TransformMethod method, Extractor& ref, Extractor& dev) {
     std::vector<float> x = RestPositions(*mesh);
     for (size_t i = 0; i < x.size(); i += 3) x[i] += x[i] > 0.5f ? 0.1f : 0.f;  // open the cut
-    ASSERT_TRUE(ref->Feed(x.data(), x.size(), cut).ok());
-    ASSERT_TRUE(dev->Feed(x.data(), x.size(), cut).ok());
-    ExpectSame(ref->surface(), dev->surface(), tol, std::string("big block cut ") + TransformMethodName(method));
-    ASSERT_TRUE(ref->Feed(x.data(), x.size(), scatter).ok());
-    ASSERT_TRUE(dev->Feed(x.data(), x.size(), scatter).ok());
-    ExpectSame(ref->surface(), dev->surface(), tol, std::string("big block scatter ") + TransformMethodName(method));
-    EXPECT_GT(dev->surface().num_triangles(), 0u);
-  }
+    FeedBoth(ref, dev, x, cut, tol, std::string("big block cut ") + TransformMethodName(method));
+    FeedBoth(ref, dev, x, scatter, tol, std::string("big block scatter ") + TransformMethodName(method));
+    EXPECT_GT(dev.surface().num_triangles(), 0u);
+  });
 }
 
 // The armadillo (CGAL's sample, extracted at configure time) filled with about 12k particles,
@@ -188,10 +202,7 @@ TEST_P(DeviceTest, ArmadilloWithAFracturePatternMatchesCpu) {
   ASSERT_FALSE(cut.empty());
   const auto scatter = RandomBonds(*mesh, 0.03, 11);
   const double tol = 1e-5 * SceneSize(*mesh);
-  for (TransformMethod method : {TransformMethod::PerParticle, TransformMethod::PerComponent}) {
-    auto ref = Make(mesh, method, F3Set::Six, Device::Cpu);
-    auto dev = Make(mesh, method, F3Set::Six, GetParam());
-    ASSERT_TRUE(ref && dev);
+  ForBothMethods(mesh, GetParam(), [&](TransformMethod method, Extractor& ref, Extractor& dev) {
     for (int k = 0; k < 3; ++k) {
       std::vector<float> x = RestPositions(*mesh);
       const double a = 0.3 * k;
@@ -203,14 +214,12 @@ TEST_P(DeviceTest, ArmadilloWithAFracturePatternMatchesCpu) {
         for (int d = 0; d < 3; ++d) x[3 * size_t(i) + d] = float(q[d] + c[d]);
       }
       const std::vector<int32_t> broken = k == 0 ? std::vector<int32_t>{} : (k == 1 ? cut : scatter);
-      ASSERT_TRUE(ref->Feed(x.data(), x.size(), broken).ok());
-      ASSERT_TRUE(dev->Feed(x.data(), x.size(), broken).ok());
-      ExpectSame(ref->surface(), dev->surface(), tol,
-                 std::string("armadillo frame ") + std::to_string(k) + " " + TransformMethodName(method));
+      FeedBoth(ref, dev, x, broken, tol,
+               std::string("armadillo frame ") + std::to_string(k) + " " + TransformMethodName(method));
     }
-    const auto& in = ref->surface().interior;
+    const auto& in = ref.surface().interior;
     EXPECT_GT(std::count(in.begin(), in.end(), uint8_t(1)), 1000) << "the cuts make crack surfaces";
-  }
+  });
 }
 
 // Save on the device, restore into a fresh session: the same numbering as the CPU.
