@@ -171,41 +171,36 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
   // triangles are kept aside here, before the moves overwrite them); many, a full recompute.
   const bool incremental_normals = nch * 8 < nem;
   std::vector<uint32_t>& old_tri = scratch_.old_tri;  // the changed emitters' old triangles, in order
-  old_tri.clear();
-  if (incremental_normals)
+  std::vector<int64_t>& old_off = scratch_.old_off;  // where changed emitter c's begin in old_tri
+  if (incremental_normals) {
+    old_tri.clear();
+    old_off.resize(size_t(nch) + 1);
     for (int64_t c = 0; c < nch; ++c) {
       const int32_t em = changed[c];
+      old_off[c] = int64_t(old_tri.size()) / 3;
       old_tri.insert(old_tri.end(), tri_.begin() + 3 * emit_off_[em], tri_.begin() + 3 * emit_off_[em + 1]);
     }
-  std::vector<int64_t>& old_off = scratch_.old_off;  // where changed emitter c's begin in old_tri
-  old_off.resize(size_t(nch) + 1);
-  old_off[0] = 0;
-  for (int64_t c = 0; c < nch; ++c)
-    old_off[c + 1] = old_off[c] + (incremental_normals ? emit_off_[changed[c] + 1] - emit_off_[changed[c]] : 0);
+    old_off[nch] = int64_t(old_tri.size()) / 3;
+  }
 
   // 4. in place: the runs of unchanged emitters between changed ones move by their shift, those
   // moving down in ascending order, then those moving up in descending order (no run is
   // overwritten before it moves: the offsets stay ordered), so only what shifts is touched.
   tri_.resize(size_t(3 * std::max(T_old, T_new)));
   tri_interior_.resize(size_t(std::max(T_old, T_new)));
-  auto move_run = [&](int64_t sg) {
+  // Run sg: the unchanged emitters between changed sg - 1 and sg; moved if it goes that way.
+  auto move_run = [&](int64_t sg, bool down) {
     const int64_t e_begin = sg == 0 ? 0 : changed[sg - 1] + 1;
     const int64_t e_end = sg < nch ? changed[sg] : nem;
     if (e_end <= e_begin) return;
     const int64_t o0 = emit_off_[e_begin], o1 = emit_off_[e_end], n0 = new_off[e_begin];
-    if (n0 == o0) return;
+    if (down ? n0 >= o0 : n0 <= o0) return;
     std::memmove(tri_.data() + 3 * n0, tri_.data() + 3 * o0, sizeof(uint32_t) * size_t(3 * (o1 - o0)));
     std::memmove(tri_interior_.data() + n0, tri_interior_.data() + o0, size_t(o1 - o0));
   };
-  auto shift_of = [&](int64_t sg) {
-    const int64_t e_begin = sg == 0 ? 0 : changed[sg - 1] + 1;
-    return new_off[e_begin] - emit_off_[e_begin];
-  };
   const int64_t nseg = nch + 1;
-  for (int64_t sg = 0; sg < nseg; ++sg)
-    if (shift_of(sg) < 0) move_run(sg);
-  for (int64_t sg = nseg - 1; sg >= 0; --sg)
-    if (shift_of(sg) > 0) move_run(sg);
+  for (int64_t sg = 0; sg < nseg; ++sg) move_run(sg, /*down=*/true);
+  for (int64_t sg = nseg - 1; sg >= 0; --sg) move_run(sg, /*down=*/false);
   tri_.resize(size_t(3 * T_new));
   tri_interior_.resize(size_t(T_new));
 

@@ -81,16 +81,11 @@ namespace {
 
 constexpr int kNewtonBatch = 16;
 
-/// The bonds a fit runs over: particle i's list entries [off[i], off[i] + count(i)) of nbr,
-/// with cnt (per particle) or, null, up to off[i + 1]; entries skipped where br[bid[k]] (br
-/// null: every entry is intact).
+/// The intact bonds a fit runs over: particle i's neighbours nbr[off[i], off[i] + cnt[i]).
 struct BondLists {
   const int32_t* off;
   const int32_t* cnt;
   const int32_t* nbr;
-  const int32_t* bid;
-  const uint8_t* br;
-  int32_t end(int32_t i) const { return cnt ? off[i] + cnt[i] : off[i + 1]; }
 };
 
 /// Per-particle fits of the particles ids[0..n) (n <= kNewtonBatch): the covariances in SSE
@@ -102,7 +97,8 @@ void FitBatch(const int32_t* ids, int n, const BondLists& bl, const float* Xr, c
   for (int l = 0; l < n; ++l) {
     Mat3d M;
     const int32_t i = ids[l];
-    valid[l] = ParticleCovariance<CovarianceRow>(i, bl.off[i], bl.end(i), bl.nbr, bl.bid, bl.br, Xr, x, M.m) &&
+    valid[l] = ParticleCovariance<CovarianceRow>(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, nullptr, nullptr, Xr,
+                                                 x, M.m) &&
                NormalizedCovariance(M, A[l]);
     r[l] = rot[ids[l]];
   }
@@ -157,7 +153,7 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
     // frame's bonds until the catch-up below has run.
     const int32_t* off = mesh_.bond_adj_offsets.data();
     if (!lists_valid_) RebuildBondLists(bond_broken, newly_broken);
-    const BondLists live{off, live_cnt_.data(), live_nbr_.data(), nullptr, nullptr};
+    const BondLists live{off, live_cnt_.data(), live_nbr_.data()};
     const float* Xr = rest_rows_.data();
     if (!only) {
       DropFromBondLists(newly_broken);
