@@ -3,6 +3,7 @@
 #include "sim/Analysis.h"
 #include "sim/Scene.h"
 #include "sim/Stream.h"
+#include "tests/common/TestPaths.h"
 
 #include <gtest/gtest.h>
 
@@ -14,14 +15,9 @@
 namespace shardmesh::sim {
 namespace {
 
-std::string SourceDir() {
-  const char* s = std::getenv("SHARDMESH_SOURCE_DIR");
-  return s ? s : SHARDMESH_TEST_SOURCE_DIR;
-}
-
 std::vector<std::string> SceneFiles() {
   std::vector<std::string> out;
-  for (auto& e : std::filesystem::directory_iterator(SourceDir() + "/scenes"))
+  for (auto& e : std::filesystem::directory_iterator(shardmesh::testing::TestSourceDir() + "/scenes"))
     if (e.path().extension() == ".json") out.push_back(e.path().string());
   std::sort(out.begin(), out.end());
   return out;
@@ -172,7 +168,7 @@ TEST(SimAnalysis, CountsPiecesDustAndHandlesThatLeftTheBody) {
 // every scene are in docs/scenes.md). Each runs the scene file itself, without meshing,
 // shortened to the frames where the behaviour is already there.
 FractureStats RunShipped(const std::string& name, const std::string& overrides) {
-  auto scene = LoadScene(SourceDir() + "/scenes/" + name + ".json", "", overrides);
+  auto scene = LoadScene(shardmesh::testing::TestSourceDir() + "/scenes/" + name + ".json", "", overrides);
   EXPECT_TRUE(scene.ok()) << scene.status();
   if (!scene.ok()) return {};
   auto model = BuildModel(*scene);

@@ -7,10 +7,10 @@
 #include "core/extract/Backend.h"
 #include "core/extract/ExtractorCUDA.h"
 #include "core/mesh/Build.h"
+#include "tests/common/TestPaths.h"
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <random>
 #include <string>
 
@@ -181,9 +181,7 @@ TEST_P(DeviceTest, BigBlockWithFracturePatternMatchesCpu) {
 // with a fracture pattern: two cuts (the head off, the body split front to back) plus 3% of
 // the bonds broken at random; the cut-off parts move rigidly, then everything rotates.
 TEST_P(DeviceTest, ArmadilloWithAFracturePatternMatchesCpu) {
-  const char* dir = std::getenv("SHARDMESH_ASSETS");
-  const std::string path = std::string(dir ? dir : "assets") + "/armadillo.off";
-  auto surf = ReadClosedSurface(path);
+  auto surf = ReadClosedSurface(TestAsset("armadillo.off"));
   ASSERT_TRUE(surf.ok()) << "the armadillo asset (libcgal-demo, see README): " << surf.status();
   LatticeOptions lo;
   lo.spacing = std::cbrt(SurfaceVolume(*surf) / 12000.0);

@@ -2,6 +2,7 @@
 // with about 50k particles (closed, consistently oriented, volume-matching boundary).
 #include "core/mesh/Build.h"
 #include "core/mesh/Quality.h"
+#include "tests/common/TestPaths.h"
 
 #include <gtest/gtest.h>
 
@@ -15,10 +16,7 @@
 namespace shardmesh {
 namespace {
 
-std::string Asset(const std::string& name) {
-  const char* dir = std::getenv("SHARDMESH_ASSETS");
-  return std::string(dir ? dir : "assets") + "/" + name;
-}
+using testing::TestAsset;
 
 std::string Message(const Status& s) { return std::string(s.message()); }
 
@@ -156,7 +154,7 @@ TEST(Delaunay, CancelAndProgress) {
 }
 
 TEST(Lattice, DeterministicForASeed) {
-  auto s = ReadClosedSurface(Asset("sphere.off"));
+  auto s = ReadClosedSurface(TestAsset("sphere.off"));
   ASSERT_TRUE(s.ok()) << s.status();
   LatticeOptions o;
   o.spacing = 0.15;
@@ -194,7 +192,7 @@ TEST(Surface, OpenSurfaceRejected) {
 
 // The acceptance test of the surface builder.
 TEST(BuildFromSurface, Armadillo50k) {
-  auto s = ReadClosedSurface(Asset("armadillo.off"));
+  auto s = ReadClosedSurface(TestAsset("armadillo.off"));
   ASSERT_TRUE(s.ok()) << s.status();
   const double V = SurfaceVolume(*s), A = SurfaceArea(*s);
   ASSERT_GT(V, 0);
