@@ -80,8 +80,8 @@ class CpuExtractor final : public Extractor {
     surface_.positions.resize(3 * size_t(V));
     surface_.normals.resize(3 * size_t(V));
     TransformVertices(V, topo_.vertex_owner().data(), topo_.vertex_offset().data(),
-                      topo_.vertex_rest_normal().data(), xf_.rotations().data(), xf_.anchors().data(),
-                      surface_.positions.data(), surface_.normals.data());
+                      topo_.vertex_rest_normal().data(), mesh_->num_particles(), xf_.rotations().data(),
+                      xf_.anchors().data(), owner_frames_, surface_.positions.data(), surface_.normals.data());
     surface_.frame = frames_++;
     const auto t4 = Clock::now();
     stats_.upload_ms = Ms(t0, t1);
@@ -161,6 +161,7 @@ class CpuExtractor final : public Extractor {
   Transformer xf_;
   std::vector<uint8_t> bond_broken_;
   Surface surface_;
+  std::vector<OwnerFrame> owner_frames_;  // TransformVertices' per-particle scratch
   FeedStats stats_;
   int64_t frames_ = 0;
 };

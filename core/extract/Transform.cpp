@@ -44,19 +44,41 @@ void Transformer::RebuildBondLists(const std::vector<uint8_t>& bond_broken, cons
 }
 
 void Transformer::DropFromBondLists(const std::vector<int32_t>& newly_broken) {
+  if (newly_broken.empty()) return;
+  // The frame's drops grouped by particle (a counting sort), so each list is visited once, in
+  // memory order, and compacted in one pass; the rest keeps its order.
+  const int32_t N = mesh_.num_particles();
   const std::vector<int32_t>& off = mesh_.bond_adj_offsets;
-  // Drop j from i's list, keeping the rest in order (absent: already dropped).
-  auto drop = [&](int32_t i, int32_t j) {
+  drop_off_.assign(size_t(N) + 1, 0);
+  for (int32_t bnd : newly_broken) {
+    ++drop_off_[size_t(mesh_.bonds[bnd][0]) + 1];
+    ++drop_off_[size_t(mesh_.bonds[bnd][1]) + 1];
+  }
+  for (int32_t i = 0; i < N; ++i) drop_off_[i + 1] += drop_off_[i];
+  drop_nbr_.resize(2 * newly_broken.size());
+  for (int32_t bnd : newly_broken) {  // drop_off_[i] advances to i's end, then is restored below
+    const int32_t a = mesh_.bonds[bnd][0], b = mesh_.bonds[bnd][1];
+    drop_nbr_[size_t(drop_off_[a]++)] = b;
+    drop_nbr_[size_t(drop_off_[b]++)] = a;
+  }
+  for (int32_t i = N; i > 0; --i) drop_off_[i] = drop_off_[i - 1];
+  drop_off_[0] = 0;
+  for (int32_t i = 0; i < N; ++i) {
+    int32_t* d = drop_nbr_.data() + drop_off_[i];
+    int32_t* d_end = drop_nbr_.data() + drop_off_[i + 1];
+    if (d == d_end) continue;
+    std::sort(d, d_end);
+    // Merge: keep the list's entries not among the drops (a drop absent from the list was
+    // dropped before).
     int32_t* b = live_nbr_.data() + off[i];
     int32_t* e = b + live_cnt_[i];
-    int32_t* at = std::lower_bound(b, e, j);
-    if (at == e || *at != j) return;
-    std::copy(at + 1, e, at);
-    --live_cnt_[i];
-  };
-  for (int32_t bnd : newly_broken) {
-    drop(mesh_.bonds[bnd][0], mesh_.bonds[bnd][1]);
-    drop(mesh_.bonds[bnd][1], mesh_.bonds[bnd][0]);
+    int32_t* w = std::lower_bound(b, e, *d);
+    for (int32_t* r = w; r < e; ++r) {
+      while (d < d_end && *d < *r) ++d;
+      if (d < d_end && *d == *r) continue;
+      *w++ = *r;
+    }
+    live_cnt_[i] = int32_t(w - b);
   }
 }
 
@@ -224,10 +246,20 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
   }
 }
 
-void TransformVertices(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal,
-                       const Quatf* rot, const float* anchor, float* pos, float* nrm) {
+void TransformVertices(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal, int32_t N,
+                       const Quatf* rot, const float* anchor, std::vector<OwnerFrame>& frames, float* pos,
+                       float* nrm) {
+  frames.resize(size_t(N));
 #pragma omp parallel for schedule(static)
-  for (int64_t v = 0; v < V; ++v) TransformVertex(int32_t(v), owner, offset, rest_normal, rot, anchor, pos, nrm);
+  for (int32_t i = 0; i < N; ++i) {
+    frames[i].R = QuatToMat(rot[i]);
+    for (int k = 0; k < 3; ++k) frames[i].w[k] = anchor[3 * i + k];
+  }
+#pragma omp parallel for schedule(static)
+  for (int64_t v = 0; v < V; ++v) {
+    const OwnerFrame& f = frames[size_t(owner[v])];
+    PlaceVertex(int32_t(v), f.R, f.w, offset, rest_normal, pos, nrm);
+  }
 }
 
 }  // namespace shardmesh

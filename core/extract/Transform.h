@@ -54,6 +54,7 @@ class Transformer {
   // Kept by each Fit from its newly_broken, rebuilt after construction or a restore.
   std::vector<int32_t> live_nbr_, live_cnt_;
   bool lists_valid_ = false;
+  std::vector<int32_t> drop_off_, drop_nbr_;  // DropFromBondLists' scratch: a frame's drops by particle
   void RebuildBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken);
   void DropFromBondLists(const std::vector<int32_t>& newly_broken);
   std::vector<float> anchor_;
@@ -76,8 +77,17 @@ std::vector<float> RestRows(const RestMesh& mesh);
 /// Connected components of the intact bonds: comp[i] = smallest particle id in i's component.
 std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint8_t>& bond_broken);
 
-/// Vertex positions and normals for V vertices (CPU, parallel).
-void TransformVertices(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal,
-                       const Quatf* rot, const float* anchor, float* pos, float* nrm);
+/// A particle's rigid transform as vertices read it: R = QuatToMat(rotation), w its anchor.
+struct OwnerFrame {
+  Mat3f R;
+  float w[3];
+};
+
+/// Vertex positions and normals for V vertices over N particles' rotations and anchors (CPU,
+/// parallel): each particle's OwnerFrame is made once (in `frames`, kept by the caller between
+/// frames), then each vertex reads its owner's (PlaceVertex).
+void TransformVertices(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal, int32_t N,
+                       const Quatf* rot, const float* anchor, std::vector<OwnerFrame>& frames, float* pos,
+                       float* nrm);
 
 }  // namespace shardmesh

@@ -382,21 +382,27 @@ SHARDMESH_HD void ComponentAnchor(Quatf r, const double Xi[3], const double cX[3
 /// offset p_rest - X_owner (float, V x 3) and w_owner the world position the owner's
 /// transform gives the owner's rest position (x_owner for the per-particle method).
 /// Working relative to the owner keeps float32 accurate far from the origin.
-SHARDMESH_HD void TransformVertex(int32_t v, const int32_t* owner, const float* offset,
-                                  const float* rest_normal, const Quatf* rot, const float* anchor,
-                                  float* out_pos, float* out_nrm) {
-  const int32_t o = owner[v];
-  const Mat3f R = QuatToMat(rot[o]);
+/// PlaceVertex takes the owner's R (QuatToMat of its rotation) and w; TransformVertex looks
+/// them up (one rotation matrix a vertex; the CPU makes each owner's matrix once a frame).
+SHARDMESH_HD void PlaceVertex(int32_t v, const Mat3f& R, const float* w, const float* offset,
+                              const float* rest_normal, float* out_pos, float* out_nrm) {
   const Vec3f d{offset[3 * v], offset[3 * v + 1], offset[3 * v + 2]};
   const Vec3f n{rest_normal[3 * v], rest_normal[3 * v + 1], rest_normal[3 * v + 2]};
   const Vec3f p = R * d;
   const Vec3f rn = R * n;
-  out_pos[3 * v] = p.x + anchor[3 * o];
-  out_pos[3 * v + 1] = p.y + anchor[3 * o + 1];
-  out_pos[3 * v + 2] = p.z + anchor[3 * o + 2];
+  out_pos[3 * v] = p.x + w[0];
+  out_pos[3 * v + 1] = p.y + w[1];
+  out_pos[3 * v + 2] = p.z + w[2];
   out_nrm[3 * v] = rn.x;
   out_nrm[3 * v + 1] = rn.y;
   out_nrm[3 * v + 2] = rn.z;
+}
+
+SHARDMESH_HD void TransformVertex(int32_t v, const int32_t* owner, const float* offset,
+                                  const float* rest_normal, const Quatf* rot, const float* anchor,
+                                  float* out_pos, float* out_nrm) {
+  const int32_t o = owner[v];
+  PlaceVertex(v, QuatToMat(rot[o]), anchor + 3 * o, offset, rest_normal, out_pos, out_nrm);
 }
 
 }  // namespace shardmesh
