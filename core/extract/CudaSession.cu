@@ -154,6 +154,33 @@ __global__ void KChanged(EmitMesh m, uint8_t* tet_pattern, uint32_t* em_flag, co
   }
 }
 
+// A full re-derive (every emitter, in emitter order): each emitter's new pattern and count
+// (ch_cnt as KChanged writes it; the old count is not needed, the normals are recomputed).
+// The runs are then numbered by a scan of the counts in emitter order (KTotals), so they land
+// in the documented order, packed from 0 in the other pool: no compaction afterwards.
+__global__ void KCountAll(EmitMesh m, uint8_t* tet_pattern, int64_t nem, uint8_t* em_cnt, uint32_t* ch_cnt) {
+  const int64_t e = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  if (e >= nem) return;
+  if (e >= m.num_boundary_faces) {
+    const int32_t t = int32_t(e - m.num_boundary_faces);
+    tet_pattern[t] = TetPatternOf(t, m.tet_edges, m.edge_broken);
+  }
+  const int k = EmitterCount(m, int32_t(e));
+  em_cnt[e] = uint8_t(k);
+  ch_cnt[e] = uint32_t(k);
+}
+// The counters after a full re-derive's scan: every emitter changed, the top and the live
+// count the total.
+__global__ void KTotals(const uint8_t* em_cnt, const uint32_t* em_start, int64_t nem, u64* ctr) {
+  const u64 total = nem > 0 ? u64(em_start[nem - 1]) + em_cnt[nem - 1] : 0;
+  ctr[kNch] = u64(nem);
+  ctr[kTop] = total;
+  ctr[kLive] = total;
+}
+struct ByteToU32 {
+  __host__ __device__ uint32_t operator()(uint8_t v) const { return uint32_t(v); }
+};
+
 // A group of g lanes per changed emitter (g a power of two <= 32); lane k of a group takes
 // triangles k, k + g, ... of the emitter's run. Wide groups suit a few changed emitters; a
 // full re-derive, where most emitters emit nothing, wants a thread per emitter (EmitGroupLog2).
@@ -609,6 +636,8 @@ struct Session::Impl : ErrorState {
   int32_t c_nseg = -1;  // -1: components not computed yet
   const float* anchor_now = nullptr;  // x (per particle, translation) or anchor (SetTransforms)
   VertexArrays va{};
+  uint8_t* vblock = nullptr;  // va's one allocation (GrowVertices)
+  size_t vblock_bytes = 0;
   // per-frame uploads (device) and pinned host staging: edges (topo), bonds (xfer)
   int32_t *d_elist = nullptr, *h_elist = nullptr, *d_blist = nullptr, *h_blist = nullptr;
   int64_t elist_cap = 0, blist_cap = 0;
@@ -726,34 +755,48 @@ struct Session::Impl : ErrorState {
   template <class T>
   T* P(Tmp& t) { return static_cast<T*>(t.p); }
 
+  // The vertex table is one allocation (its arrays at 256-byte aligned offsets): a growth is
+  // one cudaMalloc and one cudaFree instead of nine of each (a cudaFree synchronises the
+  // device, and large ones cost tens to hundreds of microseconds each).
   bool GrowVertices(int64_t need) {
     if (need <= vcap) return true;
     const int64_t cap = std::max<int64_t>(need + need / 2, 2 * vcap + 1024);
+    const size_t c = size_t(cap);
+    const size_t sizes[9] = {8 * c, 4 * c, 12 * c, 12 * c, 12 * c, 12 * c, 12 * c, 24 * c, 40 * c};
+    size_t at[9], total = 0;
+    for (int k = 0; k < 9; ++k) {
+      at[k] = total;
+      total += (sizes[k] + 255) / 256 * 256;
+    }
+    uint8_t* q = nullptr;
+    if (!Alloc(q, total, "vertex table")) return false;
     VertexArrays n{};
-    auto free_all = [&](VertexArrays& a, int64_t c) {
-      Free(a.key, c); Free(a.owner, c); Free(a.offset, 3 * c); Free(a.rest, 3 * c); Free(a.normal, 3 * c);
-      Free(a.pos, 3 * c); Free(a.nrm, 3 * c); Free(a.rest_d, 3 * c); Free(a.nacc, 5 * c);
-    };
-    if (!Alloc(n.key, cap, "vertex keys") || !Alloc(n.owner, cap, "vertex owners") ||
-        !Alloc(n.offset, 3 * cap, "vertex offsets") || !Alloc(n.rest, 3 * cap, "vertex rest points") ||
-        !Alloc(n.normal, 3 * cap, "vertex rest normals") || !Alloc(n.pos, 3 * cap, "vertex positions") ||
-        !Alloc(n.nrm, 3 * cap, "vertex normals") || !Alloc(n.rest_d, 3 * cap, "vertex rest points (double)") ||
-        !Alloc(n.nacc, 5 * cap, "vertex normal sums")) {
-      free_all(n, cap);
-      return false;
-    }
+    n.key = reinterpret_cast<int64_t*>(q + at[0]);
+    n.owner = reinterpret_cast<int32_t*>(q + at[1]);
+    n.offset = reinterpret_cast<float*>(q + at[2]);
+    n.rest = reinterpret_cast<float*>(q + at[3]);
+    n.normal = reinterpret_cast<float*>(q + at[4]);
+    n.pos = reinterpret_cast<float*>(q + at[5]);
+    n.nrm = reinterpret_cast<float*>(q + at[6]);
+    n.rest_d = reinterpret_cast<double*>(q + at[7]);
+    n.nacc = reinterpret_cast<double*>(q + at[8]);
     if (V) {
-      cudaStream_t s = topo;
-      cudaMemcpyAsync(n.key, va.key, V * sizeof(int64_t), cudaMemcpyDeviceToDevice, s);
-      cudaMemcpyAsync(n.owner, va.owner, V * sizeof(int32_t), cudaMemcpyDeviceToDevice, s);
-      cudaMemcpyAsync(n.offset, va.offset, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, s);
-      cudaMemcpyAsync(n.rest, va.rest, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, s);
-      cudaMemcpyAsync(n.normal, va.normal, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, s);
-      cudaMemcpyAsync(n.rest_d, va.rest_d, 3 * V * sizeof(double), cudaMemcpyDeviceToDevice, s);
-      cudaMemcpyAsync(n.nacc, va.nacc, 5 * V * sizeof(double), cudaMemcpyDeviceToDevice, s);
-      if (!SyncCheck(s, "vertex growth copy")) return false;
+      cudaStream_t st = topo;
+      cudaMemcpyAsync(n.key, va.key, V * sizeof(int64_t), cudaMemcpyDeviceToDevice, st);
+      cudaMemcpyAsync(n.owner, va.owner, V * sizeof(int32_t), cudaMemcpyDeviceToDevice, st);
+      cudaMemcpyAsync(n.offset, va.offset, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, st);
+      cudaMemcpyAsync(n.rest, va.rest, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, st);
+      cudaMemcpyAsync(n.normal, va.normal, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, st);
+      cudaMemcpyAsync(n.rest_d, va.rest_d, 3 * V * sizeof(double), cudaMemcpyDeviceToDevice, st);
+      cudaMemcpyAsync(n.nacc, va.nacc, 5 * V * sizeof(double), cudaMemcpyDeviceToDevice, st);
+      if (!SyncCheck(st, "vertex growth copy")) {
+        Free(q, total);
+        return false;
+      }
     }
-    free_all(va, vcap);
+    Free(vblock, vblock_bytes);
+    vblock = q;
+    vblock_bytes = total;
     va = n;
     vcap = cap;
     return true;
@@ -857,31 +900,59 @@ struct Session::Impl : ErrorState {
   // device (ctr[kNch], set by KBeginStep or KMarkEdges) and `ub`, an upper bound of it. Work
   // and traffic follow the changed emitters; the host waits once for the counts (twice for a
   // large step, which first learns how many triangles it emits). *nch: emitters re-derived.
-  bool TopoStep(const int32_t* changed, int64_t ub, int64_t* nch_out) {
+  // `all`: every emitter (changed = iota, ub = nem: a full re-derive), whose runs are written
+  // in emitter order, packed from 0, into the other pool (KCountAll, a scan of the counts,
+  // KTotals), so the triangles come out in the documented order with no compaction.
+  bool TopoStep(const int32_t* changed, int64_t ub, int64_t* nch_out, bool all = false) {
     *nch_out = 0;
     if (ub <= 0) return true;
     const EmitMesh em = View();
     // A small step sizes its buffers by the bound (kMaxRun triangles an emitter); a large one
-    // reads the counts first.
-    const bool big = ub * 8 >= nem || int64_t(kMaxRun) * ub > std::max<int64_t>(int64_t(1) << 20, live);
+    // reads the counts first (one more host round trip). Without a device-memory bound a bound
+    // of up to 4M triangles is taken as small (its emitted and new keys: up to 200 MB), else 1M.
+    const int64_t small_tris = std::max<int64_t>(int64_t(1) << (max_bytes ? 20 : 22), live);
+    const bool big = all || ub * 8 >= nem || int64_t(kMaxRun) * ub > small_tris;
     const size_t ub4 = size_t(ub) * sizeof(uint32_t);
-    if (!Need(t_ch_old, ub4, "old runs") || !Need(t_ch_new, ub4, "new runs") || !Need(t_ch_cnt, ub4, "run counts"))
+    if (!Need(t_ch_cnt, ub4, "run counts") ||
+        (!all && (!Need(t_ch_old, ub4, "old runs") || !Need(t_ch_new, ub4, "new runs"))))
       return false;
     if (!big) {
       const int64_t bound = int64_t(kMaxRun) * ub;
       if (top + bound > PoolCap(cur) && !Compact(bound)) return false;
       if (!NeedKeys(bound)) return false;
     }
-    const int64_t top0 = top;
-    uint32_t *ch_old = P<uint32_t>(t_ch_old), *ch_new = P<uint32_t>(t_ch_new), *ch_cnt = P<uint32_t>(t_ch_cnt);
-    KChanged<<<Grid(ub), kBlock, 0, topo>>>(em, tet_pattern, em_flag, changed, ub, em_start, em_cnt, ch_old, ch_new,
-                                            ch_cnt, ctr);
+    int64_t top0 = top;
+    int dst = cur;  // the pool the new runs go to (set below)
+    uint32_t* ch_cnt = P<uint32_t>(t_ch_cnt);
+    uint32_t *ch_old = all ? em_start : P<uint32_t>(t_ch_old), *ch_new = all ? em_start : P<uint32_t>(t_ch_new);
+    if (all) {
+      KCountAll<<<Grid(nem), kBlock, 0, topo>>>(em, tet_pattern, nem, em_cnt, ch_cnt);
+      const auto counts = thrust::make_transform_iterator(static_cast<const uint8_t*>(em_cnt), ByteToU32{});
+      size_t tb = 0;
+      cub::DeviceScan::ExclusiveSum(nullptr, tb, counts, em_start, int(nem), topo);
+      if (!CubTemp(tb)) return false;
+      tb = t_cub.bytes;
+      cub::DeviceScan::ExclusiveSum(t_cub.p, tb, counts, em_start, int(nem), topo);
+      KTotals<<<1, 1, 0, topo>>>(em_cnt, em_start, nem, ctr);
+    } else {
+      KChanged<<<Grid(ub), kBlock, 0, topo>>>(em, tet_pattern, em_flag, changed, ub, em_start, em_cnt, ch_old, ch_new,
+                                              ch_cnt, ctr);
+    }
     if (!Check("changed emitters")) return false;
     Mark("runs");
     int64_t h[kNumCounters] = {};
     int64_t n_emit = ub;
     bool incr_groups = true;
-    if (big) {
+    if (all) {
+      if (!ReadCounters(h)) return false;
+      n_emit = nem;
+      incr_groups = false;
+      dst = cur ^ 1;
+      top0 = 0;
+      // room for as many again (Compact's rule), so that the next full re-derive fits too
+      if (!NeedPool(dst, 2 * h[kTop]) || !NeedKeys(h[kTop])) return false;
+      Mark("read sizes");
+    } else if (big) {
       if (!ReadCounters(h)) return false;
       n_emit = h[kNch];
       incr_groups = n_emit * 8 < nem;
@@ -889,10 +960,11 @@ struct Session::Impl : ErrorState {
       if (!NeedKeys(h[kTop] - top0)) return false;
       Mark("read sizes");
     }
+    if (!all) dst = cur;  // GrowKeep may have switched the pool in use
     const int lg = EmitGroupLog2(incr_groups), g = 1 << lg;
     int64_t* keys = P<int64_t>(t_keys);
     KEmit<<<GroupGrid(n_emit, g), kBlock, 0, topo>>>(em, changed, n_emit, ch_new, ch_cnt, uint32_t(top0), keys,
-                                                     Int(cur), key_to_vid, P<int64_t>(t_fresh), fresh_bits, ctr, lg);
+                                                     Int(dst), key_to_vid, P<int64_t>(t_fresh), fresh_bits, ctr, lg);
     if (!Check("emit")) return false;
     Mark("emit");
     if (!ReadCounters(h)) return false;
@@ -925,15 +997,16 @@ struct Session::Impl : ErrorState {
     const bool sums = incremental && V > 0;
     const int lw = EmitGroupLog2(incremental), gw = 1 << lw;
     KWrite<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid,
-                                                    Tri(cur), va.rest_d, va.nacc, sums, lw);
+                                                    Tri(dst), va.rest_d, va.nacc, sums, lw);
     if (sums)
-      KNormalTouched<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, Tri(cur), va.nacc, va.normal,
+      KNormalTouched<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, Tri(dst), va.nacc, va.normal,
                                                               lw);
     if (!Check("write triangles")) return false;
     Mark("write");
     top = h[kTop];
     live = h[kLive];
-    ordered = false;
+    cur = dst;
+    ordered = all;
     if (!incremental) {
       if (!RestNormals()) return false;
       Mark("compact + normals");
@@ -1047,8 +1120,7 @@ struct Session::Impl : ErrorState {
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
                     (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr, (void*)fresh_bits,
                     (void*)key_to_vid, (void*)rot, (void*)x,
-                    (void*)anchor, (void*)d_elist, (void*)d_blist, (void*)va.key, (void*)va.owner, (void*)va.offset,
-                    (void*)va.rest, (void*)va.normal, (void*)va.pos, (void*)va.nrm, (void*)va.rest_d, (void*)va.nacc,
+                    (void*)anchor, (void*)d_elist, (void*)d_blist, (void*)vblock,
                     (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
                     (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot})
       if (p) cudaFree(p);
@@ -1193,7 +1265,7 @@ int Session::RederiveAll(int64_t* rederived) {
   d.Mark("start");
   KBeginStep<<<1, 1, 0, d.topo>>>(d.ctr, d.nem);
   int64_t nch = 0;
-  if (!d.TopoStep(d.iota, d.nem, &nch)) return d.code;
+  if (!d.TopoStep(d.iota, d.nem, &nch, /*all=*/true)) return d.code;
   d.Record(9);
   d.Mark("end");
   cudaEventRecord(d.topo_done, d.topo);

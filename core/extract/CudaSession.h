@@ -34,7 +34,8 @@
 // Work follows the changed emitters. The runs are in the documented order only after a
 // compaction (a gather of every run in emitter order into the other pool: O(emitters +
 // triangles)), which DownloadTopology and Order() do first when a step has left them out of
-// order, and a step does when the pool's top runs out of room.
+// order, and a step does when the pool's top runs out of room. A full re-derive (RederiveAll)
+// writes every run in emitter order (a scan of the counts) into the other pool: no compaction.
 #pragma once
 
 #include "core/common/CudaError.h"

@@ -5,6 +5,7 @@
 // only where a GPU is present.
 #include "ExtractTestUtil.h"
 #include "core/extract/Backend.h"
+#include "core/extract/CudaSession.h"
 #include "core/extract/ExtractorCUDA.h"
 #include "core/mesh/Build.h"
 #include "tests/common/TestPaths.h"
@@ -276,6 +277,43 @@ TEST(BackendChoice, AutoAndExplicit) {
     EXPECT_EQ(Extractor::Create(std::make_shared<RestMesh>(std::move(m).value()), o).status().code(),
               absl::StatusCode::kFailedPrecondition);
   }
+}
+
+// A full re-derive on the device (cuda::Session::RederiveAll, which the benchmark times and
+// which writes every run in emitter order with no compaction) leaves the surface the
+// incremental steps built: the same triangles in the documented order, the normals recomputed
+// from scratch; incremental steps after it still match the CPU.
+TEST(CudaBackend, FullRederiveKeepsTheSurface) {
+  if (CudaDeviceCount() == 0) GTEST_SKIP() << "no CUDA device";
+  auto m = BlockLattice(10, 9, 8, 0.1, 0.2, 6);
+  ASSERT_TRUE(m.ok()) << m.status();
+  auto mesh = std::make_shared<RestMesh>(std::move(m).value());
+  auto ref = Make(mesh, TransformMethod::PerParticle, F3Set::Six, Device::Cpu);
+  auto dev = Make(mesh, TransformMethod::PerParticle, F3Set::Six, Device::Cuda);
+  ASSERT_TRUE(ref && dev);
+  const double tol = 1e-5 * SceneSize(*mesh);
+  const std::vector<float> x = RestPositions(*mesh);
+  std::vector<int32_t> bonds(size_t(mesh->num_bonds()));
+  for (size_t b = 0; b < bonds.size(); ++b) bonds[b] = int32_t(b);
+  std::shuffle(bonds.begin(), bonds.end(), std::mt19937(7));
+  auto slice = [&](double from, double to) {
+    return std::vector<int32_t>(bonds.begin() + int64_t(from * double(bonds.size())),
+                                bonds.begin() + int64_t(to * double(bonds.size())));
+  };
+  FeedBoth(*ref, *dev, x, slice(0, 0.10), tol, "10% broken");
+  cuda::Session* s = CudaSessionOf(*dev);
+  ASSERT_NE(s, nullptr);
+  const int64_t nem = std::count(mesh->face_boundary.begin(), mesh->face_boundary.end(), uint8_t(1)) + mesh->num_tets();
+  for (int k = 0; k < 2; ++k) {  // twice: the second starts from a pool the first wrote in order
+    int64_t r = 0;
+    ASSERT_EQ(s->RederiveAll(&r), cuda::kOk) << s->error();
+    EXPECT_EQ(r, nem);
+    FeedBoth(*ref, *dev, x, {}, tol, "after a full re-derive " + std::to_string(k));
+  }
+  FeedBoth(*ref, *dev, x, slice(0.10, 0.11), tol, "then 1% more");
+  int64_t r = 0;
+  ASSERT_EQ(s->RederiveAll(&r), cuda::kOk) << s->error();
+  FeedBoth(*ref, *dev, x, slice(0.11, 0.12), tol, "a full re-derive, then 1% more");
 }
 
 TEST(CudaBackend, DeviceMemoryIsReportedAndBounded) {
