@@ -19,6 +19,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -160,12 +162,13 @@ void BM_IncrTopology(benchmark::State& st, Dev d) {
     s->Order();
     // device_ms: the step; order_ms: then putting the device's triangles in the documented
     // order (what a download of the surface, every frame in the Extractor, does first).
-    std::vector<double> ms, order;
+    std::vector<double> ms, order, dev_bytes;
     for (auto _ : st) {
       if (next + batch > pool.size()) break;
       const auto b = take();
       s->BreakEdges(b.data(), int64_t(b.size()), &r);
       ms.push_back(s->times().topology_ms);
+      dev_bytes.push_back(double(s->DeviceBytes()));
       s->Order();
       order.push_back(s->times().order_ms);
     }
@@ -177,6 +180,10 @@ void BM_IncrTopology(benchmark::State& st, Dev d) {
       std::nth_element(v.begin(), v.begin() + int64_t(v.size() / 2), v.end());
       return v[v.size() / 2];
     };
+    if (std::getenv("SHARDMESH_BENCH_SERIES"))  // each frame's step and order times
+      for (size_t k = 0; k < ms.size(); ++k)
+        std::fprintf(stderr, "incr[%lld tets] frame %zu: step %.4f ms, order %.4f ms, %.0f MB\n", (long long)m->num_tets(),
+                     k, ms[k], order[k], dev_bytes[k] * 1e-6);
     st.counters["device_ms"] = mean(ms);
     st.counters["device_ms_median"] = median(ms);
     st.counters["device_ms_max"] = ms.empty() ? 0.0 : *std::max_element(ms.begin(), ms.end());
