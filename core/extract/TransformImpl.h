@@ -243,6 +243,21 @@ SHARDMESH_HD void StartQuat(Quatf prev, double q[4]) {
   q[0] = prev.w / n; q[1] = prev.x / n; q[2] = prev.y / n; q[3] = prev.z / n;
 }
 
+/// ExtractRotation's first kNewtonMinSteps steps on the normalised A from prev, alone (the
+/// scalar form of NewtonBatch's lockstep steps): true and *out the result where they converge,
+/// which is then ExtractRotation's bit for bit; false where the fit needs more steps or Horn's
+/// closed form (ExtractRotation from the start gives its result), *out untouched. The CUDA
+/// fit runs this in its main kernel and defers the rest to a second, small one.
+SHARDMESH_HD bool NewtonFirstSteps(const double A[9], Quatf prev, Quatf* out) {
+  double q[4];
+  StartQuat(prev, q);
+  bool ok = true, converged = false;
+  for (int it = 0; it < kNewtonMinSteps; ++it) ok = NewtonRotationStep(A, q, &converged) && ok;
+  if (!(ok && converged)) return false;
+  *out = CanonicalQuat(q);
+  return true;
+}
+
 template <class T>
 SHARDMESH_HD Quatf ExtractRotation(const Mat3T<T>& A_in, Quatf prev) {
   double A[9];
@@ -306,6 +321,9 @@ inline float RowAt(const CovarianceRow& a, int c) { return a[c]; }
 template <class Row>
 SHARDMESH_HD Row LoadRow(const float* p) {
   Row r;
+#if defined(__CUDA_ARCH__)
+  p = static_cast<const float*>(__builtin_assume_aligned(p, 16));  // 16-byte rows: one 16-byte load
+#endif
   memcpy(&r, p, sizeof(Row));
   return r;
 }
@@ -327,12 +345,15 @@ SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, cons
   const float xi0 = x[3 * i], xi1 = x[3 * i + 1], xi2 = x[3 * i + 2];
   const Row Xi = LoadRow<Row>(Xr + 4 * size_t(i));
   for (int32_t k = begin; k < end; ++k) {
-    if (bond_broken && bond_broken[bond_id[k]]) continue;
+    // The neighbour's rows are read before the broken test (every listed neighbour is a
+    // particle), so that a GPU thread has several bonds' loads in flight; the sums are the same.
     const int32_t j = bond_nbr[k];
     const Row p = LoadRow<Row>(Xr + 4 * size_t(j)) - Xi;
-    A0 += (x[3 * j] - xi0) * p;
-    A1 += (x[3 * j + 1] - xi1) * p;
-    A2 += (x[3 * j + 2] - xi2) * p;
+    const float d0 = x[3 * j] - xi0, d1 = x[3 * j + 1] - xi1, d2 = x[3 * j + 2] - xi2;
+    if (bond_broken && bond_broken[bond_id[k]]) continue;
+    A0 += d0 * p;
+    A1 += d1 * p;
+    A2 += d2 * p;
     any = true;
   }
   for (int c = 0; c < 3; ++c) {

@@ -131,10 +131,10 @@ TEST(FailureModes, BatchedFitEqualsOneAtATime) {
   // neighbourhood and start, with lanes left empty (13 fits) and fits without a covariance.
   std::mt19937 rng(5);
   std::normal_distribution<double> g(0.0, 1.0);
-  int compared = 0;
+  int compared = 0, first_converged = 0;
   for (int batch = 0; batch < 60; ++batch) {
     const int n = 13;
-    double A[n][9];
+    double A[n][9] = {};
     bool valid[n];
     Quatf prev[n], one[n];
     for (int l = 0; l < n; ++l) {
@@ -154,6 +154,21 @@ TEST(FailureModes, BatchedFitEqualsOneAtATime) {
       valid[l] = NormalizedCovariance(M, A[l]);
       prev[l] = AxisAngle({g(rng), g(rng), g(rng)}, (k % 3 == 0) ? 2.5 : 0.02 * (k % 5));
       one[l] = ExtractRotation(M, prev[l]);
+      // the CUDA fit's main kernel: the first steps alone, where they converge, give the same,
+      // from this start and from the answer itself (a frame that did not move)
+      for (const Quatf start : {prev[l], one[l]}) {
+        Quatf first{};
+        if (!valid[l] || !NewtonFirstSteps(A[l], start, &first)) continue;
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12, ExtractRotation inlined here
+        const Quatf ref = ExtractRotation(M, start);
+#pragma GCC diagnostic pop
+        EXPECT_EQ(first.w, ref.w) << "first steps, fit " << k;
+        EXPECT_EQ(first.x, ref.x) << "first steps, fit " << k;
+        EXPECT_EQ(first.y, ref.y) << "first steps, fit " << k;
+        EXPECT_EQ(first.z, ref.z) << "first steps, fit " << k;
+        ++first_converged;
+      }
     }
     Quatf got[n];
     std::copy(prev, prev + n, got);
@@ -167,6 +182,7 @@ TEST(FailureModes, BatchedFitEqualsOneAtATime) {
     }
   }
   EXPECT_EQ(compared, 780);
+  EXPECT_GT(first_converged, 300);  // started at the answer, most converge in the first steps
 }
 
 TEST(FailureModes, RotationOverNinetyDegreesInOneFrame) {
