@@ -20,13 +20,17 @@
 #include <cub/device/device_reduce.cuh>
 #include <thrust/iterator/counting_iterator.h>
 #include <thrust/iterator/transform_iterator.h>
+#include <cuda.h>  // the driver's types for the virtual-memory entry points (no link to libcuda)
+#include <cudaTypedefs.h>
 #include <cuda_runtime.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace shardmesh::cuda {
@@ -196,6 +200,17 @@ __device__ inline void GroupLane(int log2g, int64_t* c, int* k) {
 // log2 of the group size: 1 lane (a thread per emitter) for a (near) full re-derive, 4 for an
 // incremental step. SHARDMESH_CUDA_EMIT_GROUPS="FULL,INCR" (powers of two up to 32) overrides
 // both, for benchmarking.
+// SHARDMESH_CUDA_WARP_SUMS=1: the incremental step's normal sums by KWriteSums (a warp an
+// emitter, the sums of a vertex added over the warp before its atomics) instead of KWrite (an
+// atomic per triangle corner and value); for A/B runs.
+bool WarpSums() {
+  static const bool on = [] {
+    const char* e = std::getenv("SHARDMESH_CUDA_WARP_SUMS");
+    return e && std::atoi(e) != 0;
+  }();
+  return on;
+}
+
 int EmitGroupLog2(bool incremental) {
   static const std::pair<int, int> groups = [] {
     std::pair<int, int> g{0, 2};
@@ -368,6 +383,97 @@ __global__ void KWrite(int64_t nch, const uint32_t* ch_old, const uint32_t* ch_n
     AccumulateTri(pool_tri[3 * t], pool_tri[3 * t + 1], pool_tri[3 * t + 2], rest, acc, -1.0);
   }
 }
+// The area-weighted normal (doubled area) of triangle (a, b, c) over the rest points.
+__device__ inline void TriNormal(uint32_t a, uint32_t b, uint32_t c, const double* rest, double out[4]) {
+  const Vec3d pa{rest[3 * size_t(a)], rest[3 * size_t(a) + 1], rest[3 * size_t(a) + 2]};
+  const Vec3d pb{rest[3 * size_t(b)], rest[3 * size_t(b) + 1], rest[3 * size_t(b) + 2]};
+  const Vec3d pc{rest[3 * size_t(c)], rest[3 * size_t(c) + 1], rest[3 * size_t(c) + 2]};
+  const Vec3d n = Cross(pb - pa, pc - pa);
+  out[0] = n.x;
+  out[1] = n.y;
+  out[2] = n.z;
+  out[3] = Norm(n);
+}
+// The five sums s of vertex v added over the lanes of the warp that hold the same v (`on`):
+// the lowest such lane adds their total to acc (five atomics for the group instead of five a
+// lane), unless the total is zero (an old triangle and its unchanged new copy cancel). Every
+// lane of the warp calls it.
+__device__ void AddToVertex(bool on, uint32_t v, double s[5], double* acc) {
+  const unsigned act = __ballot_sync(kFull, on);
+  if (!act) return;
+  unsigned peers = 0;
+  if (on) peers = __match_any_sync(act, v);
+  const int lane = Lane();
+  int rel = __popc(peers & LaneMaskLt());  // rank among the peers
+  const bool lead = on && rel == 0;
+  unsigned above = peers & ~((2u << lane) - 1u);  // lane 31: (2u << 31) - 1 = all ones
+  if (lane == 31) above = 0;
+  while (__any_sync(kFull, above != 0)) {  // a tree over the peers (lowest lane ends with the total)
+    const int next = __ffs(above);
+    for (int q = 0; q < 5; ++q) {
+      const double t = __shfl_sync(kFull, s[q], next > 0 ? next - 1 : lane);
+      if (next) s[q] += t;
+    }
+    above &= __ballot_sync(kFull, !(rel & 1));
+    rel >>= 1;
+  }
+  const bool add = lead && (s[0] != 0.0 || s[1] != 0.0 || s[2] != 0.0 || s[3] != 0.0 || s[4] != 0.0);
+  if (add)
+    for (int q = 0; q < 5; ++q) atomicAdd(&acc[5 * size_t(v) + q], s[q]);
+}
+// An incremental step's write with the running normal sums: a warp per changed emitter. Lane
+// k writes new triangle k as vertex ids and takes the normals of new triangle k and old
+// triangle k (into the warp's shared rows); then the run's vertex slots (3 a triangle, new then
+// old) go 32 at a time through AddToVertex, so that a vertex shared by several of the
+// emitter's triangles, old or new, takes one set of atomics.
+constexpr int kWriteWarps = kBlock / 32;
+__global__ void __launch_bounds__(kBlock) KWriteSums(int64_t nch, const uint32_t* ch_old, const uint32_t* ch_new,
+                                                     const uint32_t* ch_cnt, uint32_t top0, const int64_t* keys,
+                                                     const int32_t* key_to_vid, uint32_t* pool_tri, const double* rest,
+                                                     double* acc) {
+  __shared__ uint32_t sv[kWriteWarps][2 * kMaxRun][3];
+  __shared__ double sn[kWriteWarps][2 * kMaxRun][4];
+  const int w = int(threadIdx.x >> 5), lane = Lane();
+  const int64_t c = blockIdx.x * int64_t(kWriteWarps) + w;
+  if (c >= nch) return;  // the whole warp
+  const uint32_t cc = ch_cnt[c], s = ch_new[c], o = ch_old[c];
+  const int cnt = int(cc & 0xffu), old = int(cc >> 8);
+  if (lane < cnt) {
+    const size_t at = size_t(s - top0) + size_t(lane), t = size_t(s) + size_t(lane);
+    uint32_t v[3];
+    for (int j = 0; j < 3; ++j) {
+      v[j] = uint32_t(key_to_vid[keys[3 * at + j]]);
+      pool_tri[3 * t + j] = v[j];
+      sv[w][lane][j] = v[j];
+    }
+    TriNormal(v[0], v[1], v[2], rest, sn[w][lane]);
+  }
+  if (lane < old) {
+    const size_t t = size_t(o) + size_t(lane);
+    uint32_t v[3];
+    for (int j = 0; j < 3; ++j) {
+      v[j] = pool_tri[3 * t + j];
+      sv[w][cnt + lane][j] = v[j];
+    }
+    TriNormal(v[0], v[1], v[2], rest, sn[w][cnt + lane]);
+  }
+  __syncwarp();
+  const int slots = 3 * (cnt + old);
+  for (int b = 0; b < slots; b += 32) {
+    const int k = b + lane;
+    const bool on = k < slots;
+    const int tri = on ? k / 3 : 0;
+    const double sign = tri < cnt ? 1.0 : -1.0;
+    double sum[5] = {0, 0, 0, 0, 0};
+    uint32_t v = 0;
+    if (on) {
+      v = sv[w][tri][k - 3 * tri];
+      for (int q = 0; q < 4; ++q) sum[q] = sign * sn[w][tri][q];
+      sum[4] = sign;
+    }
+    AddToVertex(on, v, sum, acc);
+  }
+}
 // The normals of every vertex the changed emitters touched (old or new triangles).
 __global__ void KNormalTouched(int64_t nch, const uint32_t* ch_old, const uint32_t* ch_new, const uint32_t* ch_cnt,
                                const uint32_t* pool_tri, const double* acc, float* normal, int log2g) {
@@ -448,10 +554,68 @@ __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
   const int64_t v = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (v < nv) FinishVertex(acc, uint32_t(v), normal);
 }
-__global__ void KFitParticle(int32_t N, const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
-                             const float* Xr, const float* x, Quatf* rot) {
+// The per-particle fit in two kernels, the result FitParticleRotation's bit for bit: KFitNewton
+// takes the covariance and the first Newton steps (NewtonFirstSteps) of every particle and
+// writes the rotations that converge there; the others (more steps, or Horn's closed form: a
+// rank-deficient neighbourhood, a large turn) go to a list that KFitDeferred re-fits from the
+// start (FitParticleRotation), so the rare long paths neither stall the main kernel's warps nor
+// cost it registers. KFitDeferred's grid is fixed and strides over the list's length on the device.
+template <int kMinBlocks, int kFitStage>
+__global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, const int32_t* __restrict__ off,
+                                                     const int32_t* __restrict__ nbr, const int32_t* __restrict__ bid,
+                                                     const uint8_t* __restrict__ br, const float* __restrict__ Xr,
+                                                     const float* __restrict__ x, Quatf* __restrict__ rot,
+                                                     int32_t* __restrict__ deferred, unsigned long long* ndeferred) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
-  if (i < N) rot[i] = FitParticleRotation(i, off, nbr, bid, br, Xr, x, rot[i]);
+  const int lane = int(threadIdx.x & 31), w = int(threadIdx.x >> 5);
+  // kFitStage: the warp's bond-list slots (its 32 particles' lists are one range of the CSR)
+  // read coalesced into shared memory first, where they fit; a thread then reads its own
+  // list there instead of with strided loads (one cache line a lane and slot).
+  __shared__ int32_t s_nbr[kFitStage ? kBlock / 32 : 1][kFitStage ? kFitStage : 1];
+  __shared__ int32_t s_bid[kFitStage ? kBlock / 32 : 1][kFitStage ? kFitStage : 1];
+  int32_t b0 = 0;
+  bool staged = false;
+  if (kFitStage) {
+    const int32_t i0 = i - lane;
+    b0 = i0 < N ? off[i0] : 0;
+    const int32_t b1 = i0 < N ? off[i0 + 32 < N ? i0 + 32 : N] : 0;
+    staged = b1 - b0 <= kFitStage;  // the same in the whole warp
+    if (staged)
+      for (int32_t t = lane; t < b1 - b0; t += 32) {
+        s_nbr[w][t] = nbr[b0 + t];
+        s_bid[w][t] = bid[b0 + t];
+      }
+    __syncwarp();
+  }
+  bool defer = false;
+  if (i < N) {
+    Mat3d M;
+    double A[9];
+    const bool any = staged ? ParticleCovariance(i, off[i] - b0, off[i + 1] - b0, s_nbr[w], s_bid[w], br, Xr, x, M.m)
+                            : ParticleCovariance(i, off[i], off[i + 1], nbr, bid, br, Xr, x, M.m);
+    if (any && NormalizedCovariance(M, A)) {
+      Quatf r;
+      if (NewtonFirstSteps(A, rot[i], &r)) rot[i] = r;
+      else defer = true;
+    }  // else no intact bond (or a zero covariance): the rotation stays
+  }
+  const unsigned mask = __ballot_sync(0xffffffffu, defer);
+  if (!mask) return;
+  const int leader = __ffs(mask) - 1;
+  unsigned long long base = 0;
+  if (lane == leader) base = atomicAdd(ndeferred, (unsigned long long)__popc(mask));
+  base = __shfl_sync(0xffffffffu, base, leader);
+  if (defer) deferred[base + __popc(mask & ((1u << lane) - 1u))] = i;
+}
+constexpr int kDeferredBlocks = 264;
+__global__ void KFitDeferred(const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
+                             const float* Xr, const float* x, Quatf* rot, const int32_t* deferred,
+                             const unsigned long long* ndeferred) {
+  const int64_t n = int64_t(*ndeferred);
+  for (int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; c < n; c += int64_t(gridDim.x) * blockDim.x) {
+    const int32_t i = deferred[c];
+    rot[i] = FitParticleRotation(i, off, nbr, bid, br, Xr, x, rot[i]);
+  }
 }
 __global__ void KIdentity(int32_t N, Quatf* rot) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
@@ -588,6 +752,82 @@ int BitsFor(int64_t n) {  // bits needed for keys in [0, n)
 
 }  // namespace
 
+// ---- device memory that grows in place --------------------------------------------------------
+//
+// CUDA's virtual memory management: a buffer reserves an address range and maps physical memory
+// at its end as it grows, so a growth copies nothing and keeps its address (the vertex table
+// and the triangle pools grow a few times a session; with cudaMalloc, a copy and a cudaFree,
+// which synchronises the device, each growth cost the step it fell in 0.25-0.45 ms at 8M tets).
+// The driver's functions come through the runtime (cudaGetDriverEntryPointByVersion), so the
+// program does not link libcuda and still starts where there is no driver. Where they are
+// missing, or SHARDMESH_CUDA_VMM=0, buffers are cudaMalloc'd and copied on growth as before.
+struct Vmm {
+  bool ok = false;
+  size_t gran = 0;
+  CUmemAllocationProp prop{};
+  CUmemAccessDesc access{};
+  PFN_cuMemAddressReserve_v10020 reserve = nullptr;
+  PFN_cuMemAddressFree_v10020 addr_free = nullptr;
+  PFN_cuMemCreate_v10020 create = nullptr;
+  PFN_cuMemRelease_v10020 release = nullptr;
+  PFN_cuMemMap_v10020 map = nullptr;
+  PFN_cuMemUnmap_v10020 unmap = nullptr;
+  PFN_cuMemSetAccess_v10020 set_access = nullptr;
+  bool Init() {
+    if (const char* e = std::getenv("SHARDMESH_CUDA_VMM"))
+      if (std::atoi(e) == 0) return false;
+    int dev = 0, vmm_supported = 0;
+    if (cudaGetDevice(&dev) != cudaSuccess) return (cudaGetLastError(), false);
+    auto get = [](const char* name, auto& fn) {
+      void* f = nullptr;
+      cudaDriverEntryPointQueryResult q{};
+      if (cudaGetDriverEntryPointByVersion(name, &f, 12000, cudaEnableDefault, &q) != cudaSuccess ||
+          q != cudaDriverEntryPointSuccess || !f)
+        return (cudaGetLastError(), false);
+      fn = reinterpret_cast<std::remove_reference_t<decltype(fn)>>(f);
+      return true;
+    };
+    PFN_cuMemGetAllocationGranularity_v10020 granularity = nullptr;
+    PFN_cuDeviceGetAttribute_v2000 attribute = nullptr;
+    if (!get("cuDeviceGetAttribute", attribute) ||
+        attribute(&vmm_supported, CU_DEVICE_ATTRIBUTE_VIRTUAL_MEMORY_MANAGEMENT_SUPPORTED, CUdevice(dev)) != CUDA_SUCCESS ||
+        !vmm_supported)
+      return false;
+    if (!get("cuMemAddressReserve", reserve) || !get("cuMemAddressFree", addr_free) || !get("cuMemCreate", create) ||
+        !get("cuMemRelease", release) || !get("cuMemMap", map) || !get("cuMemUnmap", unmap) ||
+        !get("cuMemSetAccess", set_access) || !get("cuMemGetAllocationGranularity", granularity))
+      return false;
+    prop.type = CU_MEM_ALLOCATION_TYPE_PINNED;
+    prop.location.type = CU_MEM_LOCATION_TYPE_DEVICE;
+    prop.location.id = dev;
+    access.location = prop.location;
+    access.flags = CU_MEM_ACCESS_FLAGS_PROT_READWRITE;
+    if (granularity(&gran, &prop, CU_MEM_ALLOC_GRANULARITY_MINIMUM) != CUDA_SUCCESS || gran == 0) return false;
+    ok = true;
+    return true;
+  }
+  size_t Round(size_t b) const { return (b + gran - 1) / gran * gran; }
+};
+// A buffer that grows (GrowBuffer below): a cudaMalloc'd one (reserved == 0) or an address
+// range of `reserved` bytes whose first `bytes` are mapped, piece by piece (`maps`).
+struct GrowBuf {
+  void* p = nullptr;
+  size_t bytes = 0, reserved = 0;
+  std::vector<std::pair<CUmemGenericAllocationHandle, size_t>> maps;
+};
+// Buffers from 4 MiB on grow in place (smaller ones are cudaMalloc'd; the mapping granularity
+// is 2 MiB); SHARDMESH_CUDA_VMM_MIN=bytes changes the threshold (0: every buffer, for tests).
+size_t VmmMinBytes() {
+  static const size_t b = [] {
+    const char* e = std::getenv("SHARDMESH_CUDA_VMM_MIN");
+    return e ? size_t(std::strtoull(e, nullptr, 10)) : size_t(4) << 20;
+  }();
+  return b;
+}
+// bytes a vertex in each of the vertex table's arrays (VertexArrays: key, owner, offset, rest,
+// normal, pos, nrm, rest_d, nacc)
+constexpr size_t kVertexElem[9] = {8, 4, 12, 12, 12, 12, 12, 24, 40};
+
 // ---- session state ---------------------------------------------------------------------------
 
 struct Session::Impl : ErrorState {
@@ -628,6 +868,8 @@ struct Session::Impl : ErrorState {
   int64_t nwords = 0;             // words of fresh_bits
   int32_t* key_to_vid = nullptr;
   Quatf* rot = nullptr;
+  int32_t* fit_deferred = nullptr;  // the per-particle fits KFitDeferred finishes (N entries)
+  unsigned long long* fit_ndeferred = nullptr;
   float *x = nullptr, *anchor = nullptr;
   // per-component state (allocated by the first FitComponents)
   int32_t *c_parent = nullptr, *c_label = nullptr, *c_ids = nullptr, *c_lab_sorted = nullptr, *c_perm = nullptr,
@@ -636,8 +878,10 @@ struct Session::Impl : ErrorState {
   int32_t c_nseg = -1;  // -1: components not computed yet
   const float* anchor_now = nullptr;  // x (per particle, translation) or anchor (SetTransforms)
   VertexArrays va{};
-  uint8_t* vblock = nullptr;  // va's one allocation (GrowVertices)
-  size_t vblock_bytes = 0;
+  Vmm vmm;
+  GrowBuf vbuf[9];  // va's arrays (GrowVertices)
+  bool log_growth = false;  // SHARDMESH_CUDA_GROWTH=1: each growth on stderr
+  bool ahead_enabled = true;  // SHARDMESH_CUDA_GROW_AHEAD=0: no growth ahead (GrowAhead)
   // per-frame uploads (device) and pinned host staging: edges (topo), bonds (xfer)
   int32_t *d_elist = nullptr, *h_elist = nullptr, *d_blist = nullptr, *h_blist = nullptr;
   int64_t elist_cap = 0, blist_cap = 0;
@@ -647,8 +891,9 @@ struct Session::Impl : ErrorState {
   struct Tmp {
     void* p = nullptr;
     size_t bytes = 0;
-  } pool_tri[2], pool_int[2], t_changed, t_ch_old, t_ch_new, t_ch_cnt, t_keys, t_fresh, t_sorted, t_rank, t_bsum, t_boff, t_cub,
+  } t_changed, t_ch_old, t_ch_new, t_ch_cnt, t_keys, t_fresh, t_sorted, t_rank, t_bsum, t_boff, t_cub,
       t_csum, t_ccov, t_cnruns, t_xcub;
+  GrowBuf pool_tri[2], pool_int[2];  // the triangle pools (GrowBuffer)
 
   // Optional phase timing of the topology step (SHARDMESH_CUDA_PHASES=1): events on `topo`
   // between phases, summed per phase and printed to stderr when the session ends.
@@ -755,50 +1000,181 @@ struct Session::Impl : ErrorState {
   template <class T>
   T* P(Tmp& t) { return static_cast<T*>(t.p); }
 
-  // The vertex table is one allocation (its arrays at 256-byte aligned offsets): a growth is
-  // one cudaMalloc and one cudaFree instead of nine of each (a cudaFree synchronises the
-  // device, and large ones cost tens to hundreds of microseconds each).
-  bool GrowVertices(int64_t need) {
-    if (need <= vcap) return true;
-    const int64_t cap = std::max<int64_t>(need + need / 2, 2 * vcap + 1024);
-    const size_t c = size_t(cap);
-    const size_t sizes[9] = {8 * c, 4 * c, 12 * c, 12 * c, 12 * c, 12 * c, 12 * c, 24 * c, 40 * c};
-    size_t at[9], total = 0;
-    for (int k = 0; k < 9; ++k) {
-      at[k] = total;
-      total += (sizes[k] + 255) / 256 * 256;
-    }
-    uint8_t* q = nullptr;
-    if (!Alloc(q, total, "vertex table")) return false;
-    VertexArrays n{};
-    n.key = reinterpret_cast<int64_t*>(q + at[0]);
-    n.owner = reinterpret_cast<int32_t*>(q + at[1]);
-    n.offset = reinterpret_cast<float*>(q + at[2]);
-    n.rest = reinterpret_cast<float*>(q + at[3]);
-    n.normal = reinterpret_cast<float*>(q + at[4]);
-    n.pos = reinterpret_cast<float*>(q + at[5]);
-    n.nrm = reinterpret_cast<float*>(q + at[6]);
-    n.rest_d = reinterpret_cast<double*>(q + at[7]);
-    n.nacc = reinterpret_cast<double*>(q + at[8]);
-    if (V) {
-      cudaStream_t st = topo;
-      cudaMemcpyAsync(n.key, va.key, V * sizeof(int64_t), cudaMemcpyDeviceToDevice, st);
-      cudaMemcpyAsync(n.owner, va.owner, V * sizeof(int32_t), cudaMemcpyDeviceToDevice, st);
-      cudaMemcpyAsync(n.offset, va.offset, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, st);
-      cudaMemcpyAsync(n.rest, va.rest, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, st);
-      cudaMemcpyAsync(n.normal, va.normal, 3 * V * sizeof(float), cudaMemcpyDeviceToDevice, st);
-      cudaMemcpyAsync(n.rest_d, va.rest_d, 3 * V * sizeof(double), cudaMemcpyDeviceToDevice, st);
-      cudaMemcpyAsync(n.nacc, va.nacc, 5 * V * sizeof(double), cudaMemcpyDeviceToDevice, st);
-      if (!SyncCheck(st, "vertex growth copy")) {
-        Free(q, total);
+  // Grows g to at least `need` bytes (50% headroom, at least doubling), keeping its first `keep`
+  // bytes. With VMM (buffers from VmmMinBytes() on) the first growth reserves `hint` bytes of
+  // address space (the most the buffer can need) and every later one within it maps more
+  // memory at the end: no copy, no free, the address stays. Otherwise (or past the
+  // reservation) a new buffer, the kept bytes copied (the device synchronised), the old freed.
+  bool GrowBuffer(GrowBuf& g, size_t need, size_t keep, size_t hint, const char* what) {
+    if (g.p && g.bytes >= need) return true;
+    const auto t0 = std::chrono::steady_clock::now();
+    size_t nb = std::max<size_t>({need + need / 2, 2 * g.bytes, size_t(256)});
+    const bool use_vmm = vmm.ok && nb >= VmmMinBytes();
+    const size_t old_bytes = g.bytes;
+    bool in_place = false;
+    auto map_more = [&](GrowBuf& b, size_t to) {  // maps [b.bytes, to) of b's range
+      const size_t add = to - b.bytes;
+      if (max_bytes && bytes + add > max_bytes) {
+        if (code == kOk) {
+          code = kResourceExhausted;
+          err = std::string("cuda: ") + what + ": " + std::to_string(add) +
+                " bytes would exceed the session's bound of " + std::to_string(max_bytes) + " (holding " +
+                std::to_string(bytes) + ")";
+        }
         return false;
       }
+      if (!MapRange(b, to)) return Fail(cudaErrorMemoryAllocation, what);
+      bytes += add;
+      return true;
+    };
+    if (use_vmm && g.reserved && need <= g.reserved) {
+      if (!map_more(g, std::min(vmm.Round(nb), g.reserved))) return false;
+      in_place = true;
+    } else {
+      GrowBuf n;
+      if (use_vmm) {
+        n.reserved = vmm.Round(std::max(nb, hint));
+        CUdeviceptr base = 0;
+        if (vmm.reserve(&base, n.reserved, 0, 0, 0) != CUDA_SUCCESS) return Fail(cudaErrorMemoryAllocation, what);
+        n.p = reinterpret_cast<void*>(base);
+        if (!map_more(n, vmm.Round(nb))) {
+          vmm.addr_free(base, n.reserved);
+          return false;
+        }
+      } else {
+        uint8_t* q = nullptr;
+        if (!Alloc(q, nb, what)) return false;
+        n.p = q;
+        n.bytes = nb;
+      }
+      keep = std::min(keep, g.bytes);
+      if (keep > 0) {
+        cudaMemcpyAsync(n.p, g.p, keep, cudaMemcpyDeviceToDevice, topo);
+        if (!SyncCheck(topo, what)) {
+          FreeBuffer(n);
+          return false;
+        }
+      }
+      FreeBuffer(g);
+      g = std::move(n);
     }
-    Free(vblock, vblock_bytes);
-    vblock = q;
-    vblock_bytes = total;
-    va = n;
-    vcap = cap;
+    if (log_growth)
+      std::fprintf(stderr, "growth %s: %zu -> %zu bytes (%s, kept %zu), %.3f ms host\n", what, old_bytes, g.bytes,
+                   in_place ? "mapped in place" : (g.reserved ? "new reservation" : "cudaMalloc"), in_place ? 0 : keep,
+                   std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    return true;
+  }
+  // Maps [b.bytes, to) of b's reserved range (no accounting: the caller's).
+  bool MapRange(GrowBuf& b, size_t to) {
+    const size_t add = to - b.bytes;
+    CUmemGenericAllocationHandle h{};
+    const CUdeviceptr at = CUdeviceptr(b.p) + b.bytes;
+    if (vmm.create(&h, add, &vmm.prop, 0) != CUDA_SUCCESS) return false;
+    if (vmm.map(at, add, 0, h, 0) != CUDA_SUCCESS) {
+      vmm.release(h);
+      return false;
+    }
+    if (vmm.set_access(at, add, &vmm.access, 1) != CUDA_SUCCESS) {
+      vmm.unmap(at, add);
+      vmm.release(h);
+      return false;
+    }
+    b.maps.push_back({h, add});
+    b.bytes = to;
+    return true;
+  }
+
+  // The vertex table's next growth ahead of need (VMM): at the end of a step whose table is
+  // 3/4 full, and whose arrays all grow in place, a helper thread maps the capacity
+  // GrowVertices would take next (each map costs the host ~0.05 ms, nine a growth), while the
+  // device runs the step and the host goes on; the next GrowVertices (or the release) joins it.
+  // Only without a device-memory bound (the mapped bytes are counted when it is joined).
+  std::thread grower;
+  size_t ahead_added[9] = {};
+  bool ahead_ok = false;
+  void JoinGrower() {
+    if (!grower.joinable()) return;
+    grower.join();
+    for (int k = 0; k < 9; ++k) bytes += ahead_added[k];
+    int64_t got = INT64_MAX;
+    for (int k = 0; k < 9; ++k) got = std::min<int64_t>(got, int64_t(vbuf[k].bytes / kVertexElem[k]));
+    if (ahead_ok) vcap = std::max(vcap, got);
+  }
+  void GrowAhead() {
+    if (!vmm.ok || max_bytes || grower.joinable() || vcap == 0 || V * 4 < vcap * 3 || !ahead_enabled) return;
+    const int64_t cap = 2 * vcap + 1024;
+    for (int k = 0; k < 9; ++k)
+      if (!vbuf[k].reserved || size_t(cap) * kVertexElem[k] > vbuf[k].reserved) return;
+    int dev = 0;
+    if (cudaGetDevice(&dev) != cudaSuccess) return (void)cudaGetLastError();
+    for (size_t& a : ahead_added) a = 0;
+    ahead_ok = false;
+    grower = std::thread([this, cap, dev] {
+      const auto t0 = std::chrono::steady_clock::now();
+      cudaSetDevice(dev);
+      bool ok = true;
+      for (int k = 0; k < 9 && ok; ++k) {
+        const size_t before = vbuf[k].bytes, to = std::min(vmm.Round(size_t(cap) * kVertexElem[k]), vbuf[k].reserved);
+        if (to <= before) continue;
+        ok = MapRange(vbuf[k], to);
+        if (ok) ahead_added[k] = to - before;
+      }
+      ahead_ok = ok;
+      if (log_growth)
+        std::fprintf(stderr, "growth ahead: vertex table to %lld vertices (%s), %.3f ms on the helper thread\n",
+                     (long long)cap, ok ? "mapped" : "failed",
+                     std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    });
+  }
+
+  void FreeBuffer(GrowBuf& g) {
+    if (!g.p) return;
+    if (g.reserved) {
+      // nothing may still use the memory (a cudaFree synchronises the device too)
+      cudaDeviceSynchronize();
+      size_t at = 0;
+      for (const auto& m : g.maps) {
+        vmm.unmap(CUdeviceptr(g.p) + at, m.second);
+        vmm.release(m.first);
+        at += m.second;
+      }
+      vmm.addr_free(CUdeviceptr(g.p), g.reserved);
+      bytes -= g.bytes;
+    } else {
+      cudaFree(g.p);
+      bytes -= std::max<size_t>(g.bytes, 1);
+    }
+    g = GrowBuf{};
+  }
+
+  // The vertex table: nine arrays, each a GrowBuf (with VMM they grow in place; their address
+  // range is reserved for every key of the key space, the most vertices a session can have).
+  bool GrowVertices(int64_t need) {
+    JoinGrower();
+    if (need <= vcap) return true;
+    const int64_t cap = std::max<int64_t>(need, 2 * vcap + 1024);
+    const size_t* kElem = kVertexElem;
+    static constexpr bool kKeep[9] = {true, true, true, true, true, false, false, true, true};
+    static const char* const kWhat[9] = {"vertex keys", "vertex owners", "vertex offsets", "vertex rest points",
+                                         "vertex rest normals", "vertex positions", "vertex normals",
+                                         "vertex rest points (double)", "vertex normal sums"};
+    const size_t most = size_t(std::max<int64_t>(ks.size(), cap));
+    int64_t got = INT64_MAX;
+    for (int k = 0; k < 9; ++k) {
+      if (!GrowBuffer(vbuf[k], size_t(cap) * kElem[k], kKeep[k] ? size_t(V) * kElem[k] : 0, most * kElem[k], kWhat[k]))
+        return false;
+      got = std::min<int64_t>(got, int64_t(vbuf[k].bytes / kElem[k]));
+    }
+    va.key = static_cast<int64_t*>(vbuf[0].p);
+    va.owner = static_cast<int32_t*>(vbuf[1].p);
+    va.offset = static_cast<float*>(vbuf[2].p);
+    va.rest = static_cast<float*>(vbuf[3].p);
+    va.normal = static_cast<float*>(vbuf[4].p);
+    va.pos = static_cast<float*>(vbuf[5].p);
+    va.nrm = static_cast<float*>(vbuf[6].p);
+    va.rest_d = static_cast<double*>(vbuf[7].p);
+    va.nacc = static_cast<double*>(vbuf[8].p);
+    vcap = got;
     return true;
   }
   // A device list and its pinned host staging, grown on demand.
@@ -845,14 +1221,18 @@ struct Session::Impl : ErrorState {
   bool CubTemp(size_t b) { return Need(t_cub, b, "CUB temporary storage"); }
 
   // -- the triangle pool --
-  uint32_t* Tri(int i) { return P<uint32_t>(pool_tri[i]); }
-  uint8_t* Int(int i) { return P<uint8_t>(pool_int[i]); }
+  uint32_t* Tri(int i) { return static_cast<uint32_t*>(pool_tri[i].p); }
+  uint8_t* Int(int i) { return static_cast<uint8_t*>(pool_int[i].p); }
   int64_t PoolCap(int i) const {
     return pool_tri[i].p ? std::min<int64_t>(int64_t(pool_tri[i].bytes / 12), int64_t(pool_int[i].bytes)) : 0;
   }
-  bool NeedPool(int i, int64_t n) {  // content not kept
-    const size_t n1 = size_t(std::max<int64_t>(n, 1));
-    return Need(pool_tri[i], 12 * n1, "triangles") && Need(pool_int[i], n1, "triangle flags");
+  // Pool i with room for n triangles, keeping the first `keep` (with VMM it grows in place,
+  // keeping everything; its address range is reserved for twice the most live triangles).
+  bool NeedPool(int i, int64_t n, int64_t keep = 0) {
+    const size_t n1 = size_t(std::max<int64_t>(n, 1)), k = size_t(std::max<int64_t>(keep, 0));
+    const size_t most = 2 * size_t(nem) * kMaxRun;
+    return GrowBuffer(pool_tri[i], 12 * n1, 12 * k, 12 * most, "triangles") &&
+           GrowBuffer(pool_int[i], n1, k, most, "triangle flags");
   }
   // Every run, in emitter order (the documented order), packed into the other pool, with room
   // for `extra` more triangles at the top (and at least as many as are live, so that a full
@@ -881,6 +1261,10 @@ struct Session::Impl : ErrorState {
   }
   // A larger pool in use, keeping triangles [0, keep).
   bool GrowKeep(int64_t need, int64_t keep) {
+    // in place where the pool in use can grow so (VMM): nothing moves
+    if (vmm.ok && pool_tri[cur].reserved && pool_int[cur].reserved && size_t(need) * 12 <= pool_tri[cur].reserved &&
+        size_t(need) <= pool_int[cur].reserved)
+      return NeedPool(cur, need, keep) && Check("triangle pool growth");
     const int o = cur ^ 1;
     if (!NeedPool(o, need)) return false;
     if (keep > 0) {
@@ -918,7 +1302,14 @@ struct Session::Impl : ErrorState {
       return false;
     if (!big) {
       const int64_t bound = int64_t(kMaxRun) * ub;
-      if (top + bound > PoolCap(cur) && !Compact(bound)) return false;
+      // room for the bound at the top: the pool in use grows in place where it can (VMM), or
+      // its runs are compacted into the other pool (which then has the room)
+      if (top + bound > PoolCap(cur)) {
+        const bool grow = pool_tri[cur].reserved && pool_int[cur].reserved &&
+                          size_t(top + bound) * 12 <= pool_tri[cur].reserved &&
+                          size_t(top + bound) <= pool_int[cur].reserved;
+        if (grow ? !NeedPool(cur, top + bound, top) : !Compact(bound)) return false;
+      }
       if (!NeedKeys(bound)) return false;
     }
     int64_t top0 = top;
@@ -996,11 +1387,18 @@ struct Session::Impl : ErrorState {
     const bool incremental = nch * 8 < nem;
     const bool sums = incremental && V > 0;
     const int lw = EmitGroupLog2(incremental), gw = 1 << lw;
-    KWrite<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid,
-                                                    Tri(dst), va.rest_d, va.nacc, sums, lw);
-    if (sums)
-      KNormalTouched<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, Tri(dst), va.nacc, va.normal,
-                                                              lw);
+    if (sums && WarpSums()) {
+      KWriteSums<<<unsigned((nch + kWriteWarps - 1) / kWriteWarps), kBlock, 0, topo>>>(
+          nch, ch_old, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid, Tri(dst), va.rest_d, va.nacc);
+      KNormalTouched<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, Tri(dst), va.nacc,
+                                                              va.normal, lw);
+    } else {
+      KWrite<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid,
+                                                      Tri(dst), va.rest_d, va.nacc, sums, lw);
+      if (sums)
+        KNormalTouched<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, Tri(dst), va.nacc,
+                                                                va.normal, lw);
+    }
     if (!Check("write triangles")) return false;
     Mark("write");
     top = h[kTop];
@@ -1012,6 +1410,7 @@ struct Session::Impl : ErrorState {
       Mark("compact + normals");
     }
     ++version;
+    GrowAhead();
     return true;
   }
 
@@ -1109,18 +1508,21 @@ struct Session::Impl : ErrorState {
   }
 
   void Release() {
+    JoinGrower();
     if (topo) cudaStreamSynchronize(topo);
     if (xfer) cudaStreamSynchronize(xfer);
     if (phases.on) phases.Print(nem);
-    for (Tmp* t : {&pool_tri[0], &pool_tri[1], &pool_int[0], &pool_int[1], &t_changed, &t_ch_old, &t_ch_new, &t_ch_cnt,
+    for (GrowBuf* g : {&pool_tri[0], &pool_tri[1], &pool_int[0], &pool_int[1]}) FreeBuffer(*g);
+    for (GrowBuf& g : vbuf) FreeBuffer(g);
+    for (Tmp* t : {&t_changed, &t_ch_old, &t_ch_new, &t_ch_cnt,
                    &t_keys, &t_fresh, &t_sorted, &t_rank, &t_bsum, &t_boff, &t_cub, &t_csum, &t_ccov, &t_cnruns, &t_xcub})
       if (t->p) cudaFree(t->p);
     for (void* p : {(void*)X, (void*)Xr, (void*)tets, (void*)tet_edges, (void*)tet_faces, (void*)edges, (void*)faces,
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
                     (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr, (void*)fresh_bits,
-                    (void*)key_to_vid, (void*)rot, (void*)x,
-                    (void*)anchor, (void*)d_elist, (void*)d_blist, (void*)vblock,
+                    (void*)key_to_vid, (void*)rot, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x,
+                    (void*)anchor, (void*)d_elist, (void*)d_blist,
                     (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
                     (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot})
       if (p) cudaFree(p);
@@ -1143,6 +1545,9 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   d->max_bytes = max_bytes;
   d->ks = {m.N, m.E, m.F, m.T};
   d->nem = int64_t(m.NBF) + m.T;
+  d->vmm.Init();
+  d->log_growth = std::getenv("SHARDMESH_CUDA_GROWTH") != nullptr;
+  if (const char* e = std::getenv("SHARDMESH_CUDA_GROW_AHEAD")) d->ahead_enabled = std::atoi(e) != 0;
   auto fail = [&]() -> Session* {
     if (code) *code = d->code == kOk ? kInternal : d->code;
     if (err) *err = d->err;
@@ -1185,6 +1590,7 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
             d->Alloc(d->em_cnt, nem, "emitter counts") && d->Alloc(d->ctr, kNumCounters, "step counters") &&
             d->Alloc(d->fresh_bits, size_t(d->ks.size() + 32) / 32, "new-key bitmap") &&
             d->Alloc(d->key_to_vid, size_t(d->ks.size()), "key -> vertex id map") && d->Alloc(d->rot, N, "rotations") &&
+            d->Alloc(d->fit_deferred, N, "deferred fits") && d->Alloc(d->fit_ndeferred, 1, "deferred fit count") &&
             d->Alloc(d->x, 3 * N, "positions") && d->Alloc(d->anchor, 3 * N, "anchors") && d->NeedPool(0, 1);
   if (!ok) return fail();
   d->anchor_now = d->x;
@@ -1335,9 +1741,26 @@ int Session::FitRotations(int method) {
   Impl& d = *d_;
   d.Record(2);
   const int32_t N = d.m.N;
-  if (method == 0)
-    KFitParticle<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x, d.rot);
-  else
+  if (method == 0) {
+    cudaMemsetAsync(d.fit_ndeferred, 0, sizeof(unsigned long long), d.xfer);
+    // the main fit kernel's register cap: 3 blocks of 256 an SM (85 registers);
+    // SHARDMESH_CUDA_FIT_BLOCKS=1 (no cap) or 4 (64 registers) for benchmarking;
+    // SHARDMESH_CUDA_FIT_STAGE=0: no staging of the bond lists in shared memory
+    static const int blocks = [] {
+      const char* e = std::getenv("SHARDMESH_CUDA_FIT_BLOCKS");
+      return e ? std::atoi(e) : 3;
+    }();
+    static const bool stage = [] {
+      const char* e = std::getenv("SHARDMESH_CUDA_FIT_STAGE");
+      return !e || std::atoi(e) != 0;
+    }();
+    auto k = stage ? (blocks == 1 ? KFitNewton<1, 512> : blocks == 4 ? KFitNewton<4, 512> : KFitNewton<3, 512>)
+                   : (blocks == 1 ? KFitNewton<1, 0> : blocks == 4 ? KFitNewton<4, 0> : KFitNewton<3, 0>);
+    k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x, d.rot,
+                                      d.fit_deferred, d.fit_ndeferred);
+    KFitDeferred<<<kDeferredBlocks, 128, 0, d.xfer>>>(d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x,
+                                                      d.rot, d.fit_deferred, d.fit_ndeferred);
+  } else
     KIdentity<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.rot);
   d.anchor_now = d.x;  // both methods anchor each particle's transform at its position
   d.Record(3);
