@@ -607,7 +607,7 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, cons
   base = __shfl_sync(0xffffffffu, base, leader);
   if (defer) deferred[base + __popc(mask & ((1u << lane) - 1u))] = i;
 }
-constexpr int kDeferredBlocks = 264;
+constexpr int kDeferredBlocks = 1056;  // 8 blocks of 128 an SM of an H100: the Horn fits are latency bound
 __global__ void KFitDeferred(const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
                              const float* Xr, const float* x, Quatf* rot, const int32_t* deferred,
                              const unsigned long long* ndeferred) {
