@@ -607,7 +607,7 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, cons
   base = __shfl_sync(0xffffffffu, base, leader);
   if (defer) deferred[base + __popc(mask & ((1u << lane) - 1u))] = i;
 }
-constexpr int kDeferredBlocks = 1056;  // 8 blocks of 128 an SM of an H100: the Horn fits are latency bound
+constexpr int kDeferredBlocks = 264;  // as measured (22:50 UTC: 20 us for the Horn fits at 20% broken)
 __global__ void KFitDeferred(const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
                              const float* Xr, const float* x, Quatf* rot, const int32_t* deferred,
                              const unsigned long long* ndeferred) {
@@ -881,7 +881,7 @@ struct Session::Impl : ErrorState {
   Vmm vmm;
   GrowBuf vbuf[9];  // va's arrays (GrowVertices)
   bool log_growth = false;  // SHARDMESH_CUDA_GROWTH=1: each growth on stderr
-  bool ahead_enabled = true;  // SHARDMESH_CUDA_GROW_AHEAD=0: no growth ahead (GrowAhead)
+  bool ahead_enabled = false;  // SHARDMESH_CUDA_GROW_AHEAD=1: growth ahead (GrowAhead; not yet measured on a GPU)
   // per-frame uploads (device) and pinned host staging: edges (topo), bonds (xfer)
   int32_t *d_elist = nullptr, *h_elist = nullptr, *d_blist = nullptr, *h_blist = nullptr;
   int64_t elist_cap = 0, blist_cap = 0;
@@ -1088,7 +1088,8 @@ struct Session::Impl : ErrorState {
   // 3/4 full, and whose arrays all grow in place, a helper thread maps the capacity
   // GrowVertices would take next (each map costs the host ~0.05 ms, nine a growth), while the
   // device runs the step and the host goes on; the next GrowVertices (or the release) joins it.
-  // Only without a device-memory bound (the mapped bytes are counted when it is joined).
+  // Only without a device-memory bound (the mapped bytes are counted when it is joined). Off
+  // unless SHARDMESH_CUDA_GROW_AHEAD=1 until it has run on a GPU.
   std::thread grower;
   size_t ahead_added[9] = {};
   bool ahead_ok = false;
@@ -1745,14 +1746,15 @@ int Session::FitRotations(int method) {
     cudaMemsetAsync(d.fit_ndeferred, 0, sizeof(unsigned long long), d.xfer);
     // the main fit kernel's register cap: 3 blocks of 256 an SM (85 registers);
     // SHARDMESH_CUDA_FIT_BLOCKS=1 (no cap) or 4 (64 registers) for benchmarking;
-    // SHARDMESH_CUDA_FIT_STAGE=0: no staging of the bond lists in shared memory
+    // SHARDMESH_CUDA_FIT_STAGE=1: the bond lists staged in shared memory (not yet measured on
+    // a GPU, so not the default)
     static const int blocks = [] {
       const char* e = std::getenv("SHARDMESH_CUDA_FIT_BLOCKS");
       return e ? std::atoi(e) : 3;
     }();
     static const bool stage = [] {
       const char* e = std::getenv("SHARDMESH_CUDA_FIT_STAGE");
-      return !e || std::atoi(e) != 0;
+      return e && std::atoi(e) != 0;
     }();
     auto k = stage ? (blocks == 1 ? KFitNewton<1, 512> : blocks == 4 ? KFitNewton<4, 512> : KFitNewton<3, 512>)
                    : (blocks == 1 ? KFitNewton<1, 0> : blocks == 4 ? KFitNewton<4, 0> : KFitNewton<3, 0>);

@@ -321,9 +321,6 @@ inline float RowAt(const CovarianceRow& a, int c) { return a[c]; }
 template <class Row>
 SHARDMESH_HD Row LoadRow(const float* p) {
   Row r;
-#if defined(__CUDA_ARCH__)
-  p = static_cast<const float*>(__builtin_assume_aligned(p, 16));  // 16-byte rows: one 16-byte load
-#endif
   memcpy(&r, p, sizeof(Row));
   return r;
 }
