@@ -284,6 +284,9 @@ TEST(BackendChoice, AutoAndExplicit) {
 // incremental steps built: the same triangles in the documented order, the normals recomputed
 // from scratch; incremental steps after it still match the CPU.
 TEST(CudaBackend, FullRederiveKeepsTheSurface) {
+#ifndef SHARDMESH_HAVE_CUDA
+  GTEST_SKIP() << "this build has no CUDA";  // cuda::Session's members exist only in a CUDA build
+#else
   if (CudaDeviceCount() == 0) GTEST_SKIP() << "no CUDA device";
   auto m = BlockLattice(10, 9, 8, 0.1, 0.2, 6);
   ASSERT_TRUE(m.ok()) << m.status();
@@ -314,6 +317,7 @@ TEST(CudaBackend, FullRederiveKeepsTheSurface) {
   int64_t r = 0;
   ASSERT_EQ(s->RederiveAll(&r), cuda::kOk) << s->error();
   FeedBoth(*ref, *dev, x, slice(0.11, 0.12), tol, "a full re-derive, then 1% more");
+#endif
 }
 
 TEST(CudaBackend, DeviceMemoryIsReportedAndBounded) {
