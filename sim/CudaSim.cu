@@ -147,7 +147,7 @@ __device__ __forceinline__ void WarpForce(const ForceArgs& a, int32_t i, int32_t
   int32_t nb = 0, ni = 0;
   Vec3d p = ForceLane<kWithOverflow>(i, lane, a, &nb, &ni);
   if (nb > 0)
-    ForEachNewBreakOfLane(i, lane, a.csr, a.broken, a.broken_new, [&](int32_t b) {
+    ForEachNewBreakOfLane(i, lane, a.csr, a.broken_new, [&](int32_t b) {
       const int32_t k = atomicAdd(list_count, 1);
       list[k] = (step << 32) | int64_t(b);
     });
@@ -194,14 +194,16 @@ __global__ void __launch_bounds__(kBlock) KForcesOverflow(ForceArgs a, const int
     WarpForce<true>(a, ids[w], lane, f, list, list_count, step);
 }
 
-// Commits the bonds listed since the last commit: broken, and their new marks cleared.
-__global__ void KCommit(const int64_t* list, const int32_t* list_count, const int32_t* committed, uint8_t* broken,
-                        uint8_t* broken_new) {
+// Commits the bonds listed since the last commit: both slots of each marked broken, and their
+// new marks cleared.
+__global__ void KCommit(const int64_t* list, const int32_t* list_count, const int32_t* committed,
+                        const int32_t* bond_slot, uint8_t* slot_broken, uint8_t* broken_new) {
   const int32_t end = *list_count;
   for (int32_t k = *committed + int32_t(blockIdx.x * blockDim.x + threadIdx.x); k < end;
        k += int32_t(gridDim.x * blockDim.x)) {
     const int32_t b = int32_t(list[k] & 0xffffffffll);
-    broken[b] = 1;
+    slot_broken[bond_slot[2 * int64_t(b)]] = 1;
+    slot_broken[bond_slot[2 * int64_t(b) + 1]] = 1;
     broken_new[b] = 0;
   }
 }
@@ -265,13 +267,13 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
   // device arrays
   Vec3d *x = nullptr, *v = nullptr, *f = nullptr, *rest_offset = nullptr;
   double *mass = nullptr, *rest_len = nullptr;
-  int32_t *body = nullptr, *off = nullptr, *nbr = nullptr, *bond = nullptr, *kin_slot = nullptr, *first = nullptr,
-          *count = nullptr, *d_rigid_ids = nullptr;
+  int32_t *body = nullptr, *off = nullptr, *nbr = nullptr, *bond = nullptr, *bond_slot = nullptr, *kin_slot = nullptr,
+          *first = nullptr, *count = nullptr, *d_rigid_ids = nullptr;
   BodyParams* bodies = nullptr;
   RigidState* rigid = nullptr;
   ColliderParams* colliders = nullptr;
   KinematicPose* poses = nullptr;
-  uint8_t *broken = nullptr, *broken_new = nullptr;
+  uint8_t *slot_broken = nullptr, *broken_new = nullptr;
   int64_t *list = nullptr, *grid_key = nullptr;
   // [0] break list count, [1] committed, [2] first non-finite, [3] rebuild word (KMoved),
   // [4] list builds, [5] most candidates of a particle in the builds since the last Download,
@@ -360,7 +362,7 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
       KForces<1><<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, step);
     KForcesOverflow<<<kOverflowBlocks, kBlock, 0, stream>>>(fa, overflow_ids, counters + 6, f, list, counters, step);
     if (profile) cudaEventRecord(ev[2], stream);
-    KCommit<<<32, kBlock, 0, stream>>>(list, counters, counters + 1, broken, broken_new);
+    KCommit<<<32, kBlock, 0, stream>>>(list, counters, counters + 1, bond_slot, slot_broken, broken_new);
     KStepDone<<<1, 1, 0, stream>>>(counters, counters + 1, counters + 3, counters + 4);
     ++step;
     const int32_t nr = int32_t(rigid_ids.size());
@@ -390,9 +392,10 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
             d->Upload(d->d_rigid_ids, d->rigid_ids.data(), d->rigid_ids.size(), "rigid ids") &&
             d->Upload(d->off, a.off, N + 1, "bond offsets") && d->Upload(d->nbr, a.nbr, A, "bond neighbours") &&
             d->Upload(d->bond, a.bond, A, "bond ids") && d->Upload(d->rest_len, a.rest_len, A, "rest lengths") &&
+            d->Upload(d->bond_slot, a.bond_slot, A, "bond slots") &&
             d->Upload(d->colliders, a.colliders, size_t(a.num_colliders), "colliders") &&
             d->Alloc(d->poses, size_t(std::max(1, a.num_kinematic)), "kinematic poses") &&
-            d->Alloc(d->broken, B, "broken flags") && d->Alloc(d->broken_new, B, "new broken flags") &&
+            d->Alloc(d->slot_broken, A, "broken flags (per slot)") && d->Alloc(d->broken_new, B, "new broken flags") &&
             d->Alloc(d->list, B, "broken bond list") && d->Alloc(d->counters, Impl::kCounters, "counters") &&
             d->Alloc(d->grid_key, N, "grid keys") &&
             d->Alloc(d->hash, N, "grid buckets") && d->Alloc(d->hash_sorted, N, "grid buckets (sorted)") &&
@@ -408,7 +411,7 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
     ok = d->Alloc(reinterpret_cast<uint8_t*&>(d->cub_tmp), d->cub_bytes, "radix sort scratch");
   }
   if (ok) {
-    cudaMemsetAsync(d->broken, 0, B ? B : 1, d->stream);
+    cudaMemsetAsync(d->slot_broken, 0, A ? A : 1, d->stream);
     cudaMemsetAsync(d->broken_new, 0, B ? B : 1, d->stream);
     cudaMemsetAsync(d->counters, 0, Impl::kCounters * sizeof(int32_t), d->stream);
     KRequestRebuild<<<1, 1, 0, d->stream>>>(d->counters + 3);  // the first evaluation builds the lists
@@ -426,8 +429,9 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
   }
   d->d = Dev{a.N,         d->x,      d->v,        d->f,      d->mass,         d->body, d->rest_offset,
              d->bodies,   d->rigid,  d->kin_slot, d->poses,  a.num_kinematic, a.dt};
-  d->fa = ForceArgs{d->x,  d->v,    d->body,       d->bodies,      BondCsr{d->off, d->nbr, d->bond, d->rest_len},
-                    d->broken, d->broken_new,
+  d->fa = ForceArgs{d->x,      d->v,          d->body,
+                    d->bodies, BondCsr{d->off, d->nbr, d->bond, d->rest_len, d->slot_broken},
+                    d->broken_new,
                     d->Grid(), ContactLists{d->list_cap, d->list_count, d->list_j, d->x_build},
                     a.cp,  d->colliders, a.num_colliders, a.gravity, a.damping, a.dt};
   *code = kOk;

@@ -37,13 +37,28 @@ struct BodyParams {
 };
 
 /// Per-particle bond lists, CSR over both directions: particle i's bonds are slots
-/// [offsets[i], offsets[i+1]), neighbour ids ascending.
+/// [offsets[i], offsets[i+1]), neighbour ids ascending. A bond's broken flag is kept per slot
+/// (both slots of a bond are set when it breaks), so a particle reads its slots' flags as one
+/// coalesced run instead of gathering them by bond id.
 struct BondCsr {
   const int32_t* offsets;
   const int32_t* nbr;       ///< neighbour particle of each slot
   const int32_t* bond;      ///< bond id of each slot
   const double* rest_len;   ///< |X_j - X_i| of each slot
+  const uint8_t* broken;    ///< 1 once the slot's bond broke (committed before this evaluation)
 };
+
+/// A load of data no thread writes during the kernel that reads it: through the read-only
+/// data cache on the device (ld.global.nc), a plain load on the host. Same value either way.
+template <class T>
+SHARDMESH_HD T LoadRO(const T* p) {
+#if defined(__CUDA_ARCH__)
+  return __ldg(p);
+#else
+  return *p;
+#endif
+}
+SHARDMESH_HD Vec3d LoadRO(const Vec3d* p) { return Vec3d{LoadRO(&p->x), LoadRO(&p->y), LoadRO(&p->z)}; }
 
 /// The uniform contact grid: a hashed table of cells of side 1 / inv_cell; bucket b holds
 /// items[start[b] .. start[b+1]) in ascending particle id; key[j] is particle j's packed cell.
@@ -124,20 +139,22 @@ constexpr int32_t kLanes = 32;  // a power of two
 /// or found past its critical stretch (then its lower endpoint marks broken_new[bond] = 1, so
 /// each byte has one writer, and counts it in *breaks); intact bonds count in *intact.
 /// cvv = c V^2 of i's body; breakable = s0 > 0.
-SHARDMESH_HD void BondSlot(int32_t i, int32_t k, Vec3d xi, const Vec3d* x, BondCsr csr, const uint8_t* broken,
-                           double cvv, bool breakable, double s0, uint8_t* broken_new, Vec3d* f, int32_t* breaks,
-                           int32_t* intact) {
-  // The slot's three words first (independent loads), then the dependent ones.
-  const int32_t b = csr.bond[k];
-  const int32_t j = csr.nbr[k];
-  const double L = csr.rest_len[k];
-  if (broken[b]) return;
-  const Vec3d d = x[j] - xi;
+SHARDMESH_HD void BondSlot(int32_t i, int32_t k, Vec3d xi, const Vec3d* x, BondCsr csr, double cvv, bool breakable,
+                           double s0, uint8_t* broken_new, Vec3d* f, int32_t* breaks, int32_t* intact) {
+  // The slot's words (coalesced over a warp's lanes) and the neighbour's position are all
+  // loaded before the broken flag is tested, so the gather of x[j] does not wait for the flag;
+  // the bond id is read only when the bond breaks.
+  const int32_t j = LoadRO(csr.nbr + k);
+  const double L = LoadRO(csr.rest_len + k);
+  const uint8_t gone = LoadRO(csr.broken + k);
+  const Vec3d xj = LoadRO(x + j);
+  if (gone) return;
+  const Vec3d d = xj - xi;
   const double r = Norm(d);
   const double s = (r - L) / L;
   if (breakable && s > s0) {
     if (i < j) {
-      broken_new[b] = 1;
+      broken_new[csr.bond[k]] = 1;
       ++*breaks;
     }
     return;
@@ -149,15 +166,15 @@ SHARDMESH_HD void BondSlot(int32_t i, int32_t k, Vec3d xi, const Vec3d* x, BondC
 /// Lane `lane`'s share of the bond forces on particle i (dynamic bodies only): slots
 /// offsets[i] + lane, + kLanes, ... in ascending order (BondSlot each). `*breaks` and
 /// `*intact` count as BondSlot does.
-SHARDMESH_HD Vec3d BondForceLane(int32_t i, int32_t lane, const Vec3d* x, BondCsr csr, const uint8_t* broken,
-                                 BodyParams bp, uint8_t* broken_new, int32_t* breaks, int32_t* intact) {
+SHARDMESH_HD Vec3d BondForceLane(int32_t i, int32_t lane, const Vec3d* x, BondCsr csr, BodyParams bp,
+                                 uint8_t* broken_new, int32_t* breaks, int32_t* intact) {
   Vec3d f{0, 0, 0};
   const double cvv = bp.c * bp.volume * bp.volume;
   const Vec3d xi = x[i];
   int32_t nb = 0, ni = 0;
   const int32_t end = csr.offsets[i + 1];
   for (int32_t k = csr.offsets[i] + lane; k < end; k += kLanes)
-    BondSlot(i, k, xi, x, csr, broken, cvv, bp.s0 > 0, bp.s0, broken_new, &f, &nb, &ni);
+    BondSlot(i, k, xi, x, csr, cvv, bp.s0 > 0, bp.s0, broken_new, &f, &nb, &ni);
   *breaks = nb;
   *intact = ni;
   return f;
@@ -166,23 +183,22 @@ SHARDMESH_HD Vec3d BondForceLane(int32_t i, int32_t lane, const Vec3d* x, BondCs
 /// The bonds of particle i that lane `lane` marked broken_new in its last BondForceLane call
 /// (the CUDA backend lists them): calls visit(bond) for each, in ascending slot order.
 template <class Visit>
-SHARDMESH_HD void ForEachNewBreakOfLane(int32_t i, int32_t lane, BondCsr csr, const uint8_t* broken,
-                                        const uint8_t* broken_new, Visit visit) {
+SHARDMESH_HD void ForEachNewBreakOfLane(int32_t i, int32_t lane, BondCsr csr, const uint8_t* broken_new,
+                                        Visit visit) {
   for (int32_t k = csr.offsets[i] + lane; k < csr.offsets[i + 1]; k += kLanes) {
-    const int32_t b = csr.bond[k];
-    if (i < csr.nbr[k] && !broken[b] && broken_new[b]) visit(b);
+    if (i < csr.nbr[k] && !csr.broken[k] && broken_new[csr.bond[k]]) visit(csr.bond[k]);
   }
 }
 
 /// Whether i and j share an intact bond (binary search in i's ascending neighbour list).
-SHARDMESH_HD bool IntactBond(int32_t i, int32_t j, BondCsr csr, const uint8_t* broken) {
+SHARDMESH_HD bool IntactBond(int32_t i, int32_t j, BondCsr csr) {
   int32_t lo = csr.offsets[i], hi = csr.offsets[i + 1];
   while (lo < hi) {
     int32_t mid = lo + (hi - lo) / 2;
     if (csr.nbr[mid] < j) lo = mid + 1;
     else hi = mid;
   }
-  return lo < csr.offsets[i + 1] && csr.nbr[lo] == j && !broken[csr.bond[lo]];
+  return lo < csr.offsets[i + 1] && csr.nbr[lo] == j && !csr.broken[lo];
 }
 
 /// Whether particle j (body bj) can ever touch particle i (body bi) by contact: not i itself,
@@ -200,15 +216,15 @@ SHARDMESH_HD bool ContactPossible(int32_t i, int32_t bi, const BodyParams& pi, i
 /// intact bond (fragments and other bodies): (kc (rc - r) / r) (x_i - x_j) with
 /// kc = stiffness * min(c_i, c_j) V_i V_j / min(delta_i, delta_j). j must be ContactPossible.
 SHARDMESH_HD void AddContact(int32_t i, int32_t j, Vec3d xi, int32_t bi, const BodyParams& pi, const Vec3d* x,
-                             const int32_t* body, const BodyParams* bodies, BondCsr csr, const uint8_t* broken,
-                             ContactParams cp, Vec3d* f) {
+                             const int32_t* body, const BodyParams* bodies, BondCsr csr, ContactParams cp,
+                             Vec3d* f) {
   const int32_t bj = body[j];
   const BodyParams pj = bodies[bj];
   const Vec3d d = xi - x[j];
   const double rc = cp.radius * 0.5 * (pi.spacing + pj.spacing);
   const double r2 = Dot(d, d);
   if (r2 >= rc * rc) return;
-  if (bi == bj && IntactBond(i, j, csr, broken)) return;
+  if (bi == bj && IntactBond(i, j, csr)) return;
   const double r = std::sqrt(r2);
   const double cmin = pi.c < pj.c ? pi.c : pj.c;
   const double dmin = pi.delta < pj.delta ? pi.delta : pj.delta;
@@ -287,13 +303,12 @@ SHARDMESH_HD bool MovedPastHalfSkin(Vec3d x, Vec3d x_build, double spacing, doub
 /// the particles of grid cell `cell` (ForEachContactInCell with reach radius, at the current
 /// positions). Not used by the step; the tests' reference for the lists.
 SHARDMESH_HD Vec3d ContactForceCell(int32_t i, int32_t cell, const Vec3d* x, const int32_t* body,
-                                    const BodyParams* bodies, BondCsr csr, const uint8_t* broken, GridView g,
-                                    ContactParams cp) {
+                                    const BodyParams* bodies, BondCsr csr, GridView g, ContactParams cp) {
   Vec3d f{0, 0, 0};
   const int32_t bi = body[i];
   const BodyParams pi = bodies[bi];
   ForEachContactInCell(i, cell, x, body, bodies, g, cp.radius,
-                       [&](int32_t j) { AddContact(i, j, x[i], bi, pi, x, body, bodies, csr, broken, cp, &f); });
+                       [&](int32_t j) { AddContact(i, j, x[i], bi, pi, x, body, bodies, csr, cp, &f); });
   return f;
 }
 
@@ -368,8 +383,7 @@ struct ForceArgs {
   const Vec3d* v;            ///< N velocities
   const int32_t* body;       ///< N body ids
   const BodyParams* bodies;  ///< per body
-  BondCsr csr;
-  const uint8_t* broken;     ///< B: 1 once broken (committed before this evaluation)
+  BondCsr csr;               ///< with the per-slot broken flags (committed before this evaluation)
   uint8_t* broken_new;       ///< B: set by BondForceLane, committed after the evaluation
   GridView grid;              ///< the grid of the last list build (ContactLists)
   ContactLists lists;
@@ -409,16 +423,16 @@ SHARDMESH_HD Vec3d ForceLane(int32_t i, int32_t lane, const ForceArgs& a, int32_
   *breaks = 0;
   *intact = 0;
   if (p.motion == 2) return f;
-  if (p.motion == 0) f = BondForceLane(i, lane, a.x, a.csr, a.broken, p, a.broken_new, breaks, intact);
+  if (p.motion == 0) f = BondForceLane(i, lane, a.x, a.csr, p, a.broken_new, breaks, intact);
   const Vec3d xi = a.x[i];
   const int32_t count = a.lists.count[i], cap = a.lists.cap, listed = count < cap ? count : cap;
   const int32_t* row = a.lists.j + int64_t(i) * cap;
   for (int32_t n = lane; n < listed; n += kLanes)
-    AddContact(i, row[n], xi, bi, p, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &f);
+    AddContact(i, row[n], xi, bi, p, a.x, a.body, a.bodies, a.csr, a.cp, &f);
   if (kWithOverflow && count > cap)
     ForEachContactCandidate(i, a.lists.x_build, a.body, a.bodies, a.grid, a.cp, [&](int32_t n, int32_t j) {
       if (n >= cap && (n & (kLanes - 1)) == lane)
-        AddContact(i, j, xi, bi, p, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &f);
+        AddContact(i, j, xi, bi, p, a.x, a.body, a.bodies, a.csr, a.cp, &f);
     });
   return f;
 }
@@ -441,16 +455,15 @@ SHARDMESH_HD void ForceLanesInOrder(int32_t i, const ForceArgs& a, Vec3d* lanes,
     const double cvv = p.c * p.volume * p.volume;
     const int32_t k0 = a.csr.offsets[i], end = a.csr.offsets[i + 1];
     for (int32_t k = k0; k < end; ++k)
-      BondSlot(i, k, xi, a.x, a.csr, a.broken, cvv, p.s0 > 0, p.s0, a.broken_new, &lanes[(k - k0) & (kLanes - 1)], breaks,
-               intact);
+      BondSlot(i, k, xi, a.x, a.csr, cvv, p.s0 > 0, p.s0, a.broken_new, &lanes[(k - k0) & (kLanes - 1)], breaks, intact);
   }
   const int32_t count = a.lists.count[i], cap = a.lists.cap, listed = count < cap ? count : cap;
   const int32_t* row = a.lists.j + int64_t(i) * cap;
   for (int32_t n = 0; n < listed; ++n)
-    AddContact(i, row[n], xi, bi, p, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &lanes[n & (kLanes - 1)]);
+    AddContact(i, row[n], xi, bi, p, a.x, a.body, a.bodies, a.csr, a.cp, &lanes[n & (kLanes - 1)]);
   if (count > cap)
     ForEachContactCandidate(i, a.lists.x_build, a.body, a.bodies, a.grid, a.cp, [&](int32_t n, int32_t j) {
-      if (n >= cap) AddContact(i, j, xi, bi, p, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &lanes[n & (kLanes - 1)]);
+      if (n >= cap) AddContact(i, j, xi, bi, p, a.x, a.body, a.bodies, a.csr, a.cp, &lanes[n & (kLanes - 1)]);
     });
 }
 

@@ -164,6 +164,8 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
   s->nbr_.resize(size_t(2 * B));
   s->slot_bond_.resize(size_t(2 * B));
   s->slot_len_.resize(size_t(2 * B));
+  s->slot_broken_.assign(size_t(2 * B), 0);
+  s->bond_slot_.resize(size_t(2 * B));
   {
     std::vector<int32_t> fill(s->off_.begin(), s->off_.end() - 1);
     for (int64_t b = 0; b < B; ++b) {
@@ -176,6 +178,7 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
         s->nbr_[size_t(k)] = o;
         s->slot_bond_[size_t(k)] = int32_t(b);
         s->slot_len_[size_t(k)] = L;
+        s->bond_slot_[size_t(2 * b + side)] = k;
       }
     }
   }
@@ -358,6 +361,7 @@ Status Simulator::StartDevice() {
   a.nbr = nbr_.data();
   a.bond = slot_bond_.data();
   a.rest_len = slot_len_.data();
+  a.bond_slot = bond_slot_.data();
   a.colliders = colliders_.data();
   a.num_colliders = int32_t(colliders_.size());
   a.cp = cp_;
@@ -436,6 +440,8 @@ KinematicPose Simulator::PoseAt(size_t b, double t) const {
 
 void Simulator::RecordBreak(int32_t b) {
   broken_[size_t(b)] = 1;
+  slot_broken_[size_t(bond_slot_[size_t(2 * b)])] = 1;
+  slot_broken_[size_t(bond_slot_[size_t(2 * b + 1)])] = 1;
   break_frame_[size_t(b)] = int32_t(frame_ + 1);
   ++num_broken_;
   broken_last_.push_back(b);
@@ -512,8 +518,7 @@ ForceArgs Simulator::CpuForceArgs() {
                    v_.data(),
                    model_.body.data(),
                    bp_.data(),
-                   BondCsr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data()},
-                   broken_.data(),
+                   BondCsr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data(), slot_broken_.data()},
                    broken_new_.data(),
                    GridView{1.0 / cell_, uint32_t(grid_start_.size() - 2), grid_start_.data(), grid_items_.data(),
                             grid_key_.data()},
@@ -755,8 +760,8 @@ Energy Simulator::ComputeEnergy() const {
       const Vec3d d = x_[size_t(i)] - x_[size_t(j)];
       const double r2 = Dot(d, d);
       if (r2 >= rc * rc) continue;
-      const BondCsr csr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data()};
-      if (bi == bj && IntactBond(i, j, csr, broken_.data())) continue;
+      const BondCsr csr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data(), slot_broken_.data()};
+      if (bi == bj && IntactBond(i, j, csr)) continue;
       const double kc = cp_.stiffness * std::min(p.c, q.c) * p.volume * q.volume / std::min(p.delta, q.delta);
       const double pen = rc - std::sqrt(r2);
       e.contact += 0.5 * kc * pen * pen;

@@ -174,6 +174,8 @@ class Simulator {
   // Bond CSR.
   std::vector<int32_t> off_, nbr_, slot_bond_;
   std::vector<double> slot_len_;
+  std::vector<uint8_t> slot_broken_;  ///< per slot: 1 once its bond broke (BondCsr::broken)
+  std::vector<int32_t> bond_slot_;    ///< per bond: its two slots (2 b: the lower end's, 2 b + 1)
   // State.
   std::vector<Vec3d> x_, f_;
   mutable std::vector<Vec3d> v_;  // on CUDA, fetched when asked for (v_stale_)

@@ -553,7 +553,7 @@ struct KernelScene {
   int32_t N = 0;
   int64_t B = 0;
   std::vector<Vec3d> x, v;
-  std::vector<uint8_t> broken, new1, new2;
+  std::vector<uint8_t> broken, slot_broken, new1, new2;  // broken: per bond; slot_broken: the same per slot
   std::vector<int32_t> off, nbr, bond, body, start, items, count, list;
   std::vector<double> len;
   std::vector<int64_t> key;
@@ -593,6 +593,8 @@ struct KernelScene {
         bond[size_t(k)] = int32_t(b);
         len[size_t(k)] = Norm(m.X[size_t(o)] - m.X[size_t(a)]);
       }
+    slot_broken.resize(size_t(2 * B));
+    for (size_t k = 0; k < slot_broken.size(); ++k) slot_broken[k] = broken[size_t(bond[k])];
     // Cells as large as the lists' reach, (radius + skin) h.
     inv_cell = 1.0 / ((cp.radius + cp.skin) * 0.01);
     start = {0, N};
@@ -626,8 +628,8 @@ struct KernelScene {
   GridView Grid() const { return GridView{inv_cell, 0, start.data(), items.data(), key.data()}; }
   ForceArgs Args() {
     return ForceArgs{x.data(),     v.data(),     body.data(),
-                     bodies.data(), BondCsr{off.data(), nbr.data(), bond.data(), len.data()},
-                     broken.data(), new1.data(), Grid(),
+                     bodies.data(), BondCsr{off.data(), nbr.data(), bond.data(), len.data(), slot_broken.data()},
+                     new1.data(),  Grid(),
                      ContactLists{cap_, count.data(), list.data(), x.data()},
                      cp,           nullptr,      0,
                      {0, -9.81, 0}, 0,           1e-6};
@@ -671,7 +673,7 @@ TEST(SimKernels, LanesInOrderEqualTheStridedLanes) {
       if (k == &full) {
         sums.push_back(f);
         for (int32_t c = 0; c < 27; ++c) {
-          const Vec3d cf = ContactForceCell(i, c, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
+          const Vec3d cf = ContactForceCell(i, c, a.x, a.body, a.bodies, a.csr, a.grid, a.cp);
           contacts += Dot(cf, cf) > 0;
         }
       } else {
@@ -701,16 +703,16 @@ TEST(SimKernels, CandidateListContactsEqualTheCellSearch) {
     double scale = 0;
     ForEachListedContact(i, a, [&](int32_t j) {
       Vec3d t{0, 0, 0};
-      AddContact(i, j, k.x[size_t(i)], bi, pi, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &t);
+      AddContact(i, j, k.x[size_t(i)], bi, pi, a.x, a.body, a.bodies, a.csr, a.cp, &t);
       if (Dot(t, t) > 0) by_list.push_back(j);
       fl = fl + t;
       scale += Norm(t);
     });
     for (int32_t c = 0; c < 27; ++c) {
-      fc = fc + ContactForceCell(i, c, a.x, a.body, a.bodies, a.csr, a.broken, a.grid, a.cp);
+      fc = fc + ContactForceCell(i, c, a.x, a.body, a.bodies, a.csr, a.grid, a.cp);
       ForEachContactInCell(i, c, a.x, a.body, a.bodies, a.grid, a.cp.radius, [&](int32_t j) {
         Vec3d t{0, 0, 0};
-        AddContact(i, j, k.x[size_t(i)], bi, pi, a.x, a.body, a.bodies, a.csr, a.broken, a.cp, &t);
+        AddContact(i, j, k.x[size_t(i)], bi, pi, a.x, a.body, a.bodies, a.csr, a.cp, &t);
         if (Dot(t, t) > 0) by_cell.push_back(j);
       });
     }
