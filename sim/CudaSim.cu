@@ -100,6 +100,12 @@ __global__ void KBucketStarts(const uint32_t* sorted, int32_t N, uint32_t T, int
   for (uint32_t h = lo; h <= hi; ++h) start[h] = k;
 }
 
+// The condition of the sort graph's IF node (Impl::MakeSortGraph): the grid is sorted only in
+// the steps whose rebuild word is set.
+__global__ void KSortIfRebuild(cudaGraphConditionalHandle h, const int32_t* rebuild) {
+  cudaGraphSetConditional(h, *rebuild ? 1u : 0u);
+}
+
 // Sets *rebuild when some particle has moved more than half its skin since the last list build
 // (MovedPastHalfSkin): a vote per warp, one atomic per warp that saw one. Whole warps (kBlock is
 // a multiple of 32 and no thread leaves early), so the full-mask vote is valid.
@@ -289,6 +295,10 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
   int32_t *ids = nullptr, *items = nullptr, *start = nullptr;
   void* cub_tmp = nullptr;
   size_t cub_bytes = 0;
+  // The CUB sort of the grid keys inside a CUDA graph's conditional (IF) node whose condition
+  // is the rebuild word, so that the steps that rebuild nothing skip it (MakeSortGraph); null
+  // where that could not be built (the sort then runs every step, on unchanged keys).
+  cudaGraphExec_t sort_exec = nullptr;
   // profiling (SetProfiling): events around the grid, the force kernel and the whole step
   bool profile = false;
   int force_min_blocks = 4;
@@ -317,6 +327,61 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
   }
 
   GridView Grid() const { return GridView{a.inv_cell, a.grid_mask, start, items, grid_key}; }
+  void SortKeys() {
+    size_t tb = cub_bytes;
+    cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, a.N, 0, hash_bits, stream);
+  }
+  // Builds sort_exec: a kernel that reads the rebuild word into the condition, then an IF node
+  // whose body is the sort, captured from CUB (cudaStreamBeginCaptureToGraph). Any failure
+  // leaves sort_exec null and clears the error: the sort then runs unconditionally, which gives
+  // the same grid (the keys only change in the steps that rebuild).
+  bool MakeSortGraph() {
+    cudaGraph_t g = nullptr;
+    if (cudaGraphCreate(&g, 0) != cudaSuccess) return cudaGetLastError(), false;
+    cudaGraphConditionalHandle h{};
+    bool ok = cudaGraphConditionalHandleCreate(&h, g, 0, cudaGraphCondAssignDefault) == cudaSuccess;
+    cudaGraphNode_t kn = nullptr, cn = nullptr;
+    if (ok) {
+      const int32_t* rebuild = counters + 3;
+      void* args[] = {&h, &rebuild};
+      cudaKernelNodeParams kp{};
+      kp.func = reinterpret_cast<void*>(KSortIfRebuild);
+      kp.gridDim = dim3(1);
+      kp.blockDim = dim3(1);
+      kp.kernelParams = args;
+      ok = cudaGraphAddKernelNode(&kn, g, nullptr, 0, &kp) == cudaSuccess;
+    }
+    cudaGraphNodeParams np{};
+    if (ok) {
+      np.type = cudaGraphNodeTypeConditional;
+      np.conditional.handle = h;
+      np.conditional.type = cudaGraphCondTypeIf;
+      np.conditional.size = 1;
+      ok = cudaGraphAddNode(&cn, g, &kn, nullptr, 1, &np) == cudaSuccess;
+    }
+    if (ok) {
+      cudaGraph_t body = np.conditional.phGraph_out[0];
+      ok = cudaStreamBeginCaptureToGraph(stream, body, nullptr, nullptr, 0, cudaStreamCaptureModeThreadLocal) ==
+           cudaSuccess;
+      if (ok) {
+        size_t tb = cub_bytes;
+        const cudaError_t sorted =
+            cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, a.N, 0, hash_bits, stream);
+        const cudaError_t ended = cudaStreamEndCapture(stream, &body);
+        ok = sorted == cudaSuccess && ended == cudaSuccess;
+      }
+    }
+    if (ok) ok = cudaGraphInstantiate(&sort_exec, g, 0) == cudaSuccess;
+    cudaGraphDestroy(g);
+    // One launch to prove it runs (the rebuild word is set: it sorts the zeroed keys).
+    if (ok) ok = cudaGraphLaunch(sort_exec, stream) == cudaSuccess && cudaStreamSynchronize(stream) == cudaSuccess;
+    if (!ok) {
+      if (sort_exec) cudaGraphExecDestroy(sort_exec);
+      sort_exec = nullptr;
+      cudaGetLastError();
+    }
+    return ok;
+  }
   // The rebuild test, then the grid and the lists where it asked for them (device-side: the
   // host never waits for the word).
   void UpdateLists() {
@@ -325,8 +390,8 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
     KMoved<<<Blocks(N), kBlock, 0, stream>>>(x, x_build, body, bodies, a.cp.skin, N, rebuild);
     KGridKeys<<<Blocks(N), kBlock, 0, stream>>>(x, N, a.inv_cell, a.grid_mask, grid_key, hash, ids, rebuild,
                                                 counters + 6);
-    size_t tb = cub_bytes;
-    cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, N, 0, hash_bits, stream);
+    if (sort_exec) cudaGraphLaunch(sort_exec, stream);
+    else SortKeys();
     KBucketStarts<<<Blocks(int64_t(N) + 1), kBlock, 0, stream>>>(hash_sorted, N, T, start, rebuild);
     KBuildLists<<<Blocks(N), kBlock, 0, stream>>>(x, N, body, bodies, Grid(), a.cp, list_cap, list_j, list_count,
                                                   x_build, rebuild, overflow_ids, counters + 6, counters + 5);
@@ -415,11 +480,14 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
     cudaMemsetAsync(d->broken_new, 0, B ? B : 1, d->stream);
     cudaMemsetAsync(d->counters, 0, Impl::kCounters * sizeof(int32_t), d->stream);
     KRequestRebuild<<<1, 1, 0, d->stream>>>(d->counters + 3);  // the first evaluation builds the lists
+    cudaMemsetAsync(d->hash, 0, N * sizeof(uint32_t), d->stream);
     for (auto& e : d->ev)
       if (ok && (c = cudaEventCreate(&e)) != cudaSuccess) ok = d->Fail(c, "events");
     // The uploads ran on the legacy stream, the memsets on ours: wait for both.
     if (ok && (c = cudaDeviceSynchronize()) != cudaSuccess) ok = d->Fail(c, "initialise");
     ok = ok && d->Check("initialise");
+    const char* sg = std::getenv("SHARDMESH_SIM_SORT_GRAPH");
+    if (ok && !(sg && std::atoi(sg) == 0)) d->MakeSortGraph();
   }
   if (!ok) {
     *code = d->code;
@@ -441,6 +509,7 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
 Session::~Session() {
   if (!d_) return;
   cudaStreamSynchronize(d_->stream);
+  if (d_->sort_exec) cudaGraphExecDestroy(d_->sort_exec);
   for (void* p : d_->allocs) cudaFree(p);
   for (auto& e : d_->ev)
     if (e) cudaEventDestroy(e);
@@ -585,6 +654,7 @@ int Session::DownloadVelocities(Vec3d* v) {
 }
 
 size_t Session::DeviceBytes() const { return d_->bytes; }
+bool Session::SortSkipsUnchangedGrid() const { return d_->sort_exec != nullptr; }
 int64_t Session::ListBuilds() const { return d_->list_builds; }
 int32_t Session::ListCapacity() const { return d_->list_cap; }
 void Session::SetProfiling(bool on) {

@@ -117,6 +117,9 @@ class Session {
 
   /// Device memory held (bytes).
   size_t DeviceBytes() const;
+  /// Whether the grid's sort is skipped in the steps that rebuild no list (a conditional CUDA
+  /// graph node; false where it could not be built or SHARDMESH_SIM_SORT_GRAPH=0).
+  bool SortSkipsUnchangedGrid() const;
   /// Profiling on: every Step waits for the device and adds its times to Times() (reset here).
   void SetProfiling(bool on);
   StepTimes Times() const;

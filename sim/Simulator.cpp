@@ -384,7 +384,9 @@ Status Simulator::StartDevice() {
   if (gpu_->SetKinematicPoses(poses.data(), 1) || gpu_->Place() || gpu_->Forces())
     return DeviceError(code, gpu_->error());
   SHARDMESH_RETURN_IF_ERROR(SyncFromDevice());
-  notes_.push_back(fmt::format("cuda: {:.1f} MiB of device memory", double(gpu_->DeviceBytes()) / (1 << 20)));
+  notes_.push_back(fmt::format("cuda: {:.1f} MiB of device memory; grid sort {}", double(gpu_->DeviceBytes()) / (1 << 20),
+                               gpu_->SortSkipsUnchangedGrid() ? "only in the steps that rebuild the contact lists"
+                                                              : "every step"));
   return absl::OkStatus();
 }
 
