@@ -4,9 +4,14 @@
 // OpenVDB, so that its bundle fits a device run:
 //
 //   scene_bench SCENE.json [--variant large] [--backend auto|cpu|cuda] [--frames N] [--no-mesh]
+//               [--set JSON] [--damage FILE]
 //
 // Prints the scene's bodies, the simulator's notes (backend, device memory), the summary of
 // `shardmesh sim` (sim::FormatStreamSummary) and the fracture numbers (sim::AnalyzeFracture).
+// --set applies one more JSON merge patch (as `shardmesh sim --set`). --damage writes, for the
+// first dynamic body, one line per particle (rest x y z, damage = share of its bonds broken,
+// 1 if on the rest surface), a small file for scripts/glass-damage-map, and prints its hidden
+// interior damage (DamageNumbers below), so that a run on the GPU machine needs no cache.
 #include "core/common/Device.h"
 #include "core/extract/Backend.h"
 #include "sim/Analysis.h"
@@ -14,10 +19,14 @@
 #include "sim/Stream.h"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <unordered_map>
+#include <vector>
 
 using namespace shardmesh;
 
@@ -28,10 +37,78 @@ int Fail(const std::string& what) {
   return 1;
 }
 
+// The damage of body b's particles (share of their bonds broken) and its interior damage that no
+// surface shows (docs/scenes.md, glass plate): of the interior particles (not on the rest
+// surface) with damage > 0.15, those with no surface particle damaged above 0.15 within 1 h
+// across the body's thinnest rest extent (in the plane of the other two: a plate's column of
+// particles above and below, so the damage shows on neither face). Writes the per-particle
+// lines to `path` when it is not empty.
+int DamageNumbers(const sim::Simulator& s, int32_t b, const std::string& path) {
+  const sim::Model& m = s.model();
+  const sim::BodyInfo& body = m.bodies[size_t(b)];
+  const std::vector<uint8_t> surface = sim::RestSurfaceParticles(m);
+  std::vector<int32_t> bonds(size_t(m.num_particles()), 0), broken(size_t(m.num_particles()), 0);
+  for (size_t k = 0; k < m.bonds.size(); ++k)
+    for (int e = 0; e < 2; ++e) {
+      bonds[size_t(m.bonds[k][size_t(e)])]++;
+      broken[size_t(m.bonds[k][size_t(e)])] += s.broken()[k];
+    }
+  auto damage = [&](int32_t i) { return bonds[size_t(i)] ? double(broken[size_t(i)]) / bonds[size_t(i)] : 0.0; };
+  const double h = body.spacing, thr = 0.15;
+  // The thinnest axis t and the other two (u, v).
+  Vec3d lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  for (int32_t i = body.first; i < body.first + body.count; ++i)
+    for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], m.X[size_t(i)][a]), hi[a] = std::max(hi[a], m.X[size_t(i)][a]);
+  int t = 0;
+  for (int a = 1; a < 3; ++a)
+    if (hi[a] - lo[a] < hi[t] - lo[t]) t = a;
+  const int u = (t + 1) % 3, v = (t + 2) % 3;
+  auto cell = [&](double pu, double pv) {
+    return (int64_t(std::floor(pu / h)) & 0xffffffff) << 32 | (int64_t(std::floor(pv / h)) & 0xffffffff);
+  };
+  // Damaged surface particles of the body, hashed by (u, v) cells of side h.
+  std::unordered_map<int64_t, std::vector<int32_t>> grid;
+  for (int32_t i = body.first; i < body.first + body.count; ++i)
+    if (surface[size_t(i)] && damage(i) > thr) grid[cell(m.X[size_t(i)][u], m.X[size_t(i)][v])].push_back(i);
+  int32_t interior = 0, hidden = 0;
+  for (int32_t i = body.first; i < body.first + body.count; ++i) {
+    if (surface[size_t(i)] || damage(i) <= thr) continue;
+    ++interior;
+    const Vec3d p = m.X[size_t(i)];
+    bool seen = false;
+    for (int du = -1; du <= 1 && !seen; ++du)
+      for (int dv = -1; dv <= 1 && !seen; ++dv) {
+        auto it = grid.find(cell(p[u] + du * h, p[v] + dv * h));
+        if (it == grid.end()) continue;
+        for (int32_t j : it->second)
+          seen = seen || std::hypot(m.X[size_t(j)][u] - p[u], m.X[size_t(j)][v] - p[v]) <= h;
+      }
+    hidden += !seen;
+  }
+  int32_t surf = 0, surf_damaged = 0;
+  for (int32_t i = body.first; i < body.first + body.count; ++i)
+    if (surface[size_t(i)]) ++surf, surf_damaged += damage(i) > thr;
+  std::printf("  %s: interior damage: %d interior particles (of %d) with damage > %.2f, %d of them hidden (no surface "
+              "particle damaged > %.2f within 1 h across the thickness); surface particles %d, damaged %d\n",
+              body.name.c_str(), interior, body.count - surf, thr, hidden, thr, surf, surf_damaged);
+  if (path.empty()) return 0;
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) return Fail("cannot write " + path);
+  std::fprintf(f, "# %s: rest x y z (m), damage, on the rest surface; frame %lld; broken %lld of %lld bonds; spacing %.6g\n",
+               body.name.c_str(), (long long)s.frame(), (long long)s.num_broken(), (long long)m.num_bonds(), h);
+  for (int32_t i = body.first; i < body.first + body.count; ++i) {
+    const Vec3d p = m.X[size_t(i)];
+    std::fprintf(f, "%.6g %.6g %.6g %.4f %d\n", p.x, p.y, p.z, damage(i), int(surface[size_t(i)]));
+  }
+  std::fclose(f);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string scene_path, variant, backend_name = "auto";
+  std::string scene_path, variant, backend_name = "auto", set, damage_path;
+  bool damage = false;
   int64_t frames = 0;
   bool mesh = true;
   for (int i = 1; i < argc; ++i) {
@@ -47,13 +124,25 @@ int main(int argc, char** argv) {
     else if (a == "--backend") backend_name = value("--backend");
     else if (a == "--frames") frames = std::atoll(value("--frames").c_str());
     else if (a == "--no-mesh") mesh = false;
+    else if (a == "--set") set = value("--set");
+    else if (a == "--damage") damage_path = value("--damage"), damage = true;
     else if (!a.empty() && a[0] != '-' && scene_path.empty()) scene_path = a;
-    else return Fail("unknown argument '" + a + "' (SCENE [--variant V] [--backend B] [--frames N] [--no-mesh])");
+    else return Fail("unknown argument '" + a + "' (SCENE [--variant V] [--backend B] [--frames N] [--no-mesh] [--set JSON] [--damage FILE])");
   }
   if (scene_path.empty()) return Fail("no scene file given");
   const auto backend = ParseBackend(backend_name);
   if (!backend.ok()) return Fail(std::string(backend.status().message()));
-  const std::string overrides = frames > 0 ? fmt::format(R"({{"frames": {}}})", frames) : std::string();
+  nlohmann::json patch = nlohmann::json::object();
+  if (!set.empty()) {
+    try {
+      patch = nlohmann::json::parse(set);
+    } catch (const std::exception& e) {
+      return Fail(std::string("--set: ") + e.what());
+    }
+  }
+  if (frames > 0) patch["frames"] = frames;
+  const std::string overrides = patch.empty() ? std::string() : patch.dump();
+  if (!set.empty()) std::printf("set %s\n", overrides.c_str());
   auto scene = sim::LoadScene(scene_path, variant, overrides);
   if (!scene.ok()) return Fail(std::string(scene.status().message()));
   scene->sim.backend = *backend;
@@ -81,5 +170,9 @@ int main(int argc, char** argv) {
     std::printf("  meshing backend: %s\n", DeviceName(extractor.extractor()->device()));
   std::fputs(sim::FormatStreamSummary(*sum, extractor.mesh_ms(), 0.0).c_str(), stdout);
   std::fputs(sim::FormatFractureStats(sim::AnalyzeFracture(**simulator)).c_str(), stdout);
+  if (damage)
+    for (size_t b = 0; b < (*simulator)->model().bodies.size(); ++b)
+      if ((*simulator)->model().bodies[b].motion == sim::Motion::Dynamic)
+        return DamageNumbers(**simulator, int32_t(b), damage_path);
   return 0;
 }

@@ -8,15 +8,8 @@
 #include <cmath>
 
 namespace shardmesh::sim {
-namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-// A ring sector is cracked when this share of its bonds is broken: a crack across a sector
-// breaks 20..60% of them; the scattered bonds that a stress wave breaks, a few percent.
-constexpr double kCrackedShare = 0.08;
-
-// Particles on the boundary surface of the rest tet mesh: vertices of faces used by one tet.
-std::vector<uint8_t> SurfaceParticles(const Model& m) {
+std::vector<uint8_t> RestSurfaceParticles(const Model& m) {
   std::vector<std::array<int32_t, 3>> faces;
   faces.reserve(m.tets.size() * 4);
   for (const auto& t : m.tets)
@@ -39,6 +32,13 @@ std::vector<uint8_t> SurfaceParticles(const Model& m) {
   }
   return surface;
 }
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// A ring sector is cracked when this share of its bonds is broken: a crack across a sector
+// breaks 20..60% of them; the scattered bonds that a stress wave breaks, a few percent.
+constexpr double kCrackedShare = 0.08;
 
 RadialCracks Radial(const Simulator& sim, const BodyInfo& b, const std::vector<int64_t>& broken_bonds) {
   const Model& m = sim.model();
@@ -98,7 +98,7 @@ FractureStats AnalyzeFracture(const Simulator& sim, int32_t dust_below) {
   st.pieces = sim.Fragments(&label);
   std::vector<int32_t> piece_size(size_t(st.pieces), 0);
   for (auto l : label) piece_size[size_t(l)]++;
-  const std::vector<uint8_t> surface = SurfaceParticles(m);
+  const std::vector<uint8_t> surface = RestSurfaceParticles(m);
   const auto& broken = sim.broken();
 
   // Bonds of each body (bonds never join two bodies).

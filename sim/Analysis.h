@@ -58,6 +58,10 @@ struct FractureStats {
   std::vector<BodyStats> bodies;
 };
 
+/// Per particle: 1 if it lies on the boundary surface of the rest tet mesh (a vertex of a face
+/// used by one tet only).
+std::vector<uint8_t> RestSurfaceParticles(const Model& m);
+
 /// The statistics of the simulator's current state. `dust_below` >= 1.
 FractureStats AnalyzeFracture(const Simulator& sim, int32_t dust_below = 10);
 
