@@ -54,6 +54,7 @@ struct SimArrays {
   const int32_t* nbr = nullptr;        ///< A
   const int32_t* bond = nullptr;       ///< A
   const double* rest_len = nullptr;    ///< A, m
+  const int32_t* bond_slot = nullptr;  ///< 2B: each bond's two slots (the lower end's first)
   const ColliderParams* colliders = nullptr;
   ContactParams cp{};
   Vec3d gravity{0, 0, 0};
@@ -116,6 +117,9 @@ class Session {
 
   /// Device memory held (bytes).
   size_t DeviceBytes() const;
+  /// Whether the grid's sort is skipped in the steps that rebuild no list (a conditional CUDA
+  /// graph node; false where it could not be built or SHARDMESH_SIM_SORT_GRAPH=0).
+  bool SortSkipsUnchangedGrid() const;
   /// Profiling on: every Step waits for the device and adds its times to Times() (reset here).
   void SetProfiling(bool on);
   StepTimes Times() const;
