@@ -6,19 +6,15 @@
 // kHugeMinBytes or more are therefore mapped on 2 MiB boundaries and advised for transparent
 // huge pages (Linux madvise MADV_HUGEPAGE; honoured where
 // /sys/kernel/mm/transparent_hugepage/enabled is "madvise" or "always"), so they fault once
-// per 2 MiB. A block is rounded up to whole 2 MiB pages, so only large arrays use this, and
-// a session's resident memory can grow by up to 2 MiB an array (a 256 KiB array takes a whole
-// huge page once touched). Smaller blocks, every block off Linux, and every block where the
-// environment sets SHARDMESH_HUGE_PAGES=0 come from operator new.
+// per 2 MiB. A block is rounded up to whole 2 MiB pages, so only large arrays use this.
+// Smaller blocks, and every block off Linux, come from operator new.
 //
 //   HugeVector<float> v;  // a std::vector whose large blocks are huge-page backed
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
-#include <cstdlib>
 #include <new>
-#include <string>
 #include <vector>
 
 #if defined(__linux__)
@@ -30,30 +26,10 @@ namespace shardmesh {
 constexpr size_t kHugePageBytes = size_t(2) << 20;
 constexpr size_t kHugeMinBytes = size_t(256) << 10;
 
-/// Whether blocks of kHugeMinBytes and more are huge-page backed: SHARDMESH_HUGE_PAGES=0 in
-/// the environment turns it off (read once).
-inline bool HugePagesEnabled() {
-  static const bool on = [] {
-    const char* v = std::getenv("SHARDMESH_HUGE_PAGES");
-    return !(v && std::string(v) == "0");
-  }();
-  return on;
-}
-
-/// Whether a block of `bytes` is huge-page backed (AllocateHuge and FreeHuge agree on it).
-inline bool UsesHugePages(size_t bytes) {
-#if defined(__linux__)
-  return bytes >= kHugeMinBytes && HugePagesEnabled();
-#else
-  (void)bytes;
-  return false;
-#endif
-}
-
-/// `bytes` of storage: huge-page backed where UsesHugePages(bytes), else operator new.
+/// `bytes` of storage: huge-page backed from kHugeMinBytes on (Linux), else operator new.
 inline void* AllocateHuge(size_t bytes) {
 #if defined(__linux__)
-  if (UsesHugePages(bytes)) {
+  if (bytes >= kHugeMinBytes) {
     const size_t size = (bytes + kHugePageBytes - 1) / kHugePageBytes * kHugePageBytes;
     // Over-map by one page and trim, so the block starts on a 2 MiB boundary.
     void* map = mmap(nullptr, size + kHugePageBytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
@@ -73,7 +49,7 @@ inline void* AllocateHuge(size_t bytes) {
 /// Frees AllocateHuge(bytes)'s block (the same `bytes`).
 inline void FreeHuge(void* p, size_t bytes) noexcept {
 #if defined(__linux__)
-  if (UsesHugePages(bytes)) {
+  if (bytes >= kHugeMinBytes) {
     munmap(p, (bytes + kHugePageBytes - 1) / kHugePageBytes * kHugePageBytes);
     return;
   }
