@@ -54,8 +54,8 @@ class ArrayAssembler {
 void EmitChunks(v1::ArrayId id, const void* src, int64_t bytes, int64_t chunk,
                 const std::function<void(v1::Chunk&&)>& emit);
 
-template <class T, class A>
-void EmitChunks(v1::ArrayId id, const std::vector<T, A>& v, int64_t chunk,
+template <class T>
+void EmitChunks(v1::ArrayId id, const std::vector<T>& v, int64_t chunk,
                 const std::function<void(v1::Chunk&&)>& emit) {
   EmitChunks(id, v.data(), int64_t(v.size() * sizeof(T)), chunk, emit);
 }

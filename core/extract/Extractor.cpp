@@ -101,7 +101,7 @@ class CpuExtractor final : public Extractor {
     State s;
     s.bond_broken = bond_broken_;
     s.frames = frames_;
-    s.vertex_keys.assign(topo_.vertex_key().begin(), topo_.vertex_key().end());
+    s.vertex_keys = topo_.vertex_key();
     s.last_positions = xf_.last_positions();
     s.rotations.resize(9 * size_t(mesh_->num_particles()));
     for (int32_t i = 0; i < mesh_->num_particles(); ++i) {
@@ -148,8 +148,8 @@ class CpuExtractor final : public Extractor {
     AppendTail(surface_.rest, topo_.vertex_rest(), 3 * v0);
   }
   /// dst = src, where dst already equals src's first `keep` elements.
-  template <class Dst, class Src>
-  static void AppendTail(Dst& dst, const Src& src, size_t keep) {
+  template <class T>
+  static void AppendTail(std::vector<T>& dst, const std::vector<T>& src, size_t keep) {
     if (src.size() > dst.capacity()) dst.reserve(std::max(src.size(), 2 * dst.capacity()));
     dst.resize(keep);
     dst.insert(dst.end(), src.begin() + std::ptrdiff_t(keep), src.end());

@@ -251,8 +251,8 @@ class CudaExtractor final : public Extractor {
     ~Pins() {
       for (void* p : ptrs_) cuda::Session::UnregisterHost(p);
     }
-    template <class T, class A>
-    void Resize(std::vector<T, A>& v, size_t n) {
+    template <class T>
+    void Resize(std::vector<T>& v, size_t n) {
       if (n > v.capacity()) {
         Drop(v.data());
         v.reserve(n + n / 2);

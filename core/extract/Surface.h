@@ -18,20 +18,15 @@
 #include <cstdint>
 #include <vector>
 
-#include "core/common/HugePages.h"
-
 namespace shardmesh {
 
-/// The arrays are std::vectors whose large blocks are huge-page backed (HugeVector,
-/// core/common/HugePages.h): a surface that grows by many vertices a frame faults once per
-/// 2 MiB. Functions that only read them take absl::Span, which any of them converts to.
 struct Surface {
   int64_t frame = 0;
   uint64_t topology_version = 0;  ///< changes only when some tet's pattern changed
-  HugeVector<float> positions, normals, rest;
-  HugeVector<int32_t> owner;
-  HugeVector<uint32_t> indices;
-  HugeVector<uint8_t> interior;
+  std::vector<float> positions, normals, rest;
+  std::vector<int32_t> owner;
+  std::vector<uint32_t> indices;
+  std::vector<uint8_t> interior;
 
   size_t num_vertices() const { return owner.size(); }
   size_t num_triangles() const { return interior.size(); }

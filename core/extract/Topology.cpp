@@ -153,7 +153,7 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
 #pragma omp parallel for schedule(static)
     for (int64_t c = 0; c < nch; ++c) cnt[c] = EmitterCount(em, changed[c]);
   }
-  HugeVector<int64_t>& new_off = scratch_.new_off;
+  std::vector<int64_t>& new_off = scratch_.new_off;
   new_off.resize(size_t(nem) + 1);
   new_off[0] = 0;
   for (int64_t c = 0, e = 0; c <= nch; ++c) {
@@ -170,7 +170,7 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
   // 3. rest normals: a few changed emitters update the running sums at the end (their old
   // triangles are kept aside here, before the moves overwrite them); many, a full recompute.
   const bool incremental_normals = nch * 8 < nem;
-  HugeVector<uint32_t>& old_tri = scratch_.old_tri;  // the changed emitters' old triangles, in order
+  std::vector<uint32_t>& old_tri = scratch_.old_tri;  // the changed emitters' old triangles, in order
   std::vector<int64_t>& old_off = scratch_.old_off;  // where changed emitter c's begin in old_tri
   if (incremental_normals) {
     old_tri.clear();
@@ -211,7 +211,7 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
 #ifdef _OPENMP
   nthreads = omp_get_max_threads();
 #endif
-  std::vector<HugeVector<std::pair<int64_t, int64_t>>>& pending_of = scratch_.pending;
+  std::vector<std::vector<std::pair<int64_t, int64_t>>>& pending_of = scratch_.pending;
   pending_of.resize(size_t(nthreads));
 #pragma omp parallel num_threads(nthreads)
   {
@@ -220,7 +220,7 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
 #ifdef _OPENMP
     tid = omp_get_thread_num();
 #endif
-    HugeVector<std::pair<int64_t, int64_t>>& mine = pending_of[size_t(tid)];
+    std::vector<std::pair<int64_t, int64_t>>& mine = pending_of[size_t(tid)];
     mine.clear();
 #pragma omp for schedule(dynamic, 256) nowait
     for (int64_t c = 0; c < nch; ++c) {
@@ -325,7 +325,7 @@ void Topology::RecomputeRestNormals() {
 #ifdef _OPENMP
   nthreads = omp_get_max_threads();
 #endif
-  std::vector<HugeVector<double>>& acc = scratch_.normal_acc;
+  std::vector<std::vector<double>>& acc = scratch_.normal_acc;
   acc.resize(static_cast<size_t>(nthreads));
 #pragma omp parallel num_threads(nthreads)
   {
@@ -333,7 +333,7 @@ void Topology::RecomputeRestNormals() {
 #ifdef _OPENMP
     tid = omp_get_thread_num();
 #endif
-    HugeVector<double>& a = acc[size_t(tid)];
+    std::vector<double>& a = acc[size_t(tid)];
     a.assign(4 * size_t(nv), 0.0);
     const int64_t t0 = nt * tid / nthreads, t1 = nt * (tid + 1) / nthreads;
     for (int64_t t = t0; t < t1; ++t) {

@@ -12,7 +12,6 @@
 #pragma once
 
 #include "core/cases/CaseTable.h"
-#include "core/common/HugePages.h"
 #include "core/extract/TopologyImpl.h"
 #include "core/mesh/RestMesh.h"
 
@@ -42,18 +41,18 @@ class Topology {
   const std::vector<uint8_t>& tet_pattern() const { return tet_pattern_; }
 
   // The rest-space surface. V vertices, T triangles.
-  const HugeVector<int64_t>& vertex_key() const { return vkey_; }      ///< V
-  const HugeVector<int32_t>& vertex_owner() const { return vowner_; }  ///< V
-  const HugeVector<float>& vertex_offset() const { return voffset_; }  ///< V x 3: p_rest - X_owner
-  const HugeVector<float>& vertex_rest() const { return vrest_; }      ///< V x 3: p_rest
-  const HugeVector<float>& vertex_rest_normal() const { return vnormal_; }  ///< V x 3
-  const HugeVector<uint32_t>& triangles() const { return tri_; }      ///< T x 3
-  const HugeVector<uint8_t>& triangle_interior() const { return tri_interior_; }  ///< T
+  const std::vector<int64_t>& vertex_key() const { return vkey_; }      ///< V
+  const std::vector<int32_t>& vertex_owner() const { return vowner_; }  ///< V
+  const std::vector<float>& vertex_offset() const { return voffset_; }  ///< V x 3: p_rest - X_owner
+  const std::vector<float>& vertex_rest() const { return vrest_; }      ///< V x 3: p_rest
+  const std::vector<float>& vertex_rest_normal() const { return vnormal_; }  ///< V x 3
+  const std::vector<uint32_t>& triangles() const { return tri_; }      ///< T x 3
+  const std::vector<uint8_t>& triangle_interior() const { return tri_interior_; }  ///< T
   /// Exchanges the triangle buffers (indices T x 3, interior T) with the caller's. A caller
   /// that hands the triangles out (the CPU extractor's Surface) takes them after each change
   /// and gives them back before the next one, with this same call, so they are never copied;
   /// in between, triangles() and triangle_interior() are the caller's old buffers.
-  void SwapTriangles(HugeVector<uint32_t>& indices, HugeVector<uint8_t>& interior) {
+  void SwapTriangles(std::vector<uint32_t>& indices, std::vector<uint8_t>& interior) {
     tri_.swap(indices);
     tri_interior_.swap(interior);
   }
@@ -90,31 +89,29 @@ class Topology {
   std::vector<int32_t> edge_tet_off_, edge_tet_;        // edge -> tets (CSR)
   std::vector<int32_t> edge_bf_off_, edge_bf_;          // edge -> boundary-face emitters (CSR)
   std::vector<uint8_t> edge_broken_, tet_pattern_;
-  // The arrays that grow with the surface, and the large per-key and per-emitter ones, are
-  // huge-page backed (core/common/HugePages.h): a growing frame faults once per 2 MiB.
-  HugeVector<int32_t> key_to_vid_;                      // size ks_.size(), -1 = none
-  HugeVector<int64_t> vkey_;
-  HugeVector<int32_t> vowner_;
+  std::vector<int32_t> key_to_vid_;                     // size ks_.size(), -1 = none
+  std::vector<int64_t> vkey_;
+  std::vector<int32_t> vowner_;
   std::vector<uint8_t> owns_;                          // N
-  HugeVector<float> voffset_, vrest_, vnormal_;
-  HugeVector<Vec3d> vrest_d_;
-  HugeVector<Vec3d> vnacc_;    // area-weighted rest normal sums (double), V
-  HugeVector<int32_t> vntri_;  // triangles using each vertex, V
-  HugeVector<double> vnarea_;  // sum of their doubled areas, V
-  HugeVector<int64_t> emit_off_;                        // emitters + 1
-  HugeVector<uint32_t> tri_;            // lent to the Surface between changes (SwapTriangles)
-  HugeVector<uint8_t> tri_interior_;
+  std::vector<float> voffset_, vrest_, vnormal_;
+  std::vector<Vec3d> vrest_d_;
+  std::vector<Vec3d> vnacc_;    // area-weighted rest normal sums (double), V
+  std::vector<int32_t> vntri_;  // triangles using each vertex, V
+  std::vector<double> vnarea_;  // sum of their doubled areas, V
+  std::vector<int64_t> emit_off_;                       // emitters + 1
+  std::vector<uint32_t> tri_;
+  std::vector<uint8_t> tri_interior_;
   uint64_t version_ = 0;
   struct Scratch {
-    HugeVector<int64_t> new_off;
+    std::vector<int64_t> new_off;
     std::vector<int32_t> cnt, all;  // new counts of the changed emitters; every emitter
-    HugeVector<uint32_t> old_tri;   // the changed emitters' triangles before the change
+    std::vector<uint32_t> old_tri;  // the changed emitters' triangles before the change
     std::vector<int64_t> old_off;   // changed emitter c's in old_tri: [old_off[c], old_off[c + 1])
-    std::vector<HugeVector<double>> normal_acc;
+    std::vector<std::vector<double>> normal_acc;
     std::vector<uint32_t> touched;     // vertices whose rest normal sums changed, each once
     std::vector<uint8_t> touched_mark;  // V, all 0 between updates
     std::vector<int32_t> emitters;      // BreakEdges: the emitters to re-derive
-    std::vector<HugeVector<std::pair<int64_t, int64_t>>> pending;  // per thread: (slot, key) without a vertex yet
+    std::vector<std::vector<std::pair<int64_t, int64_t>>> pending;  // per thread: (slot, key) without a vertex yet
     std::vector<int64_t> fresh;         // the distinct keys of `pending`
   } scratch_;
 };

@@ -33,7 +33,7 @@ ClosureReport CheckClosure(const std::vector<int64_t>& idx) {
   return r;
 }
 
-ClosureReport CheckClosure(absl::Span<const uint32_t> idx) {
+ClosureReport CheckClosure(const std::vector<uint32_t>& idx) {
   return CheckClosure(std::vector<int64_t>(idx.begin(), idx.end()));
 }
 

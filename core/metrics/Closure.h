@@ -6,8 +6,6 @@
 // surface is still closed: such edges are counted as non-manifold, not as holes.
 #pragma once
 
-#include <absl/types/span.h>
-
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -28,6 +26,6 @@ struct ClosureReport {
 
 /// indices: T x 3 vertex ids (any integer type widened to int64).
 ClosureReport CheckClosure(const std::vector<int64_t>& indices);
-ClosureReport CheckClosure(absl::Span<const uint32_t> indices);
+ClosureReport CheckClosure(const std::vector<uint32_t>& indices);
 
 }  // namespace shardmesh

@@ -169,7 +169,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
     if (k < first) {
       prev_x = x;
       for (auto& r : runners)
-        if (r.ex) r.prev_vertices.assign(r.ex->surface().positions.begin(), r.ex->surface().positions.end()), r.has_prev = true;
+        if (r.ex) r.prev_vertices = r.ex->surface().positions, r.has_prev = true;
       continue;
     }
 
@@ -204,7 +204,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
         const uint32_t* f = &gt.indices[3 * t];
         if (gt_has[f[0]] && gt_has[f[1]] && gt_has[f[2]]) keep.insert(keep.end(), f, f + 3);
       }
-      gt.indices.assign(keep.begin(), keep.end());
+      gt.indices = std::move(keep);
       for (int32_t b = 0; b < m.num_bonds(); ++b) {
         if (!bond_broken[b]) continue;
         const int32_t pa = scene.piece[m.bonds[b][0]], pb = scene.piece[m.bonds[b][1]];
@@ -310,7 +310,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
           row.max_vertex_jump = j.max_vertex_jump / h;
           row.jump_ratio = j.ratio();
         }
-        r.prev_vertices.assign(s->positions.begin(), s->positions.end());
+        r.prev_vertices = s->positions;
         r.has_prev = true;
         if (truth) {
           // Vertex error: the same topology as the reference (topology does not depend on the
@@ -352,8 +352,8 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
         } else if (crack_test) {
           row.cracks = row.cracks_open = int64_t(site_mid.size() / 3);
         }
-        surf_pos.assign(s->positions.begin(), s->positions.end());
-        surf_idx.assign(s->indices.begin(), s->indices.end());
+        surf_pos = s->positions;
+        surf_idx = s->indices;
       }
       if (opt.self_intersections) {
         SHARDMESH_ASSIGN_OR_RETURN(SelfIntersectionReport si, SelfIntersections(surf_pos, surf_idx));

@@ -19,7 +19,7 @@ namespace {
 
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 
-Status CheckShapes(absl::Span<const float> positions, absl::Span<const uint32_t> indices, const char* what) {
+Status CheckShapes(const std::vector<float>& positions, const std::vector<uint32_t>& indices, const char* what) {
   if (positions.size() % 3) return InvalidArgument("{}: positions hold {} floats, not a multiple of 3", what, positions.size());
   if (indices.size() % 3) return InvalidArgument("{}: indices hold {} ids, not a multiple of 3", what, indices.size());
   const size_t V = positions.size() / 3;
@@ -30,11 +30,11 @@ Status CheckShapes(absl::Span<const float> positions, absl::Span<const uint32_t>
 }
 
 
-Vec3d At(absl::Span<const float> p, size_t v) { return {p[3 * v], p[3 * v + 1], p[3 * v + 2]}; }
+Vec3d At(const std::vector<float>& p, size_t v) { return {p[3 * v], p[3 * v + 1], p[3 * v + 2]}; }
 
 }  // namespace
 
-StatusOr<VertexErrorStats> VertexError(absl::Span<const float> positions, const std::vector<double>& truth,
+StatusOr<VertexErrorStats> VertexError(const std::vector<float>& positions, const std::vector<double>& truth,
                                        const std::vector<uint8_t>& has_truth, double unit) {
   if (truth.size() != positions.size())
     return InvalidArgument("vertex error: {} truth values for {} position values", truth.size(), positions.size());
@@ -56,8 +56,8 @@ StatusOr<VertexErrorStats> VertexError(absl::Span<const float> positions, const 
   return s;
 }
 
-StatusOr<SelfIntersectionReport> SelfIntersections(absl::Span<const float> positions,
-                                                   absl::Span<const uint32_t> indices) {
+StatusOr<SelfIntersectionReport> SelfIntersections(const std::vector<float>& positions,
+                                                   const std::vector<uint32_t>& indices) {
   SHARDMESH_RETURN_IF_ERROR(CheckShapes(positions, indices, "self-intersections"));
   SelfIntersectionReport r;
   const size_t T = indices.size() / 3;
@@ -97,14 +97,14 @@ StatusOr<SelfIntersectionReport> SelfIntersections(absl::Span<const float> posit
   return r;
 }
 
-double SignedVolume(absl::Span<const float> positions, absl::Span<const uint32_t> indices) {
+double SignedVolume(const std::vector<float>& positions, const std::vector<uint32_t>& indices) {
   double v = 0;
   for (size_t t = 0; t + 2 < indices.size(); t += 3)
     v += Dot(At(positions, indices[t]), Cross(At(positions, indices[t + 1]), At(positions, indices[t + 2])));
   return v / 6.0;
 }
 
-std::vector<int32_t> VertexComponents(size_t num_vertices, absl::Span<const uint32_t> indices,
+std::vector<int32_t> VertexComponents(size_t num_vertices, const std::vector<uint32_t>& indices,
                                       int32_t* num_components) {
   DisjointSets d(num_vertices);
   std::vector<uint8_t> used(num_vertices, 0);
@@ -125,8 +125,8 @@ std::vector<int32_t> VertexComponents(size_t num_vertices, absl::Span<const uint
   return label;
 }
 
-StatusOr<PieceVolumeReport> PieceVolumes(absl::Span<const float> positions, absl::Span<const float> rest,
-                                         absl::Span<const uint32_t> indices, double min_rest_volume) {
+StatusOr<PieceVolumeReport> PieceVolumes(const std::vector<float>& positions, const std::vector<float>& rest,
+                                         const std::vector<uint32_t>& indices, double min_rest_volume) {
   SHARDMESH_RETURN_IF_ERROR(CheckShapes(positions, indices, "piece volumes"));
   if (rest.size() != positions.size())
     return InvalidArgument("piece volumes: {} rest values for {} position values", rest.size(), positions.size());
@@ -155,8 +155,8 @@ StatusOr<PieceVolumeReport> PieceVolumes(absl::Span<const float> positions, absl
   return r;
 }
 
-JumpReport Jumps(absl::Span<const float> prev_vertices, absl::Span<const float> vertices,
-                 absl::Span<const float> prev_particles, absl::Span<const float> particles) {
+JumpReport Jumps(const std::vector<float>& prev_vertices, const std::vector<float>& vertices,
+                 const std::vector<float>& prev_particles, const std::vector<float>& particles) {
   JumpReport r;
   const size_t V = std::min(prev_vertices.size(), vertices.size()) / 3;
   for (size_t v = 0; v < V; ++v) {
@@ -168,8 +168,8 @@ JumpReport Jumps(absl::Span<const float> prev_vertices, absl::Span<const float> 
   return r;
 }
 
-StatusOr<int64_t> FlippedNormals(absl::Span<const float> positions, absl::Span<const float> normals,
-                                 absl::Span<const uint32_t> indices) {
+StatusOr<int64_t> FlippedNormals(const std::vector<float>& positions, const std::vector<float>& normals,
+                                 const std::vector<uint32_t>& indices) {
   SHARDMESH_RETURN_IF_ERROR(CheckShapes(positions, indices, "flipped normals"));
   if (normals.size() != positions.size())
     return InvalidArgument("flipped normals: {} normal values for {} position values", normals.size(), positions.size());
@@ -189,8 +189,8 @@ StatusOr<int64_t> FlippedNormals(absl::Span<const float> positions, absl::Span<c
   return flipped;
 }
 
-StatusOr<double> MaxEdgeStretch(absl::Span<const float> positions, absl::Span<const float> rest,
-                                absl::Span<const uint32_t> indices) {
+StatusOr<double> MaxEdgeStretch(const std::vector<float>& positions, const std::vector<float>& rest,
+                                const std::vector<uint32_t>& indices) {
   SHARDMESH_RETURN_IF_ERROR(CheckShapes(positions, indices, "edge stretch"));
   if (rest.size() != positions.size())
     return InvalidArgument("edge stretch: {} rest values for {} position values", rest.size(), positions.size());
@@ -205,7 +205,7 @@ StatusOr<double> MaxEdgeStretch(absl::Span<const float> positions, absl::Span<co
   return worst;
 }
 
-std::vector<float> SurfaceSamples(absl::Span<const float> positions, absl::Span<const uint32_t> indices) {
+std::vector<float> SurfaceSamples(const std::vector<float>& positions, const std::vector<uint32_t>& indices) {
   // Only the vertices a triangle uses: shardmesh's vertex list is append-only and keeps
   // vertices whose triangles are gone (a particle's boundary corner once its faces broke).
   std::vector<uint8_t> used(positions.size() / 3, 0);
@@ -234,7 +234,7 @@ DistanceField::DistanceField(DistanceField&&) noexcept = default;
 DistanceField& DistanceField::operator=(DistanceField&&) noexcept = default;
 DistanceField::~DistanceField() = default;
 
-StatusOr<DistanceField> DistanceField::Build(absl::Span<const float> positions, absl::Span<const uint32_t> indices) {
+StatusOr<DistanceField> DistanceField::Build(const std::vector<float>& positions, const std::vector<uint32_t>& indices) {
   SHARDMESH_RETURN_IF_ERROR(CheckShapes(positions, indices, "distance field"));
   DistanceField f;
   for (size_t t = 0; t + 2 < indices.size(); t += 3) {
@@ -252,7 +252,7 @@ StatusOr<DistanceField> DistanceField::Build(absl::Span<const float> positions, 
   return f;
 }
 
-DistanceStats DistanceField::Query(absl::Span<const float> points, double unit) const {
+DistanceStats DistanceField::Query(const std::vector<float>& points, double unit) const {
   DistanceStats s;
   double sum = 0, sum2 = 0;
   for (size_t i = 0; i + 2 < points.size(); i += 3) {

@@ -20,8 +20,6 @@
 
 #include "core/common/Status.h"
 
-#include <absl/types/span.h>
-
 #include <array>
 #include <cstdint>
 #include <limits>
@@ -38,7 +36,7 @@ struct VertexErrorStats {
   double rms = 0, max = 0;
   int64_t worst_vertex = -1;
 };
-StatusOr<VertexErrorStats> VertexError(absl::Span<const float> positions, const std::vector<double>& truth,
+StatusOr<VertexErrorStats> VertexError(const std::vector<float>& positions, const std::vector<double>& truth,
                                        const std::vector<uint8_t>& has_truth, double unit);
 
 /// Number of pairs of triangles that intersect (touching counts) among pairs that share no
@@ -49,12 +47,12 @@ struct SelfIntersectionReport {
   int64_t degenerate = 0;
   std::array<int64_t, 2> first_pair{-1, -1};  ///< triangle ids of one intersecting pair
 };
-StatusOr<SelfIntersectionReport> SelfIntersections(absl::Span<const float> positions,
-                                                   absl::Span<const uint32_t> indices);
+StatusOr<SelfIntersectionReport> SelfIntersections(const std::vector<float>& positions,
+                                                   const std::vector<uint32_t>& indices);
 
 /// Signed enclosed volume of a closed triangle set (divergence theorem, positive for
 /// counter-clockwise-from-outside winding).
-double SignedVolume(absl::Span<const float> positions, absl::Span<const uint32_t> indices);
+double SignedVolume(const std::vector<float>& positions, const std::vector<uint32_t>& indices);
 
 /// Each piece's volume in world space against its volume in rest space.
 struct PieceVolumeReport {
@@ -66,12 +64,12 @@ struct PieceVolumeReport {
   double min_ratio = 1, max_ratio = 1;
   int64_t num_pieces() const { return int64_t(volume.size()); }
 };
-StatusOr<PieceVolumeReport> PieceVolumes(absl::Span<const float> positions, absl::Span<const float> rest,
-                                         absl::Span<const uint32_t> indices, double min_rest_volume = 0);
+StatusOr<PieceVolumeReport> PieceVolumes(const std::vector<float>& positions, const std::vector<float>& rest,
+                                         const std::vector<uint32_t>& indices, double min_rest_volume = 0);
 
 /// Connected components of the triangles through shared vertex ids: `#vertices` labels
 /// (-1 for a vertex in no triangle), components numbered by their lowest vertex id.
-std::vector<int32_t> VertexComponents(size_t num_vertices, absl::Span<const uint32_t> indices,
+std::vector<int32_t> VertexComponents(size_t num_vertices, const std::vector<uint32_t>& indices,
                                       int32_t* num_components = nullptr);
 
 /// Temporal coherence ("popping"): the largest displacement of a vertex between two frames
@@ -85,18 +83,18 @@ struct JumpReport {
     return max_vertex_jump > 0 ? std::numeric_limits<double>::infinity() : 0.0;
   }
 };
-JumpReport Jumps(absl::Span<const float> prev_vertices, absl::Span<const float> vertices,
-                 absl::Span<const float> prev_particles, absl::Span<const float> particles);
+JumpReport Jumps(const std::vector<float>& prev_vertices, const std::vector<float>& vertices,
+                 const std::vector<float>& prev_particles, const std::vector<float>& particles);
 
 /// Vertices whose normal points against the area-weighted normal of their triangles
 /// (dot < 0). Vertices in no triangle or whose triangles' normals cancel are not counted.
-StatusOr<int64_t> FlippedNormals(absl::Span<const float> positions, absl::Span<const float> normals,
-                                 absl::Span<const uint32_t> indices);
+StatusOr<int64_t> FlippedNormals(const std::vector<float>& positions, const std::vector<float>& normals,
+                                 const std::vector<uint32_t>& indices);
 
 /// Largest relative stretch of a triangle edge against its rest length, |l / L - 1| (edges of
 /// rest length 0 are skipped).
-StatusOr<double> MaxEdgeStretch(absl::Span<const float> positions, absl::Span<const float> rest,
-                                absl::Span<const uint32_t> indices);
+StatusOr<double> MaxEdgeStretch(const std::vector<float>& positions, const std::vector<float>& rest,
+                                const std::vector<uint32_t>& indices);
 
 /// Distance from sample points to a triangle surface.
 struct DistanceStats {
@@ -106,17 +104,17 @@ struct DistanceStats {
 /// The points sampled from a surface for distance metrics: the vertices its triangles use
 /// (unused vertices are not part of the surface) and its triangles' centroids (x y z
 /// interleaved; `indices` must be in range).
-std::vector<float> SurfaceSamples(absl::Span<const float> positions, absl::Span<const uint32_t> indices);
+std::vector<float> SurfaceSamples(const std::vector<float>& positions, const std::vector<uint32_t>& indices);
 
 /// A triangle surface prepared for distance queries (AABB tree); build once, query often.
 class DistanceField {
  public:
-  static StatusOr<DistanceField> Build(absl::Span<const float> positions, absl::Span<const uint32_t> indices);
+  static StatusOr<DistanceField> Build(const std::vector<float>& positions, const std::vector<uint32_t>& indices);
   DistanceField(DistanceField&&) noexcept;
   DistanceField& operator=(DistanceField&&) noexcept;
   ~DistanceField();
   /// Distances of `points` (P x 3) to the surface, divided by `unit`.
-  DistanceStats Query(absl::Span<const float> points, double unit) const;
+  DistanceStats Query(const std::vector<float>& points, double unit) const;
 
  private:
   struct Impl;

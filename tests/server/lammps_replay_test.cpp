@@ -113,8 +113,7 @@ std::vector<Surface> ReplayThroughService(const FrameSource& src, double break_s
 }
 
 /// Components of a triangle set over its vertex ids (vertices in no triangle ignored).
-template <class Indices>
-std::vector<std::set<int32_t>> TriangleComponents(size_t num_vertices, const Indices& idx) {
+std::vector<std::set<int32_t>> TriangleComponents(size_t num_vertices, const std::vector<uint32_t>& idx) {
   DisjointSets d(num_vertices);
   for (size_t t = 0; t + 2 < idx.size(); t += 3) {
     d.Unite(int32_t(idx[t]), int32_t(idx[t + 1]));

@@ -79,7 +79,7 @@ TEST(Topology, IncrementalEqualsFullAndIdsAreStable) {
   for (F3Set set : {F3Set::Six, F3Set::Three}) {
     Topology inc(*m, set, {});
     std::vector<int32_t> all;
-    HugeVector<int64_t> prev_keys = inc.vertex_key();
+    std::vector<int64_t> prev_keys = inc.vertex_key();
     uint64_t prev_version = inc.version();
     for (int batch = 0; batch < 6; ++batch) {
       auto e = EdgesOfBonds(*m, RandomBonds(*m, 0.05, 100 + batch));

@@ -2,7 +2,6 @@
 #include "core/io/GltfWriter.h"
 #include "core/io/SurfaceWriter.h"
 #include "WritersTestUtil.h"
-#include "tests/common/Vectors.h"
 
 #include <gtest/gtest.h>
 
@@ -107,10 +106,10 @@ TEST(GltfWriter, NamesAttributesAndExtrasReadBack) {
     EXPECT_EQ(Read<uint32_t>(m, p.indices), tris[g]);
   }
   const tinygltf::Primitive& p = m.meshes[0].primitives[0];
-  EXPECT_EQ(Read<float>(m, p.attributes.at("POSITION")), AsStd(s.positions));
-  EXPECT_EQ(Read<float>(m, p.attributes.at("NORMAL")), AsStd(s.normals));
+  EXPECT_EQ(Read<float>(m, p.attributes.at("POSITION")), s.positions);
+  EXPECT_EQ(Read<float>(m, p.attributes.at("NORMAL")), s.normals);
   EXPECT_EQ(Read<float>(m, p.attributes.at("_OWNER")), (std::vector<float>{5, 9, 11, 3}));
-  EXPECT_EQ(Read<float>(m, p.attributes.at("_REST")), AsStd(s.rest));
+  EXPECT_EQ(Read<float>(m, p.attributes.at("_REST")), s.rest);
   const tinygltf::Accessor& pos = m.accessors[size_t(p.attributes.at("POSITION"))];
   EXPECT_EQ(pos.type, TINYGLTF_TYPE_VEC3);
   EXPECT_EQ(pos.minValues, (std::vector<double>{0.0, 0.0, -2.0}));

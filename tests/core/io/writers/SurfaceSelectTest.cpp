@@ -1,7 +1,6 @@
 // Select and ToSoup (core/extract/Surface.cpp), which the writers rely on.
 #include "core/extract/Surface.h"
 #include "WritersTestUtil.h"
-#include "tests/common/Vectors.h"
 
 #include <gtest/gtest.h>
 
@@ -23,11 +22,11 @@ TEST(SurfaceSelect, SelectKeepsVerticesAndFiltersTriangles) {
   EXPECT_EQ(in.normals, s.normals);
   EXPECT_EQ(in.rest, s.rest);
   EXPECT_EQ(in.owner, s.owner);
-  EXPECT_EQ(AsStd(in.indices), (std::vector<uint32_t>{1, 3, 2}));
-  EXPECT_EQ(AsStd(in.interior), (std::vector<uint8_t>{1}));
+  EXPECT_EQ(in.indices, (std::vector<uint32_t>{1, 3, 2}));
+  EXPECT_EQ(in.interior, (std::vector<uint8_t>{1}));
   const Surface bd = Select(s, SurfaceSelect::BoundaryOnly);
-  EXPECT_EQ(AsStd(bd.indices), (std::vector<uint32_t>{0, 1, 2}));
-  EXPECT_EQ(AsStd(bd.interior), (std::vector<uint8_t>{0}));
+  EXPECT_EQ(bd.indices, (std::vector<uint32_t>{0, 1, 2}));
+  EXPECT_EQ(bd.interior, (std::vector<uint8_t>{0}));
   EXPECT_EQ(bd.num_vertices(), 4u);
 }
 
@@ -37,7 +36,7 @@ TEST(SurfaceSelect, ToSoupExpandsEveryCorner) {
   EXPECT_EQ(soup.frame, 42);
   EXPECT_EQ(soup.topology_version, 7u);
   ASSERT_EQ(soup.num_vertices(), 6u);
-  EXPECT_EQ(AsStd(soup.indices), (std::vector<uint32_t>{0, 1, 2, 3, 4, 5}));
+  EXPECT_EQ(soup.indices, (std::vector<uint32_t>{0, 1, 2, 3, 4, 5}));
   EXPECT_EQ(soup.interior, s.interior);
   const uint32_t corners[6] = {0, 1, 2, 1, 3, 2};
   for (int i = 0; i < 6; ++i) {
@@ -51,11 +50,11 @@ TEST(SurfaceSelect, ToSoupExpandsEveryCorner) {
   }
   const Surface in = ToSoup(s, SurfaceSelect::InteriorOnly);
   ASSERT_EQ(in.num_vertices(), 3u);
-  EXPECT_EQ(AsStd(in.owner), (std::vector<int32_t>{9, 3, 11}));
-  EXPECT_EQ(AsStd(in.indices), (std::vector<uint32_t>{0, 1, 2}));
-  EXPECT_EQ(AsStd(in.interior), (std::vector<uint8_t>{1}));
+  EXPECT_EQ(in.owner, (std::vector<int32_t>{9, 3, 11}));
+  EXPECT_EQ(in.indices, (std::vector<uint32_t>{0, 1, 2}));
+  EXPECT_EQ(in.interior, (std::vector<uint8_t>{1}));
   EXPECT_EQ(ToSoup(Surface()).num_vertices(), 0u);
-  EXPECT_EQ(AsStd(ToSoup(s, SurfaceSelect::BoundaryOnly).owner), (std::vector<int32_t>{5, 9, 11}));
+  EXPECT_EQ(ToSoup(s, SurfaceSelect::BoundaryOnly).owner, (std::vector<int32_t>{5, 9, 11}));
 }
 
 }  // namespace

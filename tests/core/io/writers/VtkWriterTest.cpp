@@ -1,7 +1,6 @@
 #include "core/io/SurfaceWriter.h"
 #include "core/io/VtkWriter.h"
 #include "WritersTestUtil.h"
-#include "tests/common/Vectors.h"
 
 #include <gtest/gtest.h>
 
@@ -79,13 +78,13 @@ TEST(VtkWriter, VtpArraysReadBack) {
             std::string::npos);
   EXPECT_EQ(Attr(v.arrays.at("Points"), "type"), "Float32");
   EXPECT_EQ(Attr(v.arrays.at("Points"), "NumberOfComponents"), "3");
-  EXPECT_EQ(v.Array<float>("Points"), AsStd(s.positions));
-  EXPECT_EQ(v.Array<float>("Normals"), AsStd(s.normals));
+  EXPECT_EQ(v.Array<float>("Points"), s.positions);
+  EXPECT_EQ(v.Array<float>("Normals"), s.normals);
   EXPECT_EQ(Attr(v.arrays.at("owner"), "type"), "Int32");
-  EXPECT_EQ(v.Array<int32_t>("owner"), AsStd(s.owner));
-  EXPECT_EQ(v.Array<float>("rest"), AsStd(s.rest));
+  EXPECT_EQ(v.Array<int32_t>("owner"), s.owner);
+  EXPECT_EQ(v.Array<float>("rest"), s.rest);
   EXPECT_EQ(Attr(v.arrays.at("interior"), "type"), "UInt8");
-  EXPECT_EQ(v.Array<uint8_t>("interior"), AsStd(s.interior));
+  EXPECT_EQ(v.Array<uint8_t>("interior"), s.interior);
   EXPECT_EQ(v.Array<int32_t>("connectivity"), (std::vector<int32_t>{0, 1, 2, 1, 3, 2}));
   EXPECT_EQ(v.Array<int32_t>("offsets"), (std::vector<int32_t>{3, 6}));
   // Point and cell data sit in their sections.
