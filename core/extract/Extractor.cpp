@@ -80,7 +80,8 @@ class CpuExtractor final : public Extractor {
     surface_.positions.resize(3 * size_t(V));
     surface_.normals.resize(3 * size_t(V));
     TransformVertices(V, topo_.vertex_owner().data(), topo_.vertex_offset().data(),
-                      topo_.vertex_rest_normal().data(), mesh_->num_particles(), xf_.rotations().data(),
+                      topo_.vertex_rest_normal().data(), mesh_->num_particles(), topo_.owns_vertex().data(),
+                      xf_.rotations().data(),
                       xf_.anchors().data(), owner_frames_, surface_.positions.data(), surface_.normals.data());
     surface_.frame = frames_++;
     const auto t4 = Clock::now();

@@ -45,17 +45,46 @@ void Transformer::RebuildBondLists(const std::vector<uint8_t>& bond_broken, cons
 
 void Transformer::DropFromBondLists(const std::vector<int32_t>& newly_broken) {
   if (newly_broken.empty()) return;
-  // The frame's drops grouped by particle (a counting sort), so each list is visited once, in
-  // memory order, and compacted in one pass; the rest keeps its order.
   const int32_t N = mesh_.num_particles();
   const std::vector<int32_t>& off = mesh_.bond_adj_offsets;
+  // Drops d..d_end (ascending) from i's list in one merge pass, keeping the rest in order (a
+  // drop absent from the list was dropped before).
+  auto merge = [&](int32_t i, const int32_t* d, const int32_t* d_end) {
+    int32_t* b = live_nbr_.data() + off[i];
+    int32_t* e = b + live_cnt_[i];
+    int32_t* w = std::lower_bound(b, e, *d);
+    for (int32_t* r = w; r < e; ++r) {
+      while (d < d_end && *d < *r) ++d;
+      if (d < d_end && *d == *r) continue;
+      *w++ = *r;
+    }
+    live_cnt_[i] = int32_t(w - b);
+  };
+  drop_nbr_.resize(2 * newly_broken.size());
+  if (64 * newly_broken.size() < size_t(N)) {
+    // Few drops for the particle count: sort (particle, neighbour) pairs, no pass over every particle.
+    drop_key_.clear();
+    for (int32_t bnd : newly_broken) {
+      const int64_t a = mesh_.bonds[bnd][0], b = mesh_.bonds[bnd][1];
+      drop_key_.push_back(a << 32 | b);
+      drop_key_.push_back(b << 32 | a);
+    }
+    std::sort(drop_key_.begin(), drop_key_.end());
+    for (size_t k = 0; k < drop_key_.size(); ++k) drop_nbr_[k] = int32_t(drop_key_[k] & 0xffffffff);
+    for (size_t k0 = 0, k1; k0 < drop_key_.size(); k0 = k1) {
+      const int32_t i = int32_t(drop_key_[k0] >> 32);
+      for (k1 = k0 + 1; k1 < drop_key_.size() && int32_t(drop_key_[k1] >> 32) == i;) ++k1;
+      merge(i, drop_nbr_.data() + k0, drop_nbr_.data() + k1);
+    }
+    return;
+  }
+  // Many: grouped by particle with a counting sort, so each list is visited once, in memory order.
   drop_off_.assign(size_t(N) + 1, 0);
   for (int32_t bnd : newly_broken) {
     ++drop_off_[size_t(mesh_.bonds[bnd][0]) + 1];
     ++drop_off_[size_t(mesh_.bonds[bnd][1]) + 1];
   }
   for (int32_t i = 0; i < N; ++i) drop_off_[i + 1] += drop_off_[i];
-  drop_nbr_.resize(2 * newly_broken.size());
   for (int32_t bnd : newly_broken) {  // drop_off_[i] advances to i's end, then is restored below
     const int32_t a = mesh_.bonds[bnd][0], b = mesh_.bonds[bnd][1];
     drop_nbr_[size_t(drop_off_[a]++)] = b;
@@ -68,17 +97,7 @@ void Transformer::DropFromBondLists(const std::vector<int32_t>& newly_broken) {
     int32_t* d_end = drop_nbr_.data() + drop_off_[i + 1];
     if (d == d_end) continue;
     std::sort(d, d_end);
-    // Merge: keep the list's entries not among the drops (a drop absent from the list was
-    // dropped before).
-    int32_t* b = live_nbr_.data() + off[i];
-    int32_t* e = b + live_cnt_[i];
-    int32_t* w = std::lower_bound(b, e, *d);
-    for (int32_t* r = w; r < e; ++r) {
-      while (d < d_end && *d < *r) ++d;
-      if (d < d_end && *d == *r) continue;
-      *w++ = *r;
-    }
-    live_cnt_[i] = int32_t(w - b);
+    merge(i, d, d_end);
   }
 }
 
@@ -247,11 +266,17 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
 }
 
 void TransformVertices(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal, int32_t N,
-                       const Quatf* rot, const float* anchor, std::vector<OwnerFrame>& frames, float* pos,
-                       float* nrm) {
+                       const uint8_t* owns, const Quatf* rot, const float* anchor, std::vector<OwnerFrame>& frames,
+                       float* pos, float* nrm) {
+  if (V < 4 * int64_t(N)) {  // few vertices a particle: converting each owner's rotation per vertex is cheaper
+#pragma omp parallel for schedule(static)
+    for (int64_t v = 0; v < V; ++v) TransformVertex(int32_t(v), owner, offset, rest_normal, rot, anchor, pos, nrm);
+    return;
+  }
   frames.resize(size_t(N));
 #pragma omp parallel for schedule(static)
   for (int32_t i = 0; i < N; ++i) {
+    if (!owns[i]) continue;
     frames[i].R = QuatToMat(rot[i]);
     for (int k = 0; k < 3; ++k) frames[i].w[k] = anchor[3 * i + k];
   }

@@ -55,6 +55,7 @@ class Transformer {
   std::vector<int32_t> live_nbr_, live_cnt_;
   bool lists_valid_ = false;
   std::vector<int32_t> drop_off_, drop_nbr_;  // DropFromBondLists' scratch: a frame's drops by particle
+  std::vector<int64_t> drop_key_;              // (particle << 32 | neighbour) of a frame's few drops
   void RebuildBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken);
   void DropFromBondLists(const std::vector<int32_t>& newly_broken);
   std::vector<float> anchor_;
@@ -84,10 +85,13 @@ struct OwnerFrame {
 };
 
 /// Vertex positions and normals for V vertices over N particles' rotations and anchors (CPU,
-/// parallel): each particle's OwnerFrame is made once (in `frames`, kept by the caller between
-/// frames), then each vertex reads its owner's (PlaceVertex).
+/// parallel). With many vertices a particle (V >= 4 N: a cracked plate's surface) the OwnerFrame
+/// of each particle with owns[i] (the vertex owners) is made once (in `frames`, kept by the
+/// caller between frames) and each vertex reads its owner's (PlaceVertex); with few (a large
+/// block's shell) each vertex converts its owner's rotation itself (TransformVertex), which
+/// spares the pass over the particles and the frames' memory traffic. The same result.
 void TransformVertices(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal, int32_t N,
-                       const Quatf* rot, const float* anchor, std::vector<OwnerFrame>& frames, float* pos,
-                       float* nrm);
+                       const uint8_t* owns, const Quatf* rot, const float* anchor, std::vector<OwnerFrame>& frames,
+                       float* pos, float* nrm);
 
 }  // namespace shardmesh

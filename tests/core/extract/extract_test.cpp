@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <cstdio>
 #include <map>
+#include <numeric>
+#include <random>
 #include <set>
 
 namespace shardmesh::testing {
@@ -253,6 +255,49 @@ TEST(Transform, FittingOnlyVertexOwnersKeepsEveryHistory) {
   const Status st = ex3->RestoreState(bad);
   EXPECT_FALSE(st.ok());
   EXPECT_NE(std::string(st.message()).find("last-position"), std::string::npos) << st;
+}
+
+// The CPU fit runs over intact-bond lists that each frame's breaks are dropped from (a few
+// drops sorted, many counted by particle); every frame it must give, bit for bit, the portable
+// body's fit over the full bond CSR with the broken flags.
+TEST(Transform, IntactBondListsEqualTheFullCsrEveryFrame) {
+  auto m = Block(6, 3);
+  const int32_t N = m->num_particles();
+  const std::vector<float> Xr = RestRows(*m);
+  Transformer xf(*m, TransformMethod::PerParticle);
+  std::vector<Quatf> want(size_t(N), Quatf{1, 0, 0, 0});
+  std::vector<uint8_t> flags(m->num_bonds(), 0);
+  std::mt19937 rng(11);
+  std::normal_distribution<float> noise(0.f, 0.02f);
+  std::vector<int32_t> order(size_t(m->num_bonds()));
+  std::iota(order.begin(), order.end(), 0);
+  std::shuffle(order.begin(), order.end(), rng);
+  const double share[] = {0, 0.002, 0.2, 0.001, 0.3, 0.0};  // few, many, few, many, none
+  size_t used = 0;
+  for (int k = 0; k < 6; ++k) {
+    const size_t n = std::min(order.size() - used, size_t(share[k] * double(order.size())) + (share[k] > 0));
+    std::vector<int32_t> breaks(order.begin() + std::ptrdiff_t(used), order.begin() + std::ptrdiff_t(used + n));
+    used += n;
+    if (k == 1 || k == 3) {
+      ASSERT_LT(64 * breaks.size(), size_t(N)) << "frame " << k << " should take the few-drops path";
+    }
+    if (k == 2 || k == 4) {
+      ASSERT_GE(64 * breaks.size(), size_t(N)) << "frame " << k;
+    }
+    std::vector<float> x(3 * size_t(N));
+    for (int32_t i = 0; i < N; ++i)
+      for (int a = 0; a < 3; ++a) x[3 * i + a] = float(m->X[i][a]) * (1.f + 0.1f * float(k)) + noise(rng);
+    for (int32_t b : breaks) flags[b] = 1;
+    xf.Fit(x.data(), flags, nullptr, breaks);
+    int64_t differ = 0;
+    for (int32_t i = 0; i < N; ++i) {
+      want[i] = FitParticleRotation(i, m->bond_adj_offsets.data(), m->bond_adj.data(), m->bond_adj_id.data(),
+                                    flags.data(), Xr.data(), x.data(), want[i]);
+      const Quatf& got = xf.rotations()[i];
+      differ += got.w != want[i].w || got.x != want[i].x || got.y != want[i].y || got.z != want[i].z;
+    }
+    EXPECT_EQ(differ, 0) << "frame " << k << ": " << differ << " of " << N << " rotations differ";
+  }
 }
 
 double MaxPieceError(const SyntheticScene& sc, const Surface& s, int k, const std::vector<uint8_t>& use) {
