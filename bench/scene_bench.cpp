@@ -21,11 +21,9 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 using namespace shardmesh;
@@ -37,68 +35,26 @@ int Fail(const std::string& what) {
   return 1;
 }
 
-// The damage of body b's particles (share of their bonds broken) and its interior damage that no
-// surface shows (docs/scenes.md, glass plate): of the interior particles (not on the rest
-// surface) with damage > 0.15, those with no surface particle damaged above 0.15 within 1 h
-// across the body's thinnest rest extent (in the plane of the other two: a plate's column of
-// particles above and below, so the damage shows on neither face). Writes the per-particle
+// Prints body b's hidden interior damage (sim::HiddenInteriorDamage) and writes its per-particle
 // lines to `path` when it is not empty.
 int DamageNumbers(const sim::Simulator& s, int32_t b, const std::string& path) {
   const sim::Model& m = s.model();
   const sim::BodyInfo& body = m.bodies[size_t(b)];
-  const std::vector<uint8_t> surface = sim::RestSurfaceParticles(m);
-  std::vector<int32_t> bonds(size_t(m.num_particles()), 0), broken(size_t(m.num_particles()), 0);
-  for (size_t k = 0; k < m.bonds.size(); ++k)
-    for (int e = 0; e < 2; ++e) {
-      bonds[size_t(m.bonds[k][size_t(e)])]++;
-      broken[size_t(m.bonds[k][size_t(e)])] += s.broken()[k];
-    }
-  auto damage = [&](int32_t i) { return bonds[size_t(i)] ? double(broken[size_t(i)]) / bonds[size_t(i)] : 0.0; };
-  const double h = body.spacing, thr = 0.15;
-  // The thinnest axis t and the other two (u, v).
-  Vec3d lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
-  for (int32_t i = body.first; i < body.first + body.count; ++i)
-    for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], m.X[size_t(i)][a]), hi[a] = std::max(hi[a], m.X[size_t(i)][a]);
-  int t = 0;
-  for (int a = 1; a < 3; ++a)
-    if (hi[a] - lo[a] < hi[t] - lo[t]) t = a;
-  const int u = (t + 1) % 3, v = (t + 2) % 3;
-  auto cell = [&](double pu, double pv) {
-    return (int64_t(std::floor(pu / h)) & 0xffffffff) << 32 | (int64_t(std::floor(pv / h)) & 0xffffffff);
-  };
-  // Damaged surface particles of the body, hashed by (u, v) cells of side h.
-  std::unordered_map<int64_t, std::vector<int32_t>> grid;
-  for (int32_t i = body.first; i < body.first + body.count; ++i)
-    if (surface[size_t(i)] && damage(i) > thr) grid[cell(m.X[size_t(i)][u], m.X[size_t(i)][v])].push_back(i);
-  int32_t interior = 0, hidden = 0;
-  for (int32_t i = body.first; i < body.first + body.count; ++i) {
-    if (surface[size_t(i)] || damage(i) <= thr) continue;
-    ++interior;
-    const Vec3d p = m.X[size_t(i)];
-    bool seen = false;
-    for (int du = -1; du <= 1 && !seen; ++du)
-      for (int dv = -1; dv <= 1 && !seen; ++dv) {
-        auto it = grid.find(cell(p[u] + du * h, p[v] + dv * h));
-        if (it == grid.end()) continue;
-        for (int32_t j : it->second)
-          seen = seen || std::hypot(m.X[size_t(j)][u] - p[u], m.X[size_t(j)][v] - p[v]) <= h;
-      }
-    hidden += !seen;
-  }
-  int32_t surf = 0, surf_damaged = 0;
-  for (int32_t i = body.first; i < body.first + body.count; ++i)
-    if (surface[size_t(i)]) ++surf, surf_damaged += damage(i) > thr;
+  const double thr = 0.15;
+  const sim::InteriorDamage d = sim::HiddenInteriorDamage(s, b, thr);
   std::printf("  %s: interior damage: %d interior particles (of %d) with damage > %.2f, %d of them hidden (no surface "
               "particle damaged > %.2f within 1 h across the thickness); surface particles %d, damaged %d\n",
-              body.name.c_str(), interior, body.count - surf, thr, hidden, thr, surf, surf_damaged);
+              body.name.c_str(), d.interior, body.count - d.surface_particles, thr, d.hidden, thr, d.surface_particles,
+              d.surface_damaged);
   if (path.empty()) return 0;
   std::FILE* f = std::fopen(path.c_str(), "w");
   if (!f) return Fail("cannot write " + path);
   std::fprintf(f, "# %s: rest x y z (m), damage, on the rest surface; frame %lld; broken %lld of %lld bonds; spacing %.6g\n",
-               body.name.c_str(), (long long)s.frame(), (long long)s.num_broken(), (long long)m.num_bonds(), h);
+               body.name.c_str(), (long long)s.frame(), (long long)s.num_broken(), (long long)m.num_bonds(), body.spacing);
   for (int32_t i = body.first; i < body.first + body.count; ++i) {
     const Vec3d p = m.X[size_t(i)];
-    std::fprintf(f, "%.6g %.6g %.6g %.4f %d\n", p.x, p.y, p.z, damage(i), int(surface[size_t(i)]));
+    const size_t k = size_t(i - body.first);
+    std::fprintf(f, "%.6g %.6g %.6g %.4f %d\n", p.x, p.y, p.z, d.damage[k], int(d.surface[k]));
   }
   std::fclose(f);
   return 0;

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <unordered_map>
 
 namespace shardmesh::sim {
 
@@ -33,6 +34,70 @@ std::vector<uint8_t> RestSurfaceParticles(const Model& m) {
   return surface;
 }
 
+int RestBox::thinnest() const {
+  int t = 0;
+  for (int a = 1; a < 3; ++a)
+    if (hi[a] - lo[a] < hi[t] - lo[t]) t = a;
+  return t;
+}
+
+RestBox BodyRestBox(const Model& m, const BodyInfo& b) {
+  RestBox box;
+  for (int32_t i = b.first; i < b.first + b.count; ++i)
+    for (int a = 0; a < 3; ++a) {
+      box.lo[a] = std::min(box.lo[a], m.X[size_t(i)][a]);
+      box.hi[a] = std::max(box.hi[a], m.X[size_t(i)][a]);
+    }
+  return box;
+}
+
+InteriorDamage HiddenInteriorDamage(const Simulator& sim, int32_t body, double threshold) {
+  const Model& m = sim.model();
+  const BodyInfo& b = m.bodies[size_t(body)];
+  const std::vector<uint8_t> surface = RestSurfaceParticles(m);
+  std::vector<int32_t> bonds(size_t(m.num_particles()), 0), broken(size_t(m.num_particles()), 0);
+  for (size_t k = 0; k < m.bonds.size(); ++k)
+    for (int e = 0; e < 2; ++e) {
+      bonds[size_t(m.bonds[k][size_t(e)])]++;
+      broken[size_t(m.bonds[k][size_t(e)])] += sim.broken()[k];
+    }
+  InteriorDamage r;
+  for (int32_t i = b.first; i < b.first + b.count; ++i) {
+    r.damage.push_back(bonds[size_t(i)] ? double(broken[size_t(i)]) / bonds[size_t(i)] : 0.0);
+    r.surface.push_back(surface[size_t(i)]);
+  }
+  auto damaged = [&](int32_t i) { return r.damage[size_t(i - b.first)] > threshold; };
+  const double h = b.spacing;
+  const int t = BodyRestBox(m, b).thinnest(), u = (t + 1) % 3, v = (t + 2) % 3;
+  auto cell = [&](double pu, double pv) {
+    return (int64_t(std::floor(pu / h)) & 0xffffffff) << 32 | (int64_t(std::floor(pv / h)) & 0xffffffff);
+  };
+  // Damaged surface particles of the body, hashed by (u, v) cells of side h.
+  std::unordered_map<int64_t, std::vector<int32_t>> grid;
+  for (int32_t i = b.first; i < b.first + b.count; ++i)
+    if (surface[size_t(i)] && damaged(i)) grid[cell(m.X[size_t(i)][u], m.X[size_t(i)][v])].push_back(i);
+  for (int32_t i = b.first; i < b.first + b.count; ++i) {
+    if (surface[size_t(i)]) {
+      ++r.surface_particles;
+      r.surface_damaged += damaged(i);
+      continue;
+    }
+    if (!damaged(i)) continue;
+    ++r.interior;
+    const Vec3d p = m.X[size_t(i)];
+    bool seen = false;
+    for (int du = -1; du <= 1 && !seen; ++du)
+      for (int dv = -1; dv <= 1 && !seen; ++dv) {
+        auto it = grid.find(cell(p[u] + du * h, p[v] + dv * h));
+        if (it == grid.end()) continue;
+        for (int32_t j : it->second)
+          seen = seen || std::hypot(m.X[size_t(j)][u] - p[u], m.X[size_t(j)][v] - p[v]) <= h;
+      }
+    r.hidden += !seen;
+  }
+  return r;
+}
+
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -42,15 +107,9 @@ constexpr double kCrackedShare = 0.08;
 
 RadialCracks Radial(const Simulator& sim, const BodyInfo& b, const std::vector<int64_t>& broken_bonds) {
   const Model& m = sim.model();
-  Vec3d lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
-  for (int32_t i = b.first; i < b.first + b.count; ++i)
-    for (int a = 0; a < 3; ++a) {
-      lo[a] = std::min(lo[a], m.X[size_t(i)][a]);
-      hi[a] = std::max(hi[a], m.X[size_t(i)][a]);
-    }
-  int thin = 0;
-  for (int a = 1; a < 3; ++a)
-    if (hi[a] - lo[a] < hi[thin] - lo[thin]) thin = a;
+  const RestBox box = BodyRestBox(m, b);
+  const Vec3d &lo = box.lo, &hi = box.hi;
+  const int thin = box.thinnest();
   const int u = (thin + 1) % 3, v = (thin + 2) % 3;
   const double half = 0.5 * std::min(hi[u] - lo[u], hi[v] - lo[v]);
   double cu = 0, cv = 0;
@@ -148,13 +207,8 @@ FractureStats AnalyzeFracture(const Simulator& sim, int32_t dust_below) {
     bs.dust = double(dust) / double(info.count);
     // Flat bodies: radial cracks.
     {
-      Vec3d lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
-      for (int32_t i = info.first; i < info.first + info.count; ++i)
-        for (int a = 0; a < 3; ++a) {
-          lo[a] = std::min(lo[a], m.X[size_t(i)][a]);
-          hi[a] = std::max(hi[a], m.X[size_t(i)][a]);
-        }
-      const Vec3d ext = hi - lo;
+      const RestBox box = BodyRestBox(m, info);
+      const Vec3d ext = box.hi - box.lo;
       bs.flat = std::min({ext.x, ext.y, ext.z}) < 0.25 * std::max({ext.x, ext.y, ext.z});
       if (bs.flat && !broken_of[b].empty()) bs.radial = Radial(sim, info, broken_of[b]);
     }

@@ -62,6 +62,27 @@ struct FractureStats {
 /// used by one tet only).
 std::vector<uint8_t> RestSurfaceParticles(const Model& m);
 
+/// The bounding box of a body's rest positions, and its thinnest axis (0, 1 or 2).
+struct RestBox {
+  Vec3d lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  int thinnest() const;
+};
+RestBox BodyRestBox(const Model& m, const BodyInfo& b);
+
+/// A body's damage (per particle, the share of its bonds broken) and its interior damage that
+/// no face shows (docs/scenes.md, the glass plate): of the interior particles (not on the rest
+/// surface) with damage > `threshold`, those with no surface particle damaged above it within
+/// 1 spacing across the body's thinnest rest extent (in the plane of the other two: a plate's
+/// column of particles above and below), so the damage shows on neither face.
+struct InteriorDamage {
+  std::vector<double> damage;    ///< the body's particles, in order
+  std::vector<uint8_t> surface;  ///< the same: 1 on the rest surface
+  int32_t interior = 0;          ///< interior particles damaged above the threshold
+  int32_t hidden = 0;            ///< of those, under undamaged faces
+  int32_t surface_particles = 0, surface_damaged = 0;
+};
+InteriorDamage HiddenInteriorDamage(const Simulator& sim, int32_t body, double threshold = 0.15);
+
 /// The statistics of the simulator's current state. `dust_below` >= 1.
 FractureStats AnalyzeFracture(const Simulator& sim, int32_t dust_below = 10);
 
