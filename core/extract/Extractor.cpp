@@ -81,8 +81,8 @@ class CpuExtractor final : public Extractor {
     surface_.normals.resize(3 * size_t(V));
     TransformVertices(V, topo_.vertex_owner().data(), topo_.vertex_offset().data(),
                       topo_.vertex_rest_normal().data(), mesh_->num_particles(), topo_.owns_vertex().data(),
-                      xf_.rotations().data(),
-                      xf_.anchors().data(), owner_frames_, surface_.positions.data(), surface_.normals.data());
+                      xf_.rotations().data(), xf_.anchors().data(), owner_frames_, surface_.positions.data(),
+                      surface_.normals.data());
     surface_.frame = frames_++;
     const auto t4 = Clock::now();
     stats_.upload_ms = Ms(t0, t1);
