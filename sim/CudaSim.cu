@@ -327,9 +327,9 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
   }
 
   GridView Grid() const { return GridView{a.inv_cell, a.grid_mask, start, items, grid_key}; }
-  void SortKeys() {
+  cudaError_t SortKeys() {
     size_t tb = cub_bytes;
-    cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, a.N, 0, hash_bits, stream);
+    return cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, a.N, 0, hash_bits, stream);
   }
   // Builds sort_exec: a kernel that reads the rebuild word into the condition, then an IF node
   // whose body is the sort, captured from CUB (cudaStreamBeginCaptureToGraph). Any failure
@@ -364,9 +364,7 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
       ok = cudaStreamBeginCaptureToGraph(stream, body, nullptr, nullptr, 0, cudaStreamCaptureModeThreadLocal) ==
            cudaSuccess;
       if (ok) {
-        size_t tb = cub_bytes;
-        const cudaError_t sorted =
-            cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, a.N, 0, hash_bits, stream);
+        const cudaError_t sorted = SortKeys();  // captured into the IF node's body
         const cudaError_t ended = cudaStreamEndCapture(stream, &body);
         ok = sorted == cudaSuccess && ended == cudaSuccess;
       }
