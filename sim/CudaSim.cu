@@ -100,6 +100,12 @@ __global__ void KBucketStarts(const uint32_t* sorted, int32_t N, uint32_t T, int
   for (uint32_t h = lo; h <= hi; ++h) start[h] = k;
 }
 
+// The condition of the sort graph's IF node (Impl::MakeSortGraph): the grid is sorted only in
+// the steps whose rebuild word is set.
+__global__ void KSortIfRebuild(cudaGraphConditionalHandle h, const int32_t* rebuild) {
+  cudaGraphSetConditional(h, *rebuild ? 1u : 0u);
+}
+
 // Sets *rebuild when some particle has moved more than half its skin since the last list build
 // (MovedPastHalfSkin): a vote per warp, one atomic per warp that saw one. Whole warps (kBlock is
 // a multiple of 32 and no thread leaves early), so the full-mask vote is valid.
@@ -147,7 +153,7 @@ __device__ __forceinline__ void WarpForce(const ForceArgs& a, int32_t i, int32_t
   int32_t nb = 0, ni = 0;
   Vec3d p = ForceLane<kWithOverflow>(i, lane, a, &nb, &ni);
   if (nb > 0)
-    ForEachNewBreakOfLane(i, lane, a.csr, a.broken, a.broken_new, [&](int32_t b) {
+    ForEachNewBreakOfLane(i, lane, a.csr, a.broken_new, [&](int32_t b) {
       const int32_t k = atomicAdd(list_count, 1);
       list[k] = (step << 32) | int64_t(b);
     });
@@ -194,14 +200,16 @@ __global__ void __launch_bounds__(kBlock) KForcesOverflow(ForceArgs a, const int
     WarpForce<true>(a, ids[w], lane, f, list, list_count, step);
 }
 
-// Commits the bonds listed since the last commit: broken, and their new marks cleared.
-__global__ void KCommit(const int64_t* list, const int32_t* list_count, const int32_t* committed, uint8_t* broken,
-                        uint8_t* broken_new) {
+// Commits the bonds listed since the last commit: both slots of each marked broken, and their
+// new marks cleared.
+__global__ void KCommit(const int64_t* list, const int32_t* list_count, const int32_t* committed,
+                        const int32_t* bond_slot, uint8_t* slot_broken, uint8_t* broken_new) {
   const int32_t end = *list_count;
   for (int32_t k = *committed + int32_t(blockIdx.x * blockDim.x + threadIdx.x); k < end;
        k += int32_t(gridDim.x * blockDim.x)) {
     const int32_t b = int32_t(list[k] & 0xffffffffll);
-    broken[b] = 1;
+    slot_broken[bond_slot[2 * int64_t(b)]] = 1;
+    slot_broken[bond_slot[2 * int64_t(b) + 1]] = 1;
     broken_new[b] = 0;
   }
 }
@@ -265,13 +273,13 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
   // device arrays
   Vec3d *x = nullptr, *v = nullptr, *f = nullptr, *rest_offset = nullptr;
   double *mass = nullptr, *rest_len = nullptr;
-  int32_t *body = nullptr, *off = nullptr, *nbr = nullptr, *bond = nullptr, *kin_slot = nullptr, *first = nullptr,
-          *count = nullptr, *d_rigid_ids = nullptr;
+  int32_t *body = nullptr, *off = nullptr, *nbr = nullptr, *bond = nullptr, *bond_slot = nullptr, *kin_slot = nullptr,
+          *first = nullptr, *count = nullptr, *d_rigid_ids = nullptr;
   BodyParams* bodies = nullptr;
   RigidState* rigid = nullptr;
   ColliderParams* colliders = nullptr;
   KinematicPose* poses = nullptr;
-  uint8_t *broken = nullptr, *broken_new = nullptr;
+  uint8_t *slot_broken = nullptr, *broken_new = nullptr;
   int64_t *list = nullptr, *grid_key = nullptr;
   // [0] break list count, [1] committed, [2] first non-finite, [3] rebuild word (KMoved),
   // [4] list builds, [5] most candidates of a particle in the builds since the last Download,
@@ -287,6 +295,10 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
   int32_t *ids = nullptr, *items = nullptr, *start = nullptr;
   void* cub_tmp = nullptr;
   size_t cub_bytes = 0;
+  // The CUB sort of the grid keys inside a CUDA graph's conditional (IF) node whose condition
+  // is the rebuild word, so that the steps that rebuild nothing skip it (MakeSortGraph); null
+  // where that could not be built (the sort then runs every step, on unchanged keys).
+  cudaGraphExec_t sort_exec = nullptr;
   // profiling (SetProfiling): events around the grid, the force kernel and the whole step
   bool profile = false;
   int force_min_blocks = 4;
@@ -315,6 +327,59 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
   }
 
   GridView Grid() const { return GridView{a.inv_cell, a.grid_mask, start, items, grid_key}; }
+  cudaError_t SortKeys() {
+    size_t tb = cub_bytes;
+    return cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, a.N, 0, hash_bits, stream);
+  }
+  // Builds sort_exec: a kernel that reads the rebuild word into the condition, then an IF node
+  // whose body is the sort, captured from CUB (cudaStreamBeginCaptureToGraph). Any failure
+  // leaves sort_exec null and clears the error: the sort then runs unconditionally, which gives
+  // the same grid (the keys only change in the steps that rebuild).
+  bool MakeSortGraph() {
+    cudaGraph_t g = nullptr;
+    if (cudaGraphCreate(&g, 0) != cudaSuccess) return cudaGetLastError(), false;
+    cudaGraphConditionalHandle h{};
+    bool ok = cudaGraphConditionalHandleCreate(&h, g, 0, cudaGraphCondAssignDefault) == cudaSuccess;
+    cudaGraphNode_t kn = nullptr, cn = nullptr;
+    if (ok) {
+      const int32_t* rebuild = counters + 3;
+      void* args[] = {&h, &rebuild};
+      cudaKernelNodeParams kp{};
+      kp.func = reinterpret_cast<void*>(KSortIfRebuild);
+      kp.gridDim = dim3(1);
+      kp.blockDim = dim3(1);
+      kp.kernelParams = args;
+      ok = cudaGraphAddKernelNode(&kn, g, nullptr, 0, &kp) == cudaSuccess;
+    }
+    cudaGraphNodeParams np{};
+    if (ok) {
+      np.type = cudaGraphNodeTypeConditional;
+      np.conditional.handle = h;
+      np.conditional.type = cudaGraphCondTypeIf;
+      np.conditional.size = 1;
+      ok = cudaGraphAddNode(&cn, g, &kn, nullptr, 1, &np) == cudaSuccess;
+    }
+    if (ok) {
+      cudaGraph_t body = np.conditional.phGraph_out[0];
+      ok = cudaStreamBeginCaptureToGraph(stream, body, nullptr, nullptr, 0, cudaStreamCaptureModeThreadLocal) ==
+           cudaSuccess;
+      if (ok) {
+        const cudaError_t sorted = SortKeys();  // captured into the IF node's body
+        const cudaError_t ended = cudaStreamEndCapture(stream, &body);
+        ok = sorted == cudaSuccess && ended == cudaSuccess;
+      }
+    }
+    if (ok) ok = cudaGraphInstantiate(&sort_exec, g, 0) == cudaSuccess;
+    cudaGraphDestroy(g);
+    // One launch to prove it runs (the rebuild word is set: it sorts the zeroed keys).
+    if (ok) ok = cudaGraphLaunch(sort_exec, stream) == cudaSuccess && cudaStreamSynchronize(stream) == cudaSuccess;
+    if (!ok) {
+      if (sort_exec) cudaGraphExecDestroy(sort_exec);
+      sort_exec = nullptr;
+      cudaGetLastError();
+    }
+    return ok;
+  }
   // The rebuild test, then the grid and the lists where it asked for them (device-side: the
   // host never waits for the word).
   void UpdateLists() {
@@ -323,8 +388,8 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
     KMoved<<<Blocks(N), kBlock, 0, stream>>>(x, x_build, body, bodies, a.cp.skin, N, rebuild);
     KGridKeys<<<Blocks(N), kBlock, 0, stream>>>(x, N, a.inv_cell, a.grid_mask, grid_key, hash, ids, rebuild,
                                                 counters + 6);
-    size_t tb = cub_bytes;
-    cub::DeviceRadixSort::SortPairs(cub_tmp, tb, hash, hash_sorted, ids, items, N, 0, hash_bits, stream);
+    if (sort_exec) cudaGraphLaunch(sort_exec, stream);
+    else SortKeys();
     KBucketStarts<<<Blocks(int64_t(N) + 1), kBlock, 0, stream>>>(hash_sorted, N, T, start, rebuild);
     KBuildLists<<<Blocks(N), kBlock, 0, stream>>>(x, N, body, bodies, Grid(), a.cp, list_cap, list_j, list_count,
                                                   x_build, rebuild, overflow_ids, counters + 6, counters + 5);
@@ -360,7 +425,7 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
       KForces<1><<<Blocks(threads), kBlock, 0, stream>>>(fa, a.N, f, list, counters, step);
     KForcesOverflow<<<kOverflowBlocks, kBlock, 0, stream>>>(fa, overflow_ids, counters + 6, f, list, counters, step);
     if (profile) cudaEventRecord(ev[2], stream);
-    KCommit<<<32, kBlock, 0, stream>>>(list, counters, counters + 1, broken, broken_new);
+    KCommit<<<32, kBlock, 0, stream>>>(list, counters, counters + 1, bond_slot, slot_broken, broken_new);
     KStepDone<<<1, 1, 0, stream>>>(counters, counters + 1, counters + 3, counters + 4);
     ++step;
     const int32_t nr = int32_t(rigid_ids.size());
@@ -390,9 +455,10 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
             d->Upload(d->d_rigid_ids, d->rigid_ids.data(), d->rigid_ids.size(), "rigid ids") &&
             d->Upload(d->off, a.off, N + 1, "bond offsets") && d->Upload(d->nbr, a.nbr, A, "bond neighbours") &&
             d->Upload(d->bond, a.bond, A, "bond ids") && d->Upload(d->rest_len, a.rest_len, A, "rest lengths") &&
+            d->Upload(d->bond_slot, a.bond_slot, A, "bond slots") &&
             d->Upload(d->colliders, a.colliders, size_t(a.num_colliders), "colliders") &&
             d->Alloc(d->poses, size_t(std::max(1, a.num_kinematic)), "kinematic poses") &&
-            d->Alloc(d->broken, B, "broken flags") && d->Alloc(d->broken_new, B, "new broken flags") &&
+            d->Alloc(d->slot_broken, A, "broken flags (per slot)") && d->Alloc(d->broken_new, B, "new broken flags") &&
             d->Alloc(d->list, B, "broken bond list") && d->Alloc(d->counters, Impl::kCounters, "counters") &&
             d->Alloc(d->grid_key, N, "grid keys") &&
             d->Alloc(d->hash, N, "grid buckets") && d->Alloc(d->hash_sorted, N, "grid buckets (sorted)") &&
@@ -408,15 +474,18 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
     ok = d->Alloc(reinterpret_cast<uint8_t*&>(d->cub_tmp), d->cub_bytes, "radix sort scratch");
   }
   if (ok) {
-    cudaMemsetAsync(d->broken, 0, B ? B : 1, d->stream);
+    cudaMemsetAsync(d->slot_broken, 0, A ? A : 1, d->stream);
     cudaMemsetAsync(d->broken_new, 0, B ? B : 1, d->stream);
     cudaMemsetAsync(d->counters, 0, Impl::kCounters * sizeof(int32_t), d->stream);
     KRequestRebuild<<<1, 1, 0, d->stream>>>(d->counters + 3);  // the first evaluation builds the lists
+    cudaMemsetAsync(d->hash, 0, N * sizeof(uint32_t), d->stream);
     for (auto& e : d->ev)
       if (ok && (c = cudaEventCreate(&e)) != cudaSuccess) ok = d->Fail(c, "events");
     // The uploads ran on the legacy stream, the memsets on ours: wait for both.
     if (ok && (c = cudaDeviceSynchronize()) != cudaSuccess) ok = d->Fail(c, "initialise");
     ok = ok && d->Check("initialise");
+    const char* sg = std::getenv("SHARDMESH_SIM_SORT_GRAPH");
+    if (ok && !(sg && std::atoi(sg) == 0)) d->MakeSortGraph();
   }
   if (!ok) {
     *code = d->code;
@@ -426,8 +495,9 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
   }
   d->d = Dev{a.N,         d->x,      d->v,        d->f,      d->mass,         d->body, d->rest_offset,
              d->bodies,   d->rigid,  d->kin_slot, d->poses,  a.num_kinematic, a.dt};
-  d->fa = ForceArgs{d->x,  d->v,    d->body,       d->bodies,      BondCsr{d->off, d->nbr, d->bond, d->rest_len},
-                    d->broken, d->broken_new,
+  d->fa = ForceArgs{d->x,      d->v,          d->body,
+                    d->bodies, BondCsr{d->off, d->nbr, d->bond, d->rest_len, d->slot_broken},
+                    d->broken_new,
                     d->Grid(), ContactLists{d->list_cap, d->list_count, d->list_j, d->x_build},
                     a.cp,  d->colliders, a.num_colliders, a.gravity, a.damping, a.dt};
   *code = kOk;
@@ -437,6 +507,7 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
 Session::~Session() {
   if (!d_) return;
   cudaStreamSynchronize(d_->stream);
+  if (d_->sort_exec) cudaGraphExecDestroy(d_->sort_exec);
   for (void* p : d_->allocs) cudaFree(p);
   for (auto& e : d_->ev)
     if (e) cudaEventDestroy(e);
@@ -581,6 +652,7 @@ int Session::DownloadVelocities(Vec3d* v) {
 }
 
 size_t Session::DeviceBytes() const { return d_->bytes; }
+bool Session::SortSkipsUnchangedGrid() const { return d_->sort_exec != nullptr; }
 int64_t Session::ListBuilds() const { return d_->list_builds; }
 int32_t Session::ListCapacity() const { return d_->list_cap; }
 void Session::SetProfiling(bool on) {
