@@ -560,19 +560,12 @@ __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
 // rank-deficient neighbourhood, a large turn) go to a list that KFitDeferred re-fits from the
 // start (FitParticleRotation), so the rare long paths neither stall the main kernel's warps nor
 // cost it registers. KFitDeferred's grid is fixed and strides over the list's length on the device.
-// kSell: the lists read from the sliced-ELL copy (SellLists: warp g's 32 lists interleaved from
-// off[g], entry k of lane l at off[g] + 32 k + l), so a warp's k-th loads are one coalesced
-// 128-byte row instead of a cache line a lane; the same entries in the same order.
-struct SellLists {
-  const int32_t *off = nullptr, *nbr = nullptr, *bid = nullptr;
-};
-template <int kMinBlocks, int kFitStage, bool kSell>
+template <int kMinBlocks, int kFitStage>
 __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, const int32_t* __restrict__ off,
                                                      const int32_t* __restrict__ nbr, const int32_t* __restrict__ bid,
                                                      const uint8_t* __restrict__ br, const float* __restrict__ Xr,
                                                      const float* __restrict__ x, Quatf* __restrict__ rot,
-                                                     int32_t* __restrict__ deferred, unsigned long long* ndeferred,
-                                                     SellLists sell) {
+                                                     int32_t* __restrict__ deferred, unsigned long long* ndeferred) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
   const int lane = int(threadIdx.x & 31), w = int(threadIdx.x >> 5);
   // kFitStage: the warp's bond-list slots (its 32 particles' lists are one range of the CSR)
@@ -598,13 +591,8 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, cons
   if (i < N) {
     Mat3d M;
     double A[9];
-    bool any;
-    if (kSell) {
-      const int32_t k0 = __ldg(sell.off + (i >> 5)) + lane;
-      any = ParticleCovariance<Row4, 32>(i, k0, k0 + 32 * (off[i + 1] - off[i]), sell.nbr, sell.bid, br, Xr, x, M.m);
-    } else
-      any = staged ? ParticleCovariance(i, off[i] - b0, off[i + 1] - b0, s_nbr[w], s_bid[w], br, Xr, x, M.m)
-                   : ParticleCovariance(i, off[i], off[i + 1], nbr, bid, br, Xr, x, M.m);
+    const bool any = staged ? ParticleCovariance(i, off[i] - b0, off[i + 1] - b0, s_nbr[w], s_bid[w], br, Xr, x, M.m)
+                            : ParticleCovariance(i, off[i], off[i + 1], nbr, bid, br, Xr, x, M.m);
     if (any && NormalizedCovariance(M, A)) {
       Quatf r;
       if (NewtonFirstSteps(A, rot[i], &r)) rot[i] = r;
@@ -869,8 +857,6 @@ struct Session::Impl : ErrorState {
   int32_t *tets = nullptr, *tet_edges = nullptr, *tet_faces = nullptr, *edges = nullptr, *faces = nullptr,
           *face_tets = nullptr, *bfaces = nullptr, *bond_off = nullptr, *bond_nbr = nullptr, *bond_id = nullptr,
           *edge_em_off = nullptr, *edge_em = nullptr, *iota = nullptr;
-  SellLists sell;  // the fit's sliced-ELL copy of the bond lists (SHARDMESH_CUDA_FIT_SELL=1), else empty
-  int32_t *sell_off = nullptr, *sell_nbr = nullptr, *sell_bid = nullptr;
   int64_t max_edge_em = 0;  // the most emitters on one edge: n new edges change at most n x this
   float* cut_t = nullptr;
   PackedTable* table = nullptr;
@@ -1539,7 +1525,7 @@ struct Session::Impl : ErrorState {
                     (void*)key_to_vid, (void*)rot, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x,
                     (void*)anchor, (void*)d_elist, (void*)d_blist,
                     (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
-                    (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot, (void*)sell_off, (void*)sell_nbr, (void*)sell_bid})
+                    (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot})
       if (p) cudaFree(p);
     for (void* p : {(void*)h_elist, (void*)h_blist, (void*)h_x, (void*)h_scalar})
       if (p) cudaFreeHost(p);
@@ -1608,31 +1594,6 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
             d->Alloc(d->fit_deferred, N, "deferred fits") && d->Alloc(d->fit_ndeferred, 1, "deferred fit count") &&
             d->Alloc(d->x, 3 * N, "positions") && d->Alloc(d->anchor, 3 * N, "anchors") && d->NeedPool(0, 1);
   if (!ok) return fail();
-  if (const char* e = std::getenv("SHARDMESH_CUDA_FIT_SELL"); e && std::atoi(e) != 0) {
-    // warp g's lists padded to its longest and interleaved (padding: the particle itself, never read)
-    const size_t G = (N + 31) / 32;
-    std::vector<int32_t> so(G + 1, 0);
-    for (size_t g = 0; g < G; ++g) {
-      int32_t most = 0;
-      for (size_t i = 32 * g; i < std::min(N, 32 * g + 32); ++i) most = std::max(most, m.bond_off[i + 1] - m.bond_off[i]);
-      so[g + 1] = so[g] + 32 * most;
-    }
-    const size_t S = size_t(so[G]);
-    std::vector<int32_t> sn(S), sb(S, 0);
-    for (size_t i = 0; i < N; ++i) {
-      const int32_t base = so[i / 32] + int32_t(i % 32), slots = (so[i / 32 + 1] - so[i / 32]) / 32;
-      for (int32_t k = 0; k < slots; ++k) sn[size_t(base + 32 * k)] = int32_t(i);
-      for (int32_t k = 0; k < m.bond_off[i + 1] - m.bond_off[i]; ++k) {
-        sn[size_t(base + 32 * k)] = m.bond_nbr[m.bond_off[i] + k];
-        sb[size_t(base + 32 * k)] = m.bond_id[m.bond_off[i] + k];
-      }
-    }
-    if (!d->Upload(d->sell_off, so.data(), G + 1, "fit list slices") ||
-        !d->Upload(d->sell_nbr, sn.data(), sn.size(), "fit list neighbours") ||
-        !d->Upload(d->sell_bid, sb.data(), sb.size(), "fit list bond ids"))
-      return fail();
-    d->sell = SellLists{d->sell_off, d->sell_nbr, d->sell_bid};
-  }
   d->anchor_now = d->x;
   for (size_t e = 0; e < E; ++e)
     d->max_edge_em = std::max<int64_t>(d->max_edge_em, m.edge_em_off[e + 1] - m.edge_em_off[e]);
@@ -1795,13 +1756,10 @@ int Session::FitRotations(int method) {
       const char* e = std::getenv("SHARDMESH_CUDA_FIT_STAGE");
       return e && std::atoi(e) != 0;
     }();
-    // SHARDMESH_CUDA_FIT_SELL=1 (the session made the sliced-ELL copy; not yet measured)
-    const bool sell = d.sell.nbr != nullptr;
-    auto k = sell    ? (blocks == 1 ? KFitNewton<1, 0, true> : blocks == 4 ? KFitNewton<4, 0, true> : KFitNewton<3, 0, true>)
-             : stage ? (blocks == 1 ? KFitNewton<1, 512, false> : blocks == 4 ? KFitNewton<4, 512, false> : KFitNewton<3, 512, false>)
-                     : (blocks == 1 ? KFitNewton<1, 0, false> : blocks == 4 ? KFitNewton<4, 0, false> : KFitNewton<3, 0, false>);
+    auto k = stage ? (blocks == 1 ? KFitNewton<1, 512> : blocks == 4 ? KFitNewton<4, 512> : KFitNewton<3, 512>)
+                   : (blocks == 1 ? KFitNewton<1, 0> : blocks == 4 ? KFitNewton<4, 0> : KFitNewton<3, 0>);
     k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x, d.rot,
-                                      d.fit_deferred, d.fit_ndeferred, d.sell);
+                                      d.fit_deferred, d.fit_ndeferred);
     KFitDeferred<<<kDeferredBlocks, 128, 0, d.xfer>>>(d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x,
                                                       d.rot, d.fit_deferred, d.fit_ndeferred);
   } else

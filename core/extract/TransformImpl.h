@@ -325,16 +325,14 @@ SHARDMESH_HD Row LoadRow(const float* p) {
   return r;
 }
 
-/// Covariance of particle i over its intact bonds, the list entries k = begin, begin + kStride,
-/// ... (< end) of bond_nbr (neighbour ids, ascending), entry k skipped where
-/// bond_broken[bond_id[k]] (both null: every listed bond is intact, a list kept of the intact
-/// ones only). kStride 1 reads a CSR list; 32, a sliced-ELL one (a warp's 32 lists interleaved,
-/// so the lanes' k-th entries are adjacent):
+/// Covariance of particle i over its intact bonds, the list entries k in [begin, end) of
+/// bond_nbr (neighbour ids, ascending), entry k skipped where bond_broken[bond_id[k]] (both
+/// null: every listed bond is intact, a list kept of the intact ones only):
 /// A = sum_j (x_j - x_i)(X_j - X_i)^T (row-major), in float: the world positions x (N x 3) are
 /// float, and so is the rest Xr (N x 4, RestRows: the rest positions less the rest bounding
 /// box's centre, 16-byte rows). Row holds 4 floats (Row4, or a CPU vector register).
 /// Returns false where i has no intact bond.
-template <class Row = Row4, int kStride = 1>
+template <class Row = Row4>
 SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
                                      const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
                                      const float* x, double A_out[9]) {
@@ -343,7 +341,7 @@ SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, cons
   bool any = false;
   const float xi0 = x[3 * i], xi1 = x[3 * i + 1], xi2 = x[3 * i + 2];
   const Row Xi = LoadRow<Row>(Xr + 4 * size_t(i));
-  for (int32_t k = begin; k < end; k += kStride) {
+  for (int32_t k = begin; k < end; ++k) {
     // The neighbour's rows are read before the broken test (every listed neighbour is a
     // particle), so that a GPU thread has several bonds' loads in flight; the sums are the same.
     const int32_t j = bond_nbr[k];
