@@ -30,7 +30,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
-#include <thread>
 #include <vector>
 
 namespace shardmesh::cuda {
@@ -200,17 +199,6 @@ __device__ inline void GroupLane(int log2g, int64_t* c, int* k) {
 // log2 of the group size: 1 lane (a thread per emitter) for a (near) full re-derive, 4 for an
 // incremental step. SHARDMESH_CUDA_EMIT_GROUPS="FULL,INCR" (powers of two up to 32) overrides
 // both, for benchmarking.
-// SHARDMESH_CUDA_WARP_SUMS=1: the incremental step's normal sums by KWriteSums (a warp an
-// emitter, the sums of a vertex added over the warp before its atomics) instead of KWrite (an
-// atomic per triangle corner and value); for A/B runs.
-bool WarpSums() {
-  static const bool on = [] {
-    const char* e = std::getenv("SHARDMESH_CUDA_WARP_SUMS");
-    return e && std::atoi(e) != 0;
-  }();
-  return on;
-}
-
 int EmitGroupLog2(bool incremental) {
   static const std::pair<int, int> groups = [] {
     std::pair<int, int> g{0, 2};
@@ -357,30 +345,19 @@ __device__ void FinishVertex(const double* acc, uint32_t v, float* normal) {
   FinishRestNormal(&acc[5 * size_t(v)], acc[5 * size_t(v) + 3], int64_t(acc[5 * size_t(v) + 4]), &normal[3 * size_t(v)]);
 }
 
-// The changed emitters' new runs as vertex ids; with `normals`, the running sums lose the old
-// runs' triangles (still in the pool, below top0) and gain the new ones.
-__global__ void KWrite(int64_t nch, const uint32_t* ch_old, const uint32_t* ch_new, const uint32_t* ch_cnt, uint32_t top0,
-                       const int64_t* keys, const int32_t* key_to_vid, uint32_t* pool_tri, const double* rest,
-                       double* acc, bool normals, int log2g) {
+// The changed emitters' new runs as vertex ids (a full re-derive's; an incremental step's are
+// KWriteSums', which also updates the running normal sums).
+__global__ void KWrite(int64_t nch, const uint32_t* ch_new, const uint32_t* ch_cnt, uint32_t top0, const int64_t* keys,
+                       const int32_t* key_to_vid, uint32_t* pool_tri, int log2g) {
   int64_t c;
   int k0;
   GroupLane(log2g, &c, &k0);
   if (c >= nch) return;
-  const uint32_t cc = ch_cnt[c], s = ch_new[c], o = ch_old[c];
-  const int cnt = int(cc & 0xffu), old = int(cc >> 8);
+  const uint32_t s = ch_new[c];
+  const int cnt = int(ch_cnt[c] & 0xffu);
   for (int k = k0; k < cnt; k += 1 << log2g) {
     const size_t at = size_t(s - top0) + size_t(k), t = size_t(s) + size_t(k);
-    uint32_t v[3];
-    for (int j = 0; j < 3; ++j) {
-      v[j] = uint32_t(key_to_vid[keys[3 * at + j]]);
-      pool_tri[3 * t + j] = v[j];
-    }
-    if (normals) AccumulateTri(v[0], v[1], v[2], rest, acc, 1.0);
-  }
-  if (!normals) return;
-  for (int k = k0; k < old; k += 1 << log2g) {
-    const size_t t = size_t(o) + size_t(k);
-    AccumulateTri(pool_tri[3 * t], pool_tri[3 * t + 1], pool_tri[3 * t + 2], rest, acc, -1.0);
+    for (int j = 0; j < 3; ++j) pool_tri[3 * t + j] = uint32_t(key_to_vid[keys[3 * at + j]]);
   }
 }
 // The area-weighted normal (doubled area) of triangle (a, b, c) over the rest points.
@@ -560,39 +537,19 @@ __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
 // rank-deficient neighbourhood, a large turn) go to a list that KFitDeferred re-fits from the
 // start (FitParticleRotation), so the rare long paths neither stall the main kernel's warps nor
 // cost it registers. KFitDeferred's grid is fixed and strides over the list's length on the device.
-template <int kMinBlocks, int kFitStage>
+template <int kMinBlocks>
 __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, const int32_t* __restrict__ off,
                                                      const int32_t* __restrict__ nbr, const int32_t* __restrict__ bid,
                                                      const uint8_t* __restrict__ br, const float* __restrict__ Xr,
                                                      const float* __restrict__ x, Quatf* __restrict__ rot,
                                                      int32_t* __restrict__ deferred, unsigned long long* ndeferred) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
-  const int lane = int(threadIdx.x & 31), w = int(threadIdx.x >> 5);
-  // kFitStage: the warp's bond-list slots (its 32 particles' lists are one range of the CSR)
-  // read coalesced into shared memory first, where they fit; a thread then reads its own
-  // list there instead of with strided loads (one cache line a lane and slot).
-  __shared__ int32_t s_nbr[kFitStage ? kBlock / 32 : 1][kFitStage ? kFitStage : 1];
-  __shared__ int32_t s_bid[kFitStage ? kBlock / 32 : 1][kFitStage ? kFitStage : 1];
-  int32_t b0 = 0;
-  bool staged = false;
-  if (kFitStage) {
-    const int32_t i0 = i - lane;
-    b0 = i0 < N ? off[i0] : 0;
-    const int32_t b1 = i0 < N ? off[i0 + 32 < N ? i0 + 32 : N] : 0;
-    staged = b1 - b0 <= kFitStage;  // the same in the whole warp
-    if (staged)
-      for (int32_t t = lane; t < b1 - b0; t += 32) {
-        s_nbr[w][t] = nbr[b0 + t];
-        s_bid[w][t] = bid[b0 + t];
-      }
-    __syncwarp();
-  }
+  const int lane = int(threadIdx.x & 31);
   bool defer = false;
   if (i < N) {
     Mat3d M;
     double A[9];
-    const bool any = staged ? ParticleCovariance(i, off[i] - b0, off[i + 1] - b0, s_nbr[w], s_bid[w], br, Xr, x, M.m)
-                            : ParticleCovariance(i, off[i], off[i + 1], nbr, bid, br, Xr, x, M.m);
+    const bool any = ParticleCovariance(i, off[i], off[i + 1], nbr, bid, br, Xr, x, M.m);
     if (any && NormalizedCovariance(M, A)) {
       Quatf r;
       if (NewtonFirstSteps(A, rot[i], &r)) rot[i] = r;
@@ -881,7 +838,6 @@ struct Session::Impl : ErrorState {
   Vmm vmm;
   GrowBuf vbuf[9];  // va's arrays (GrowVertices)
   bool log_growth = false;  // SHARDMESH_CUDA_GROWTH=1: each growth on stderr
-  bool ahead_enabled = false;  // SHARDMESH_CUDA_GROW_AHEAD=1: growth ahead (GrowAhead; not yet measured on a GPU)
   // per-frame uploads (device) and pinned host staging: edges (topo), bonds (xfer)
   int32_t *d_elist = nullptr, *h_elist = nullptr, *d_blist = nullptr, *h_blist = nullptr;
   int64_t elist_cap = 0, blist_cap = 0;
@@ -1084,50 +1040,6 @@ struct Session::Impl : ErrorState {
     return true;
   }
 
-  // The vertex table's next growth ahead of need (VMM): at the end of a step whose table is
-  // 3/4 full, and whose arrays all grow in place, a helper thread maps the capacity
-  // GrowVertices would take next (each map costs the host ~0.05 ms, nine a growth), while the
-  // device runs the step and the host goes on; the next GrowVertices (or the release) joins it.
-  // Only without a device-memory bound (the mapped bytes are counted when it is joined). Off
-  // unless SHARDMESH_CUDA_GROW_AHEAD=1 until it has run on a GPU.
-  std::thread grower;
-  size_t ahead_added[9] = {};
-  bool ahead_ok = false;
-  void JoinGrower() {
-    if (!grower.joinable()) return;
-    grower.join();
-    for (int k = 0; k < 9; ++k) bytes += ahead_added[k];
-    int64_t got = INT64_MAX;
-    for (int k = 0; k < 9; ++k) got = std::min<int64_t>(got, int64_t(vbuf[k].bytes / kVertexElem[k]));
-    if (ahead_ok) vcap = std::max(vcap, got);
-  }
-  void GrowAhead() {
-    if (!vmm.ok || max_bytes || grower.joinable() || vcap == 0 || V * 4 < vcap * 3 || !ahead_enabled) return;
-    const int64_t cap = 2 * vcap + 1024;
-    for (int k = 0; k < 9; ++k)
-      if (!vbuf[k].reserved || size_t(cap) * kVertexElem[k] > vbuf[k].reserved) return;
-    int dev = 0;
-    if (cudaGetDevice(&dev) != cudaSuccess) return (void)cudaGetLastError();
-    for (size_t& a : ahead_added) a = 0;
-    ahead_ok = false;
-    grower = std::thread([this, cap, dev] {
-      const auto t0 = std::chrono::steady_clock::now();
-      cudaSetDevice(dev);
-      bool ok = true;
-      for (int k = 0; k < 9 && ok; ++k) {
-        const size_t before = vbuf[k].bytes, to = std::min(vmm.Round(size_t(cap) * kVertexElem[k]), vbuf[k].reserved);
-        if (to <= before) continue;
-        ok = MapRange(vbuf[k], to);
-        if (ok) ahead_added[k] = to - before;
-      }
-      ahead_ok = ok;
-      if (log_growth)
-        std::fprintf(stderr, "growth ahead: vertex table to %lld vertices (%s), %.3f ms on the helper thread\n",
-                     (long long)cap, ok ? "mapped" : "failed",
-                     std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-    });
-  }
-
   void FreeBuffer(GrowBuf& g) {
     if (!g.p) return;
     if (g.reserved) {
@@ -1151,7 +1063,6 @@ struct Session::Impl : ErrorState {
   // The vertex table: nine arrays, each a GrowBuf (with VMM they grow in place; their address
   // range is reserved for every key of the key space, the most vertices a session can have).
   bool GrowVertices(int64_t need) {
-    JoinGrower();
     if (need <= vcap) return true;
     const int64_t cap = std::max<int64_t>(need, 2 * vcap + 1024);
     const size_t* kElem = kVertexElem;
@@ -1388,18 +1299,14 @@ struct Session::Impl : ErrorState {
     const bool incremental = nch * 8 < nem;
     const bool sums = incremental && V > 0;
     const int lw = EmitGroupLog2(incremental), gw = 1 << lw;
-    if (sums && WarpSums()) {
+    if (sums) {
       KWriteSums<<<unsigned((nch + kWriteWarps - 1) / kWriteWarps), kBlock, 0, topo>>>(
           nch, ch_old, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid, Tri(dst), va.rest_d, va.nacc);
       KNormalTouched<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, Tri(dst), va.nacc,
                                                               va.normal, lw);
-    } else {
-      KWrite<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid,
-                                                      Tri(dst), va.rest_d, va.nacc, sums, lw);
-      if (sums)
-        KNormalTouched<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, Tri(dst), va.nacc,
-                                                                va.normal, lw);
-    }
+    } else
+      KWrite<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid, Tri(dst),
+                                                      lw);
     if (!Check("write triangles")) return false;
     Mark("write");
     top = h[kTop];
@@ -1411,7 +1318,6 @@ struct Session::Impl : ErrorState {
       Mark("compact + normals");
     }
     ++version;
-    GrowAhead();
     return true;
   }
 
@@ -1509,7 +1415,6 @@ struct Session::Impl : ErrorState {
   }
 
   void Release() {
-    JoinGrower();
     if (topo) cudaStreamSynchronize(topo);
     if (xfer) cudaStreamSynchronize(xfer);
     if (phases.on) phases.Print(nem);
@@ -1548,7 +1453,6 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   d->nem = int64_t(m.NBF) + m.T;
   d->vmm.Init();
   d->log_growth = std::getenv("SHARDMESH_CUDA_GROWTH") != nullptr;
-  if (const char* e = std::getenv("SHARDMESH_CUDA_GROW_AHEAD")) d->ahead_enabled = std::atoi(e) != 0;
   auto fail = [&]() -> Session* {
     if (code) *code = d->code == kOk ? kInternal : d->code;
     if (err) *err = d->err;
@@ -1745,19 +1649,12 @@ int Session::FitRotations(int method) {
   if (method == 0) {
     cudaMemsetAsync(d.fit_ndeferred, 0, sizeof(unsigned long long), d.xfer);
     // the main fit kernel's register cap: 3 blocks of 256 an SM (85 registers);
-    // SHARDMESH_CUDA_FIT_BLOCKS=1 (no cap) or 4 (64 registers) for benchmarking;
-    // SHARDMESH_CUDA_FIT_STAGE=1: the bond lists staged in shared memory (not yet measured on
-    // a GPU, so not the default)
+    // SHARDMESH_CUDA_FIT_BLOCKS=1 (no cap) or 4 (64 registers) for benchmarking
     static const int blocks = [] {
       const char* e = std::getenv("SHARDMESH_CUDA_FIT_BLOCKS");
       return e ? std::atoi(e) : 3;
     }();
-    static const bool stage = [] {
-      const char* e = std::getenv("SHARDMESH_CUDA_FIT_STAGE");
-      return e && std::atoi(e) != 0;
-    }();
-    auto k = stage ? (blocks == 1 ? KFitNewton<1, 512> : blocks == 4 ? KFitNewton<4, 512> : KFitNewton<3, 512>)
-                   : (blocks == 1 ? KFitNewton<1, 0> : blocks == 4 ? KFitNewton<4, 0> : KFitNewton<3, 0>);
+    auto k = blocks == 1 ? KFitNewton<1> : blocks == 4 ? KFitNewton<4> : KFitNewton<3>;
     k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x, d.rot,
                                       d.fit_deferred, d.fit_ndeferred);
     KFitDeferred<<<kDeferredBlocks, 128, 0, d.xfer>>>(d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x,
