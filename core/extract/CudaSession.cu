@@ -564,45 +564,6 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, cons
   base = __shfl_sync(0xffffffffu, base, leader);
   if (defer) deferred[base + __popc(mask & ((1u << lane) - 1u))] = i;
 }
-// SHARDMESH_CUDA_FIT_SPLIT=1 (not yet measured): the main fit as two kernels, so that the
-// loads of the covariance run at full occupancy (few registers) and the Newton steps read nine
-// floats a particle: KCovariance writes ParticleCovariance's sums (floats, so storing them loses
-// nothing; SoA, cov[c N + i]; zero where no bond is intact, which NormalizedCovariance rejects
-// as the fused kernel rejects `!any`); KNewtonFromCov is KFitNewton from there on.
-__global__ void KCovariance(int32_t N, const int32_t* __restrict__ off, const int32_t* __restrict__ nbr,
-                            const int32_t* __restrict__ bid, const uint8_t* __restrict__ br,
-                            const float* __restrict__ Xr, const float* __restrict__ x, float* __restrict__ cov) {
-  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
-  if (i >= N) return;
-  double A[9];
-  ParticleCovariance(i, off[i], off[i + 1], nbr, bid, br, Xr, x, A);
-  for (int c = 0; c < 9; ++c) cov[size_t(c) * size_t(N) + size_t(i)] = float(A[c]);
-}
-template <int kMinBlocks>
-__global__ void __launch_bounds__(kBlock, kMinBlocks) KNewtonFromCov(int32_t N, const float* __restrict__ cov,
-                                                         Quatf* __restrict__ rot, int32_t* __restrict__ deferred,
-                                                         unsigned long long* ndeferred) {
-  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
-  const int lane = int(threadIdx.x & 31);
-  bool defer = false;
-  if (i < N) {
-    Mat3d M;
-    for (int c = 0; c < 9; ++c) M.m[c] = double(cov[size_t(c) * size_t(N) + size_t(i)]);
-    double A[9];
-    if (NormalizedCovariance(M, A)) {
-      Quatf r;
-      if (NewtonFirstSteps(A, rot[i], &r)) rot[i] = r;
-      else defer = true;
-    }
-  }
-  const unsigned mask = __ballot_sync(0xffffffffu, defer);
-  if (!mask) return;
-  const int leader = __ffs(mask) - 1;
-  unsigned long long base = 0;
-  if (lane == leader) base = atomicAdd(ndeferred, (unsigned long long)__popc(mask));
-  base = __shfl_sync(0xffffffffu, base, leader);
-  if (defer) deferred[base + __popc(mask & ((1u << lane) - 1u))] = i;
-}
 constexpr int kDeferredBlocks = 264;  // as measured (22:50 UTC: 20 us for the Horn fits at 20% broken)
 __global__ void KFitDeferred(const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
                              const float* Xr, const float* x, Quatf* rot, const int32_t* deferred,
@@ -864,7 +825,6 @@ struct Session::Impl : ErrorState {
   int64_t nwords = 0;             // words of fresh_bits
   int32_t* key_to_vid = nullptr;
   Quatf* rot = nullptr;
-  float* fit_cov = nullptr;  // SHARDMESH_CUDA_FIT_SPLIT=1: 9 N covariance sums (made on first use)
   int32_t* fit_deferred = nullptr;  // the per-particle fits KFitDeferred finishes (N entries)
   unsigned long long* fit_ndeferred = nullptr;
   float *x = nullptr, *anchor = nullptr;
@@ -1467,7 +1427,7 @@ struct Session::Impl : ErrorState {
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
                     (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr, (void*)fresh_bits,
-                    (void*)key_to_vid, (void*)rot, (void*)fit_cov, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x,
+                    (void*)key_to_vid, (void*)rot, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x,
                     (void*)anchor, (void*)d_elist, (void*)d_blist,
                     (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
                     (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot})
@@ -1694,21 +1654,9 @@ int Session::FitRotations(int method) {
       const char* e = std::getenv("SHARDMESH_CUDA_FIT_BLOCKS");
       return e ? std::atoi(e) : 3;
     }();
-    static const bool split = [] {
-      const char* e = std::getenv("SHARDMESH_CUDA_FIT_SPLIT");
-      return e && std::atoi(e) != 0;
-    }();
-    if (split) {
-      if (!d.fit_cov && !d.Alloc(d.fit_cov, 9 * size_t(N), "fit covariances")) return d.code;
-      KCovariance<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x,
-                                                  d.fit_cov);
-      auto k = blocks == 1 ? KNewtonFromCov<1> : blocks == 4 ? KNewtonFromCov<4> : KNewtonFromCov<3>;
-      k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.fit_cov, d.rot, d.fit_deferred, d.fit_ndeferred);
-    } else {
-      auto k = blocks == 1 ? KFitNewton<1> : blocks == 4 ? KFitNewton<4> : KFitNewton<3>;
-      k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x, d.rot,
-                                        d.fit_deferred, d.fit_ndeferred);
-    }
+    auto k = blocks == 1 ? KFitNewton<1> : blocks == 4 ? KFitNewton<4> : KFitNewton<3>;
+    k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x, d.rot,
+                                      d.fit_deferred, d.fit_ndeferred);
     KFitDeferred<<<kDeferredBlocks, 128, 0, d.xfer>>>(d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x,
                                                       d.rot, d.fit_deferred, d.fit_ndeferred);
   } else
