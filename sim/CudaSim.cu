@@ -272,7 +272,7 @@ struct Session::Impl : ::shardmesh::cuda::ErrorState {
 
   // device arrays
   Vec3d *x = nullptr, *v = nullptr, *f = nullptr, *rest_offset = nullptr;
-  double *mass = nullptr, *rest_len = nullptr;
+  double *mass = nullptr, *rest_len = nullptr, *slot_s0 = nullptr;
   int32_t *body = nullptr, *off = nullptr, *nbr = nullptr, *bond = nullptr, *bond_slot = nullptr, *kin_slot = nullptr,
           *first = nullptr, *count = nullptr, *d_rigid_ids = nullptr;
   BodyParams* bodies = nullptr;
@@ -456,6 +456,7 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
             d->Upload(d->off, a.off, N + 1, "bond offsets") && d->Upload(d->nbr, a.nbr, A, "bond neighbours") &&
             d->Upload(d->bond, a.bond, A, "bond ids") && d->Upload(d->rest_len, a.rest_len, A, "rest lengths") &&
             d->Upload(d->bond_slot, a.bond_slot, A, "bond slots") &&
+            (!a.slot_s0 || d->Upload(d->slot_s0, a.slot_s0, A, "critical stretches (per slot)")) &&
             d->Upload(d->colliders, a.colliders, size_t(a.num_colliders), "colliders") &&
             d->Alloc(d->poses, size_t(std::max(1, a.num_kinematic)), "kinematic poses") &&
             d->Alloc(d->slot_broken, A, "broken flags (per slot)") && d->Alloc(d->broken_new, B, "new broken flags") &&
@@ -496,7 +497,7 @@ Session* Session::Create(const SimArrays& a, int* code, std::string* err) {
   d->d = Dev{a.N,         d->x,      d->v,        d->f,      d->mass,         d->body, d->rest_offset,
              d->bodies,   d->rigid,  d->kin_slot, d->poses,  a.num_kinematic, a.dt};
   d->fa = ForceArgs{d->x,      d->v,          d->body,
-                    d->bodies, BondCsr{d->off, d->nbr, d->bond, d->rest_len, d->slot_broken},
+                    d->bodies, BondCsr{d->off, d->nbr, d->bond, d->rest_len, d->slot_broken, d->slot_s0},
                     d->broken_new,
                     d->Grid(), ContactLists{d->list_cap, d->list_count, d->list_j, d->x_build},
                     a.cp,  d->colliders, a.num_colliders, a.gravity, a.damping, a.dt};

@@ -54,6 +54,7 @@ struct SimArrays {
   const int32_t* nbr = nullptr;        ///< A
   const int32_t* bond = nullptr;       ///< A
   const double* rest_len = nullptr;    ///< A, m
+  const double* slot_s0 = nullptr;     ///< A: each slot's critical stretch (BondCsr::s0), or null
   const int32_t* bond_slot = nullptr;  ///< 2B: each bond's two slots (the lower end's first)
   const ColliderParams* colliders = nullptr;
   ContactParams cp{};

@@ -46,6 +46,11 @@ struct Material {
   /// a body keeps its toughness whatever its spacing (the large variants' finer lattices).
   double fracture_energy = 0;
   double friction = 0.5;          ///< Coulomb coefficient against colliders
+  /// A skin of residual compression (tempered glass): the bonds with an end in a body's skin
+  /// (its rest-surface particles and those within skin_depth m of one) break at skin_factor s0
+  /// instead of s0. 1 = no skin.
+  double skin_factor = 1;
+  double skin_depth = 0;
 };
 
 /// The critical stretch a body of `material` with horizon `delta` (m) uses: the material's

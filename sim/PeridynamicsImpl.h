@@ -46,6 +46,10 @@ struct BondCsr {
   const int32_t* bond;      ///< bond id of each slot
   const double* rest_len;   ///< |X_j - X_i| of each slot
   const uint8_t* broken;    ///< 1 once the slot's bond broke (committed before this evaluation)
+  /// Critical stretch of each slot's bond, or nullptr: every bond breaks at its body's s0.
+  /// Set only when some material has a skin (Material::skin_factor): the bonds touching the
+  /// skin break at skin_factor s0.
+  const double* s0 = nullptr;
 };
 
 /// A load of data no thread writes during the kernel that reads it: through the read-only
@@ -152,7 +156,7 @@ SHARDMESH_HD void BondSlot(int32_t i, int32_t k, Vec3d xi, const Vec3d* x, BondC
   const Vec3d d = xj - xi;
   const double r = Norm(d);
   const double s = (r - L) / L;
-  if (breakable && s > s0) {
+  if (breakable && s > (csr.s0 ? LoadRO(csr.s0 + k) : s0)) {
     if (i < j) {
       broken_new[csr.bond[k]] = 1;
       ++*breaks;

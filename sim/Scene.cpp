@@ -209,7 +209,7 @@ StatusOr<Scene> ParseJson(json j, const std::string& base_dir) {
     const std::string ctx = "materials." + it.key();
     const auto& m = it.value();
     SHARDMESH_RETURN_IF_ERROR(CheckKeys(m, ctx, {"density", "bulk_modulus", "youngs_modulus", "critical_stretch",
-                                                   "fracture_energy", "friction"}));
+                                                   "fracture_energy", "friction", "skin_factor", "skin_depth"}));
     Material mat;
     mat.name = it.key();
     SHARDMESH_RETURN_IF_ERROR(GetNumber(m, ctx, "density", &mat.density));
@@ -229,6 +229,10 @@ StatusOr<Scene> ParseJson(json j, const std::string& base_dir) {
       if (!(mat.fracture_energy > 0)) return InvalidArgument("{}.fracture_energy: must be positive", ctx);
     }
     SHARDMESH_RETURN_IF_ERROR(GetNumber(m, ctx, "friction", &mat.friction));
+    SHARDMESH_RETURN_IF_ERROR(GetNumber(m, ctx, "skin_factor", &mat.skin_factor));
+    SHARDMESH_RETURN_IF_ERROR(GetNumber(m, ctx, "skin_depth", &mat.skin_depth));
+    if (!(mat.skin_factor > 0)) return InvalidArgument("{}.skin_factor: must be positive", ctx);
+    if (!(mat.skin_depth >= 0)) return InvalidArgument("{}.skin_depth: must be >= 0", ctx);
     if (!(mat.density > 0 && mat.bulk_modulus > 0)) return InvalidArgument("{}: density and modulus must be positive", ctx);
     if (!(mat.critical_stretch > 0)) return InvalidArgument("{}.critical_stretch: must be positive", ctx);
     sc.materials.push_back(mat);

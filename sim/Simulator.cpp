@@ -2,6 +2,7 @@
 // CudaSim.cu are the only places that launch work; their bodies are PeridynamicsImpl.h's.
 #include "sim/Simulator.h"
 #include "core/common/DisjointSets.h"
+#include "sim/Analysis.h"
 #ifdef SHARDMESH_HAVE_CUDA
 #include "sim/CudaSim.h"
 #endif
@@ -9,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <unordered_map>
 
 namespace shardmesh::sim {
 namespace {
@@ -289,6 +291,7 @@ StatusOr<std::unique_ptr<Simulator>> Simulator::Create(Model model, SimParams pa
 
   s->model_ = std::move(model);
   s->params_ = std::move(params);
+  s->BuildSkin();
   if (s->device_ == Device::Cuda) {
     SHARDMESH_RETURN_IF_ERROR(s->StartDevice());
   } else {
@@ -361,6 +364,7 @@ Status Simulator::StartDevice() {
   a.nbr = nbr_.data();
   a.bond = slot_bond_.data();
   a.rest_len = slot_len_.data();
+  a.slot_s0 = slot_s0_.empty() ? nullptr : slot_s0_.data();
   a.bond_slot = bond_slot_.data();
   a.colliders = colliders_.data();
   a.num_colliders = int32_t(colliders_.size());
@@ -515,12 +519,61 @@ void Simulator::UpdateContactLists() {
   lists_stale_ = false;
 }
 
+void Simulator::BuildSkin() {
+  slot_s0_.clear();
+  bool any = false;
+  for (const auto& b : model_.bodies)
+    any = any || (b.motion == Motion::Dynamic && model_.materials[size_t(b.material)].skin_factor != 1);
+  if (!any) return;
+  // Skin particles: a body's rest-surface particles and those within skin_depth of one (the
+  // surface particles hashed in cells of that side).
+  const std::vector<uint8_t> surface = RestSurfaceParticles(model_);
+  std::vector<uint8_t> skin(surface);
+  for (const auto& b : model_.bodies) {
+    const Material& m = model_.materials[size_t(b.material)];
+    const double d = m.skin_depth;
+    if (b.motion != Motion::Dynamic || m.skin_factor == 1 || !(d > 0)) continue;
+    auto key = [](int64_t cx, int64_t cy, int64_t cz) { return PackCell(cx, cy, cz); };
+    std::unordered_map<int64_t, std::vector<int32_t>> cells;
+    for (int32_t i = b.first; i < b.first + b.count; ++i)
+      if (surface[size_t(i)]) {
+        const Vec3d p = model_.X[size_t(i)];
+        cells[key(GridCoord(p.x, 1 / d), GridCoord(p.y, 1 / d), GridCoord(p.z, 1 / d))].push_back(i);
+      }
+    for (int32_t i = b.first; i < b.first + b.count; ++i) {
+      if (surface[size_t(i)]) continue;
+      const Vec3d p = model_.X[size_t(i)];
+      const int64_t cx = GridCoord(p.x, 1 / d), cy = GridCoord(p.y, 1 / d), cz = GridCoord(p.z, 1 / d);
+      for (int64_t a = -1; a <= 1 && !skin[size_t(i)]; ++a)
+        for (int64_t e = -1; e <= 1 && !skin[size_t(i)]; ++e)
+          for (int64_t c = -1; c <= 1 && !skin[size_t(i)]; ++c) {
+            auto it = cells.find(key(cx + a, cy + e, cz + c));
+            if (it == cells.end()) continue;
+            for (int32_t j : it->second)
+              if (Norm(model_.X[size_t(j)] - p) <= d) {
+                skin[size_t(i)] = 1;
+                break;
+              }
+          }
+    }
+  }
+  slot_s0_.resize(slot_len_.size());
+  for (int32_t i = 0; i < model_.num_particles(); ++i) {
+    const int32_t bi = model_.body[size_t(i)];
+    const BodyParams& p = bp_[size_t(bi)];
+    const double f = model_.materials[size_t(model_.bodies[size_t(bi)].material)].skin_factor;
+    for (int32_t k = off_[size_t(i)]; k < off_[size_t(i) + 1]; ++k)
+      slot_s0_[size_t(k)] = (skin[size_t(i)] || skin[size_t(nbr_[size_t(k)])]) ? f * p.s0 : p.s0;
+  }
+}
+
 ForceArgs Simulator::CpuForceArgs() {
   return ForceArgs{x_.data(),
                    v_.data(),
                    model_.body.data(),
                    bp_.data(),
-                   BondCsr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data(), slot_broken_.data()},
+                   BondCsr{off_.data(), nbr_.data(), slot_bond_.data(), slot_len_.data(), slot_broken_.data(),
+                          slot_s0_.empty() ? nullptr : slot_s0_.data()},
                    broken_new_.data(),
                    GridView{1.0 / cell_, uint32_t(grid_start_.size() - 2), grid_start_.data(), grid_items_.data(),
                             grid_key_.data()},

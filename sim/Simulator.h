@@ -160,6 +160,7 @@ class Simulator {
   void UpdateContactLists();
   void BuildContactLists();
   ForceArgs CpuForceArgs();
+  void BuildSkin();  ///< slot_s0_ from the materials' skins (Material::skin_factor)
   void PlaceKinematic(double t);
   KinematicPose PoseAt(size_t body, double t) const;
   /// CUDA: fetches positions and the bonds broken since the last sync into the host state.
@@ -175,6 +176,7 @@ class Simulator {
   std::vector<int32_t> off_, nbr_, slot_bond_;
   std::vector<double> slot_len_;
   std::vector<uint8_t> slot_broken_;  ///< per slot: 1 once its bond broke (BondCsr::broken)
+  std::vector<double> slot_s0_;       ///< per slot: its bond's critical stretch (BondCsr::s0); empty: no skin
   std::vector<int32_t> bond_slot_;    ///< per bond: its two slots (2 b: the lower end's, 2 b + 1)
   // State.
   std::vector<Vec3d> x_, f_;

@@ -2,6 +2,7 @@
 // stretch, resting contact, determinism. The physics cases run once per backend (TEST_P over
 // cpu and cuda); the cuda instantiation skips, saying why, where the build has no CUDA or the
 // machine no GPU. BackendsAgree compares the two backends on one scene.
+#include "sim/Analysis.h"
 #include "sim/Bodies.h"
 #include "sim/PeridynamicsImpl.h"
 #include "sim/Simulator.h"
@@ -281,6 +282,41 @@ TEST_P(SimPhysics, UniformStretchBreaksExactlyPastTheCriticalStretch) {
       EXPECT_EQ((*sim)->Fragments(), (*sim)->model().num_particles());
     }
   }
+}
+
+// A skin (Material::skin_factor, tempered glass): stretched uniformly between s0 and
+// skin_factor s0, exactly the bonds with neither end in the skin break (the skin: the rest
+// surface, plus skin_depth); past skin_factor s0 every bond does.
+TEST_P(SimPhysics, SkinBondsBreakAtTheSkinFactorTimesTheCriticalStretch) {
+  const Shape s = BoxShape({0.12, 0.08, 0.08});
+  const double s0 = 0.01;
+  for (double depth : {0.0, 0.015})
+    for (double factor : {1.5, 2 + 1e-6}) {
+      SCOPED_TRACE(::testing::Message() << "skin depth " << depth << ", stretch " << factor << " s0");
+      Material mat = Soft(s0);
+      mat.skin_factor = 2;
+      mat.skin_depth = depth;
+      Model m = MakeModel({BodyDef{s, 0.01}}, {mat});
+      // The skin as the simulator should find it: surface particles and those within depth.
+      std::vector<uint8_t> skin = RestSurfaceParticles(m);
+      const std::vector<uint8_t> surface = skin;
+      for (size_t i = 0; i < m.X.size(); ++i)
+        for (size_t j = 0; j < m.X.size() && !skin[i]; ++j)
+          skin[i] = surface[j] && Norm(m.X[j] - m.X[i]) <= depth;
+      int64_t core = 0, in_skin = 0;
+      for (const auto& e : m.bonds) (skin[size_t(e[0])] || skin[size_t(e[1])] ? in_skin : core)++;
+      ASSERT_GT(core, 0);
+      ASSERT_GT(in_skin, 0);
+      std::vector<Vec3d> x = m.X, v(m.X.size(), {0, 0, 0});
+      for (auto& p : x) p = (1 + factor * s0) * p;
+      SimParams p = Params();
+      p.gravity = {0, 0, 0};
+      auto sim = Simulator::Create(std::move(m), p);
+      ASSERT_TRUE(sim.ok()) << sim.status();
+      CheckDevice(**sim);
+      ASSERT_TRUE((*sim)->SetState(x, v).ok());
+      EXPECT_EQ((*sim)->num_broken(), factor < 2 ? core : core + in_skin);
+    }
 }
 
 // The two halves of a bar fly apart at +-v: the strain at the middle is about v / c with
