@@ -237,6 +237,27 @@ TEST(SimShippedScenes, GlassPlateCracksRadiallyAndInside) {
   EXPECT_LT(plate.dust, 0.16);  // the crater's particles (13.0% at 16 frames)
 }
 
+// Paper Fig. 4c: fractures inside the plate under faces that look untouched. The `tempered`
+// variant's faces are compressed (skin_factor 2 on a 6 mm skin, docs/scenes.md): by frame 5
+// the radial cracks run on through the core past their traces on both faces (404 damaged
+// interior particles with no damaged face particle within 1 h; 1 on the default plate).
+TEST(SimShippedScenes, TemperedGlassPlateHidesCracksInside) {
+  auto scene = LoadScene(shardmesh::testing::TestSourceDir() + "/scenes/glass-plate.json", "tempered", R"({"frames": 6})");
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  auto model = BuildModel(*scene);
+  ASSERT_TRUE(model.ok()) << model.status();
+  auto sim = Simulator::Create(std::move(*model), scene->sim);
+  ASSERT_TRUE(sim.ok()) << sim.status();
+  for (int64_t f = 1; f < scene->frames; ++f) ASSERT_TRUE((*sim)->StepFrame().ok());
+  const FractureStats st = AnalyzeFracture(**sim);
+  const BodyStats& plate = Body(st, "plate");
+  EXPECT_GE(plate.radial.runs, 6);  // the spider: 7 (18 sectors)
+  const InteriorDamage hidden = HiddenInteriorDamage(**sim, 0);
+  std::printf("tempered plate, frame 5: %d hidden of %d damaged interior particles\n", hidden.hidden, hidden.interior);
+  EXPECT_GT(hidden.hidden, 200);
+  EXPECT_GT(hidden.hidden, hidden.interior / 5);
+}
+
 // Paper Fig. 6: the hand chops into the top plate of the stack; the top plate breaks most,
 // the ones below less, and into pieces, not dust.
 TEST(SimShippedScenes, PlatesTopPlateBreaksMost) {
