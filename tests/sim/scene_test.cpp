@@ -242,7 +242,10 @@ TEST(SimShippedScenes, GlassPlateCracksRadiallyAndInside) {
 // the radial cracks run on through the core past their traces on both faces (404 damaged
 // interior particles with no damaged face particle within 1 h; 1 on the default plate).
 TEST(SimShippedScenes, TemperedGlassPlateHidesCracksInside) {
-  auto scene = LoadScene(shardmesh::testing::TestSourceDir() + "/scenes/glass-plate.json", "tempered", R"({"frames": 6})");
+  const std::string file = shardmesh::testing::TestSourceDir() + "/scenes/glass-plate.json";
+  auto large = LoadScene(file, "tempered-large");
+  ASSERT_TRUE(large.ok()) << large.status();
+  auto scene = LoadScene(file, "tempered", R"({"frames": 6})");
   ASSERT_TRUE(scene.ok()) << scene.status();
   auto model = BuildModel(*scene);
   ASSERT_TRUE(model.ok()) << model.status();
