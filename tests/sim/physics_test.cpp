@@ -117,6 +117,21 @@ class SimPhysics : public ::testing::TestWithParam<BackendChoice> {
   void CheckDevice(const Simulator& s) const {
     EXPECT_EQ(s.device(), GetParam() == BackendChoice::Cuda ? Device::Cuda : Device::Cpu) << s.backend_reason();
   }
+  // A simulator of m without gravity, every particle set at rest at (1 + stretch) times its
+  // rest position (so every bond has that stretch; the breaks are counted on SetState).
+  std::unique_ptr<Simulator> UniformlyStretched(Model m, double stretch) const {
+    std::vector<Vec3d> x = m.X, v(m.X.size(), {0, 0, 0});
+    for (auto& p : x) p = (1 + stretch) * p;
+    SimParams p = Params();
+    p.gravity = {0, 0, 0};
+    auto sim = Simulator::Create(std::move(m), p);
+    EXPECT_TRUE(sim.ok()) << sim.status();
+    if (!sim.ok()) return nullptr;
+    CheckDevice(**sim);
+    const Status set = (*sim)->SetState(x, v);
+    EXPECT_TRUE(set.ok()) << set;
+    return set.ok() ? std::move(*sim) : nullptr;
+  }
 };
 
 TEST(SimBodies, LatticeBoxCountsAndBondsMatchABruteForceHorizon) {
@@ -266,20 +281,13 @@ TEST_P(SimPhysics, UniformStretchBreaksExactlyPastTheCriticalStretch) {
   const Shape s = BoxShape({0.2, 0.04, 0.04});
   const double s0 = 0.01;
   for (double factor : {1 - 1e-6, 1 + 1e-6}) {
-    Model m = MakeModel({BodyDef{s, 0.01}}, {Soft(s0)});
-    std::vector<Vec3d> x = m.X, v(m.X.size(), {0, 0, 0});
-    for (auto& p : x) p = (1 + factor * s0) * p;
-    SimParams p = Params();
-    p.gravity = {0, 0, 0};
-    auto sim = Simulator::Create(std::move(m), p);
-    ASSERT_TRUE(sim.ok()) << sim.status();
-    CheckDevice(**sim);
-    ASSERT_TRUE((*sim)->SetState(x, v).ok());
+    auto sim = UniformlyStretched(MakeModel({BodyDef{s, 0.01}}, {Soft(s0)}), factor * s0);
+    ASSERT_TRUE(sim);
     if (factor < 1) {
-      EXPECT_EQ((*sim)->num_broken(), 0);
+      EXPECT_EQ(sim->num_broken(), 0);
     } else {
-      EXPECT_EQ((*sim)->num_broken(), (*sim)->model().num_bonds());
-      EXPECT_EQ((*sim)->Fragments(), (*sim)->model().num_particles());
+      EXPECT_EQ(sim->num_broken(), sim->model().num_bonds());
+      EXPECT_EQ(sim->Fragments(), sim->model().num_particles());
     }
   }
 }
@@ -307,15 +315,9 @@ TEST_P(SimPhysics, SkinBondsBreakAtTheSkinFactorTimesTheCriticalStretch) {
       for (const auto& e : m.bonds) (skin[size_t(e[0])] || skin[size_t(e[1])] ? in_skin : core)++;
       ASSERT_GT(core, 0);
       ASSERT_GT(in_skin, 0);
-      std::vector<Vec3d> x = m.X, v(m.X.size(), {0, 0, 0});
-      for (auto& p : x) p = (1 + factor * s0) * p;
-      SimParams p = Params();
-      p.gravity = {0, 0, 0};
-      auto sim = Simulator::Create(std::move(m), p);
-      ASSERT_TRUE(sim.ok()) << sim.status();
-      CheckDevice(**sim);
-      ASSERT_TRUE((*sim)->SetState(x, v).ok());
-      EXPECT_EQ((*sim)->num_broken(), factor < 2 ? core : core + in_skin);
+      auto sim = UniformlyStretched(std::move(m), factor * s0);
+      ASSERT_TRUE(sim);
+      EXPECT_EQ(sim->num_broken(), factor < 2 ? core : core + in_skin);
     }
 }
 

@@ -167,22 +167,29 @@ TEST(SimAnalysis, CountsPiecesDustAndHandlesThatLeftTheBody) {
 // The shipped scenes at their small size show the paper's behaviour (Sect. 4; the numbers of
 // every scene are in docs/scenes.md). Each runs the scene file itself, without meshing,
 // shortened to the frames where the behaviour is already there.
-FractureStats RunShipped(const std::string& name, const std::string& overrides) {
-  auto scene = LoadScene(shardmesh::testing::TestSourceDir() + "/scenes/" + name + ".json", "", overrides);
+// RunShippedSim returns the simulator after the last frame (null after a failure).
+std::unique_ptr<Simulator> RunShippedSim(const std::string& name, const std::string& variant,
+                                         const std::string& overrides) {
+  auto scene = LoadScene(shardmesh::testing::TestSourceDir() + "/scenes/" + name + ".json", variant, overrides);
   EXPECT_TRUE(scene.ok()) << scene.status();
-  if (!scene.ok()) return {};
+  if (!scene.ok()) return nullptr;
   auto model = BuildModel(*scene);
   EXPECT_TRUE(model.ok()) << model.status();
-  if (!model.ok()) return {};
+  if (!model.ok()) return nullptr;
   auto sim = Simulator::Create(std::move(*model), scene->sim);
   EXPECT_TRUE(sim.ok()) << sim.status();
-  if (!sim.ok()) return {};
+  if (!sim.ok()) return nullptr;
   for (int64_t f = 1; f < scene->frames; ++f) {
     Status st = (*sim)->StepFrame();
     EXPECT_TRUE(st.ok()) << st;
-    if (!st.ok()) return {};
+    if (!st.ok()) return nullptr;
   }
-  FractureStats stats = AnalyzeFracture(**sim);
+  return std::move(*sim);
+}
+FractureStats RunShipped(const std::string& name, const std::string& overrides) {
+  auto sim = RunShippedSim(name, "", overrides);
+  if (!sim) return {};
+  FractureStats stats = AnalyzeFracture(*sim);
   std::printf("%s (%s):\n%s", name.c_str(), overrides.c_str(), FormatFractureStats(stats).c_str());
   return stats;
 }
@@ -242,20 +249,14 @@ TEST(SimShippedScenes, GlassPlateCracksRadiallyAndInside) {
 // the radial cracks run on through the core past their traces on both faces (404 damaged
 // interior particles with no damaged face particle within 1 h; 1 on the default plate).
 TEST(SimShippedScenes, TemperedGlassPlateHidesCracksInside) {
-  const std::string file = shardmesh::testing::TestSourceDir() + "/scenes/glass-plate.json";
-  auto large = LoadScene(file, "tempered-large");
+  auto large = LoadScene(shardmesh::testing::TestSourceDir() + "/scenes/glass-plate.json", "tempered-large");
   ASSERT_TRUE(large.ok()) << large.status();
-  auto scene = LoadScene(file, "tempered", R"({"frames": 6})");
-  ASSERT_TRUE(scene.ok()) << scene.status();
-  auto model = BuildModel(*scene);
-  ASSERT_TRUE(model.ok()) << model.status();
-  auto sim = Simulator::Create(std::move(*model), scene->sim);
-  ASSERT_TRUE(sim.ok()) << sim.status();
-  for (int64_t f = 1; f < scene->frames; ++f) ASSERT_TRUE((*sim)->StepFrame().ok());
-  const FractureStats st = AnalyzeFracture(**sim);
+  auto sim = RunShippedSim("glass-plate", "tempered", R"({"frames": 6})");
+  ASSERT_TRUE(sim);
+  const FractureStats st = AnalyzeFracture(*sim);
   const BodyStats& plate = Body(st, "plate");
   EXPECT_GE(plate.radial.runs, 6);  // the spider: 7 (18 sectors)
-  const InteriorDamage hidden = HiddenInteriorDamage(**sim, 0);
+  const InteriorDamage hidden = HiddenInteriorDamage(*sim, 0);
   std::printf("tempered plate, frame 5: %d hidden of %d damaged interior particles\n", hidden.hidden, hidden.interior);
   EXPECT_GT(hidden.hidden, 200);
   EXPECT_GT(hidden.hidden, hidden.interior / 5);
