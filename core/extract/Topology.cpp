@@ -114,8 +114,21 @@ int64_t Topology::BreakEdges(const std::vector<int32_t>& edges) {
     for (int32_t k = edge_bf_off_[e]; k < edge_bf_off_[e + 1]; ++k) emitters.push_back(edge_bf_[k]);
   }
   if (emitters.empty()) return 0;
-  std::sort(emitters.begin(), emitters.end());
-  emitters.erase(std::unique(emitters.begin(), emitters.end()), emitters.end());
+  const int64_t nem = int64_t(emit_off_.size()) - 1;
+  if (int64_t(emitters.size()) * 32 < nem) {
+    std::sort(emitters.begin(), emitters.end());
+    emitters.erase(std::unique(emitters.begin(), emitters.end()), emitters.end());
+  } else {  // many for the emitter count: marked, then read out in order (no sort)
+    std::vector<uint8_t>& mark = scratch_.emitter_mark;
+    mark.resize(size_t(nem), 0);
+    for (int32_t em : emitters) mark[size_t(em)] = 1;
+    emitters.clear();
+    for (int64_t em = 0; em < nem; ++em)
+      if (mark[size_t(em)]) {
+        mark[size_t(em)] = 0;
+        emitters.push_back(int32_t(em));
+      }
+  }
   Rederive(emitters);
   return int64_t(emitters.size());
 }
@@ -325,45 +338,74 @@ void Topology::RecomputeRestNormals() {
 #ifdef _OPENMP
   nthreads = omp_get_max_threads();
 #endif
+  // Thread 0 sums straight into vnacc_, vnarea_ and vntri_ (no scratch, no reduction pass when alone); any other
+  // thread into its own rows, added after it in thread order: the same sums, in the same
+  // order, as one row a thread added from zero.
   std::vector<std::vector<double>>& acc = scratch_.normal_acc;
   acc.resize(static_cast<size_t>(nthreads));
+#pragma omp parallel for schedule(static)
+  for (int64_t v = 0; v < nv; ++v) {
+    vnacc_[v] = Vec3d{0, 0, 0};
+    vnarea_[v] = 0;
+    vntri_[v] = 0;
+  }
 #pragma omp parallel num_threads(nthreads)
   {
     int tid = 0;
 #ifdef _OPENMP
     tid = omp_get_thread_num();
 #endif
-    std::vector<double>& a = acc[size_t(tid)];
-    a.assign(4 * size_t(nv), 0.0);
     const int64_t t0 = nt * tid / nthreads, t1 = nt * (tid + 1) / nthreads;
-    for (int64_t t = t0; t < t1; ++t) {
-      const uint32_t va = tri_[3 * t], vb = tri_[3 * t + 1], vc = tri_[3 * t + 2];
-      const Vec3d pa = vrest_d_[va];
-      const Vec3d n = Cross(vrest_d_[vb] - pa, vrest_d_[vc] - pa);
-      const double area = Norm(n);
-      for (uint32_t v : {va, vb, vc}) {
+    auto sum = [&](auto add) {
+      for (int64_t t = t0; t < t1; ++t) {
+        const uint32_t va = tri_[3 * t], vb = tri_[3 * t + 1], vc = tri_[3 * t + 2];
+        const Vec3d pa = vrest_d_[va];
+        const Vec3d n = Cross(vrest_d_[vb] - pa, vrest_d_[vc] - pa);
+        const double area = Norm(n);
+        for (uint32_t v : {va, vb, vc}) add(v, n, area);
+      }
+    };
+    if (tid == 0) {
+      sum([&](uint32_t v, const Vec3d& n, double area) {
+        vnacc_[v].x += n.x;
+        vnacc_[v].y += n.y;
+        vnacc_[v].z += n.z;
+        vnarea_[v] += area;
+        ++vntri_[v];
+      });
+    } else {
+      std::vector<double>& a = acc[size_t(tid)];
+      a.assign(4 * size_t(nv), 0.0);
+      sum([&](uint32_t v, const Vec3d& n, double area) {
         a[4 * v] += n.x;
         a[4 * v + 1] += n.y;
         a[4 * v + 2] += n.z;
         a[4 * v + 3] += area;
-      }
+      });
     }
+  }
+  if (nthreads > 1) {
+#pragma omp parallel for schedule(static)
+    for (int64_t v = 0; v < nv; ++v) {
+      Vec3d n = Vec3d{0, 0, 0} + vnacc_[v];
+      double area = 0.0 + vnarea_[v];
+      for (int t = 1; t < nthreads; ++t) {
+        n = n + Vec3d{acc[t][4 * v], acc[t][4 * v + 1], acc[t][4 * v + 2]};
+        area += acc[t][4 * v + 3];
+      }
+      vnacc_[v] = n;
+      vnarea_[v] = area;
+    }
+    for (int64_t t = 3 * (nt / nthreads); t < 3 * nt; ++t) ++vntri_[tri_[t]];  // thread 0 counted its own
   }
 #pragma omp parallel for schedule(static)
   for (int64_t v = 0; v < nv; ++v) {
-    Vec3d n{0, 0, 0};
-    double area = 0;
-    for (int t = 0; t < nthreads; ++t) {
-      n = n + Vec3d{acc[t][4 * v], acc[t][4 * v + 1], acc[t][4 * v + 2]};
-      area += acc[t][4 * v + 3];
+    if (nthreads == 1) {  // the sum from zero, as above (0 + -0 is +0)
+      vnacc_[v] = Vec3d{0, 0, 0} + vnacc_[v];
+      vnarea_[v] = 0.0 + vnarea_[v];
     }
-    vnacc_[v] = n;
-    vnarea_[v] = area;
-    vntri_[v] = 0;
+    NormalizeRestNormal(uint32_t(v));
   }
-  for (int64_t t = 0; t < 3 * nt; ++t) ++vntri_[tri_[t]];
-#pragma omp parallel for schedule(static)
-  for (int64_t v = 0; v < nv; ++v) NormalizeRestNormal(uint32_t(v));
 }
 
 void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched) {

@@ -111,6 +111,7 @@ class Topology {
     std::vector<uint32_t> touched;     // vertices whose rest normal sums changed, each once
     std::vector<uint8_t> touched_mark;  // V, all 0 between updates
     std::vector<int32_t> emitters;      // BreakEdges: the emitters to re-derive
+    std::vector<uint8_t> emitter_mark;  // BreakEdges, many emitters: per emitter, all 0 between updates
     std::vector<std::vector<std::pair<int64_t, int64_t>>> pending;  // per thread: (slot, key) without a vertex yet
     std::vector<int64_t> fresh;         // the distinct keys of `pending`
   } scratch_;
