@@ -11,6 +11,14 @@ std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint
   return PairComponents(mesh.num_particles(), mesh.bonds, bond_broken);
 }
 
+void PositionRowsOf(const float* x, int32_t N, std::vector<float>& rows) {
+  rows.resize(4 * size_t(N));
+  for (int32_t i = 0; i < N; ++i) {
+    for (int c = 0; c < 3; ++c) rows[4 * size_t(i) + c] = x[3 * size_t(i) + c];
+    rows[4 * size_t(i) + 3] = 0.f;
+  }
+}
+
 std::vector<float> RestRows(const RestMesh& mesh) {
   Vec3d lo{0, 0, 0}, hi{0, 0, 0};
   for (size_t i = 0; i < mesh.X.size(); ++i)
@@ -130,16 +138,17 @@ struct BondLists {
 };
 
 /// Per-particle fits of the particles ids[0..n) (n <= kNewtonBatch): the covariances in SSE
-/// rows (ParticleCovariance<CovarianceRow>), the rotations as one NewtonBatch.
-void FitBatch(const int32_t* ids, int n, const BondLists& bl, const float* Xr, const float* x, Quatf* rot) {
+/// rows (ParticleCovarianceOf<CovarianceRow>, the positions x4 in rows too: PositionRowsOf),
+/// the rotations as one NewtonBatch.
+void FitBatch(const int32_t* ids, int n, const BondLists& bl, const float* Xr, const float* x4, Quatf* rot) {
   double A[kNewtonBatch][9];
   bool valid[kNewtonBatch] = {};
   Quatf r[kNewtonBatch];
   for (int l = 0; l < n; ++l) {
     Mat3d M;
     const int32_t i = ids[l];
-    valid[l] = ParticleCovariance<CovarianceRow>(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, nullptr, nullptr, Xr,
-                                                 x, M.m) &&
+    valid[l] = ParticleCovarianceOf<CovarianceRow>(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, nullptr, nullptr,
+                                                   Xr, PositionRows{x4}, M.m) &&
                NormalizedCovariance(M, A[l]);
     r[l] = rot[ids[l]];
   }
@@ -149,7 +158,7 @@ void FitBatch(const int32_t* ids, int n, const BondLists& bl, const float* Xr, c
 
 /// FitParticleRotation for every particle i < N with sel(i), in batches (parallel).
 template <class Sel>
-void FitParticles(int32_t N, Sel sel, const BondLists& bl, const float* Xr, const float* x, Quatf* rot) {
+void FitParticles(int32_t N, Sel sel, const BondLists& bl, const float* Xr, const float* x4, Quatf* rot) {
   constexpr int32_t kChunk = 1024;
 #pragma omp parallel for schedule(dynamic, 1)
   for (int32_t c = 0; c < (N + kChunk - 1) / kChunk; ++c) {
@@ -160,11 +169,11 @@ void FitParticles(int32_t N, Sel sel, const BondLists& bl, const float* Xr, cons
       if (!sel(i)) continue;
       ids[n++] = i;
       if (n == kNewtonBatch) {
-        FitBatch(ids, n, bl, Xr, x, rot);
+        FitBatch(ids, n, bl, Xr, x4, rot);
         n = 0;
       }
     }
-    if (n > 0) FitBatch(ids, n, bl, Xr, x, rot);
+    if (n > 0) FitBatch(ids, n, bl, Xr, x4, rot);
   }
 }
 
@@ -198,7 +207,8 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
     const float* Xr = rest_rows_.data();
     if (!only) {
       DropFromBondLists(newly_broken);
-      FitParticles(N, [](int32_t) { return true; }, live, Xr, x, rot_.data());
+      PositionRowsOf(x, N, pos_rows_);
+      FitParticles(N, [](int32_t) { return true; }, live, Xr, pos_rows_.data(), rot_.data());
     } else {
       fitted_.resize(size_t(N), 0);
       // Catch-up: newcomers to the set are fitted on the last frame first (bonds as they were).
@@ -206,12 +216,13 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
       if (have_prev_)
         for (int32_t i = 0; i < N && !newcomers; ++i) newcomers = only[i] && !fitted_[i];
       if (newcomers) {
-        const float* xp = anchor_.data();  // per particle, the anchors are the last frame's positions
+        PositionRowsOf(anchor_.data(), N, pos_rows_);  // per particle, the anchors are the last frame's positions
         const uint8_t* was = fitted_.data();
-        FitParticles(N, [&](int32_t i) { return only[i] && !was[i]; }, live, Xr, xp, rot_.data());
+        FitParticles(N, [&](int32_t i) { return only[i] && !was[i]; }, live, Xr, pos_rows_.data(), rot_.data());
       }
       DropFromBondLists(newly_broken);
-      FitParticles(N, [&](int32_t i) { return only[i] != 0; }, live, Xr, x, rot_.data());
+      PositionRowsOf(x, N, pos_rows_);
+      FitParticles(N, [&](int32_t i) { return only[i] != 0; }, live, Xr, pos_rows_.data(), rot_.data());
       std::copy(only, only + N, fitted_.begin());
       have_prev_ = true;
     }

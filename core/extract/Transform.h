@@ -49,6 +49,7 @@ class Transformer {
   TransformMethod method_;
   std::vector<Quatf> rot_;
   std::vector<float> rest_rows_;  // RestRows(mesh_) (per particle)
+  std::vector<float> pos_rows_;   // PositionRowsOf the positions being fitted (per particle)
   // Per particle: its intact bonds' neighbours, ascending, in live_nbr_[off_i, off_i + live_cnt_[i])
   // with off the mesh's bond CSR (the fit's summation order is the full CSR's, broken skipped).
   // Kept by each Fit from its newly_broken, rebuilt after construction or a restore.
@@ -74,6 +75,9 @@ class Transformer {
 /// centre of the rest bounding box (so float keeps the offsets X_j - X_i accurate far from the
 /// origin), the 4th word 0 (16-byte rows).
 std::vector<float> RestRows(const RestMesh& mesh);
+
+/// x (N x 3) in 16-byte rows (N x 4, the 4th word 0), as the CPU fit reads them (PositionRows).
+void PositionRowsOf(const float* x, int32_t N, std::vector<float>& rows);
 
 /// Connected components of the intact bonds: comp[i] = smallest particle id in i's component.
 std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint8_t>& bond_broken);

@@ -310,29 +310,51 @@ SHARDMESH_HD Row LoadRow(const float* p) {
   return r;
 }
 
+/// How ParticleCovariance reads the world positions: Delta(j, i, d) writes x_j - x_i, one
+/// float subtraction a component. Positions3: x as given (N x 3 floats).
+struct Positions3 {
+  const float* x;
+  template <class Row>
+  SHARDMESH_HD void Delta(int32_t j, int32_t i, float d[3]) const {
+    for (int c = 0; c < 3; ++c) d[c] = x[3 * j + c] - x[3 * i + c];
+  }
+};
+/// PositionRows: x copied into 16-byte rows (N x 4 floats, PositionRowsOf), so a neighbour's
+/// three components are one load and one subtraction of rows (the same float differences).
+struct PositionRows {
+  const float* x4;
+  template <class Row>
+  SHARDMESH_HD void Delta(int32_t j, int32_t i, float d[3]) const {
+    const Row r = LoadRow<Row>(x4 + 4 * size_t(j)) - LoadRow<Row>(x4 + 4 * size_t(i));
+    for (int c = 0; c < 3; ++c) d[c] = RowAt(r, c);
+  }
+};
+
 /// Covariance of particle i over its intact bonds, the list entries k in [begin, end) of
 /// bond_nbr (neighbour ids, ascending), entry k skipped where bond_broken[bond_id[k]] (both
 /// null: every listed bond is intact, a list kept of the intact ones only):
 /// A = sum_j (x_j - x_i)(X_j - X_i)^T (row-major), in float: the world positions x (N x 3) are
 /// float, and so is the rest Xr (N x 4, RestRows: the rest positions less the rest bounding
-/// box's centre, 16-byte rows). Row holds 4 floats (Row4, or a CPU vector register).
+/// box's centre, 16-byte rows). Row holds 4 floats (Row4, or a CPU vector register); Pos reads
+/// x (Positions3, PositionRows: the same values).
 /// Returns false where i has no intact bond.
-template <class Row = Row4>
-SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
-                                     const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
-                                     const float* x, double A_out[9]) {
+template <class Row, class Pos>
+SHARDMESH_HD bool ParticleCovarianceOf(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
+                                       const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
+                                       const Pos& x, double A_out[9]) {
   const Row zero = 0.f * LoadRow<Row>(Xr + 4 * size_t(i));
   Row A0 = zero, A1 = zero, A2 = zero;  // the rows of A (4th column unused)
   bool any = false;
-  const float xi0 = x[3 * i], xi1 = x[3 * i + 1], xi2 = x[3 * i + 2];
   const Row Xi = LoadRow<Row>(Xr + 4 * size_t(i));
   for (int32_t k = begin; k < end; ++k) {
     if (bond_broken && bond_broken[bond_id[k]]) continue;
     const int32_t j = bond_nbr[k];
     const Row p = LoadRow<Row>(Xr + 4 * size_t(j)) - Xi;
-    A0 += (x[3 * j] - xi0) * p;
-    A1 += (x[3 * j + 1] - xi1) * p;
-    A2 += (x[3 * j + 2] - xi2) * p;
+    float d[3];
+    x.template Delta<Row>(j, i, d);
+    A0 += d[0] * p;
+    A1 += d[1] * p;
+    A2 += d[2] * p;
     any = true;
   }
   for (int c = 0; c < 3; ++c) {
@@ -341,6 +363,12 @@ SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, cons
     A_out[6 + c] = RowAt(A2, c);
   }
   return any;
+}
+template <class Row = Row4>
+SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
+                                     const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
+                                     const float* x, double A_out[9]) {
+  return ParticleCovarianceOf<Row>(i, begin, end, bond_nbr, bond_id, bond_broken, Xr, Positions3{x}, A_out);
 }
 
 /// Per-particle fit of particle i over the CSR bond_off/bond_nbr/bond_id with bond_broken per
