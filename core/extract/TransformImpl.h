@@ -346,6 +346,9 @@ SHARDMESH_HD bool ParticleCovarianceOf(int32_t i, int32_t begin, int32_t end, co
   Row A0 = zero, A1 = zero, A2 = zero;  // the rows of A (4th column unused)
   bool any = false;
   const Row Xi = LoadRow<Row>(Xr + 4 * size_t(i));
+#if !defined(__CUDACC__)
+#pragma GCC unroll 4
+#endif
   for (int32_t k = begin; k < end; ++k) {
     if (bond_broken && bond_broken[bond_id[k]]) continue;
     const int32_t j = bond_nbr[k];
