@@ -288,13 +288,14 @@ void TransformVertices(int64_t V, const int32_t* owner, const float* offset, con
 #pragma omp parallel for schedule(static)
   for (int32_t i = 0; i < N; ++i) {
     if (!owns[i]) continue;
-    frames[i].R = QuatToMat(rot[i]);
-    for (int k = 0; k < 3; ++k) frames[i].w[k] = anchor[3 * i + k];
+    const Mat3f R = QuatToMat(rot[i]);
+    for (int k = 0; k < 3; ++k) frames[i].c[k] = CovarianceRow{R.m[k], R.m[3 + k], R.m[6 + k], 0.f};
+    frames[i].w = CovarianceRow{anchor[3 * i], anchor[3 * i + 1], anchor[3 * i + 2], 0.f};
   }
 #pragma omp parallel for schedule(static)
   for (int64_t v = 0; v < V; ++v) {
     const OwnerFrame& f = frames[size_t(owner[v])];
-    PlaceVertex(int32_t(v), f.R, f.w, offset, rest_normal, pos, nrm);
+    PlaceVertexCols(int32_t(v), f.c, f.w, offset, rest_normal, pos, nrm);
   }
 }
 

@@ -82,10 +82,11 @@ void PositionRowsOf(const float* x, int32_t N, std::vector<float>& rows);
 /// Connected components of the intact bonds: comp[i] = smallest particle id in i's component.
 std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint8_t>& bond_broken);
 
-/// A particle's rigid transform as vertices read it: R = QuatToMat(rotation), w its anchor.
-struct OwnerFrame {
-  Mat3f R;
-  float w[3];
+/// A particle's rigid transform as vertices read it: the columns of R = QuatToMat(rotation)
+/// and w, its anchor, in vector registers (PlaceVertexCols; the 4th lanes 0): one cache line.
+struct alignas(64) OwnerFrame {
+  CovarianceRow c[3];
+  CovarianceRow w;
 };
 
 /// Vertex positions and normals for V vertices over N particles' rotations and anchors (CPU,

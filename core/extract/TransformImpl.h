@@ -291,6 +291,7 @@ struct Row4 {
 };
 SHARDMESH_HD Row4 operator-(Row4 a, Row4 b) { return {{a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] - b.v[2], a.v[3] - b.v[3]}}; }
 SHARDMESH_HD Row4 operator*(float s, Row4 a) { return {{s * a.v[0], s * a.v[1], s * a.v[2], s * a.v[3]}}; }
+SHARDMESH_HD Row4 operator+(Row4 a, Row4 b) { return {{a.v[0] + b.v[0], a.v[1] + b.v[1], a.v[2] + b.v[2], a.v[3] + b.v[3]}}; }
 SHARDMESH_HD Row4& operator+=(Row4& a, Row4 b) {
   for (int c = 0; c < 4; ++c) a.v[c] += b.v[c];
   return a;
@@ -413,20 +414,25 @@ SHARDMESH_HD void ComponentAnchor(Quatf r, const double Xi[3], const double cX[3
 /// offset p_rest - X_owner (float, V x 3) and w_owner the world position the owner's
 /// transform gives the owner's rest position (x_owner for the per-particle method).
 /// Working relative to the owner keeps float32 accurate far from the origin.
-/// PlaceVertex takes the owner's R (QuatToMat of its rotation) and w; TransformVertex looks
-/// them up (one rotation matrix a vertex; the CPU makes each owner's matrix once a frame).
+/// PlaceVertexCols takes the owner's R as its columns c[0..2] and w as a Row (the products
+/// summed in the order of Mat3f * Vec3f: (c0 d.x + c1 d.y) + c2 d.z, lane by lane); PlaceVertex
+/// takes R (QuatToMat of the rotation) and w and calls it with Row4 columns; TransformVertex looks
+/// them up (one rotation matrix a vertex; the CPU makes each owner's columns once a frame, in
+/// vector registers).
+template <class Row>
+SHARDMESH_HD void PlaceVertexCols(int32_t v, const Row c[3], const Row& w, const float* offset,
+                                  const float* rest_normal, float* out_pos, float* out_nrm) {
+  const Row p = ((offset[3 * v] * c[0] + offset[3 * v + 1] * c[1]) + offset[3 * v + 2] * c[2]) + w;
+  const Row rn = (rest_normal[3 * v] * c[0] + rest_normal[3 * v + 1] * c[1]) + rest_normal[3 * v + 2] * c[2];
+  for (int k = 0; k < 3; ++k) {
+    out_pos[3 * v + k] = RowAt(p, k);
+    out_nrm[3 * v + k] = RowAt(rn, k);
+  }
+}
 SHARDMESH_HD void PlaceVertex(int32_t v, const Mat3f& R, const float* w, const float* offset,
                               const float* rest_normal, float* out_pos, float* out_nrm) {
-  const Vec3f d{offset[3 * v], offset[3 * v + 1], offset[3 * v + 2]};
-  const Vec3f n{rest_normal[3 * v], rest_normal[3 * v + 1], rest_normal[3 * v + 2]};
-  const Vec3f p = R * d;
-  const Vec3f rn = R * n;
-  out_pos[3 * v] = p.x + w[0];
-  out_pos[3 * v + 1] = p.y + w[1];
-  out_pos[3 * v + 2] = p.z + w[2];
-  out_nrm[3 * v] = rn.x;
-  out_nrm[3 * v + 1] = rn.y;
-  out_nrm[3 * v + 2] = rn.z;
+  const Row4 c[3] = {{{R.m[0], R.m[3], R.m[6], 0.f}}, {{R.m[1], R.m[4], R.m[7], 0.f}}, {{R.m[2], R.m[5], R.m[8], 0.f}}};
+  PlaceVertexCols(v, c, Row4{{w[0], w[1], w[2], 0.f}}, offset, rest_normal, out_pos, out_nrm);
 }
 
 SHARDMESH_HD void TransformVertex(int32_t v, const int32_t* owner, const float* offset,
