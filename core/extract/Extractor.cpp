@@ -47,8 +47,8 @@ class CpuExtractor final : public Extractor {
   CpuExtractor(std::shared_ptr<const RestMesh> mesh, ExtractOptions opt)
       : mesh_(std::move(mesh)), opt_(std::move(opt)), topo_(*mesh_, opt_.f3, opt_.cut_t),
         xf_(*mesh_, opt_.method), bond_broken_(mesh_->num_bonds(), 0) {
-    topo_.SwapTriangles(surface_.indices, surface_.interior);  // the surface holds them from now on
-    CopyTopology();
+    SwapSurface();  // the surface holds them from now on
+    surface_.topology_version = topo_.version();
   }
 
   Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken) override {
@@ -73,13 +73,13 @@ class CpuExtractor final : public Extractor {
     xf_.Fit(x, bond_broken_, topo_.owns_vertex().data(), new_bonds);
     const auto t3 = Clock::now();
     if (topo_.version() != surface_.topology_version) {
-      CopyTopology();
+      surface_.topology_version = topo_.version();
       stats_.topology_changed = true;
     }
     const int64_t V = topo_.num_vertices();
     surface_.positions.resize(3 * size_t(V));
     surface_.normals.resize(3 * size_t(V));
-    TransformVertices(V, topo_.vertex_owner().data(), topo_.vertex_offset().data(),
+    TransformVertices(V, surface_.owner.data(), topo_.vertex_offset().data(),
                       topo_.vertex_rest_normal().data(), mesh_->num_particles(), topo_.owns_vertex().data(),
                       xf_.rotations().data(), xf_.anchors().data(), owner_frames_, surface_.positions.data(),
                       surface_.normals.data());
@@ -118,42 +118,30 @@ class CpuExtractor final : public Extractor {
     std::vector<int32_t> edges;
     for (int32_t b = 0; b < B; ++b)
       if (s.bond_broken[b] && !bond_broken_[b] && mesh_->bond_edge[b] >= 0) edges.push_back(mesh_->bond_edge[b]);
-    SHARDMESH_RETURN_IF_ERROR(topo_.PreassignVertices(s.vertex_keys));
+    SwapSurface();
+    const Status pre = topo_.PreassignVertices(s.vertex_keys);
+    SwapSurface();
+    SHARDMESH_RETURN_IF_ERROR(pre);
     bond_broken_ = s.bond_broken;
     BreakEdges(edges);
     xf_.BondsChanged(bond_broken_);
     xf_.mutable_rotations() = q;
     xf_.RestoreHistory(topo_.owns_vertex().data(), s.last_positions);
     frames_ = s.frames;
-    CopyTopology();
+    surface_.topology_version = topo_.version();
     return absl::OkStatus();
   }
 
  private:
-  // The triangles live in surface_ and are never copied: they go back to the topology for a
-  // change (which edits them in place) and come out again.
+  // The triangles, vertex owners and rest points live in surface_ and are never copied:
+  // they go back to the topology for a change (which edits the triangles in place and appends
+  // vertices) and come out again.
+  void SwapSurface() { topo_.SwapSurface(surface_.indices, surface_.interior, surface_.owner, surface_.rest); }
   int64_t BreakEdges(const std::vector<int32_t>& edges) {
-    topo_.SwapTriangles(surface_.indices, surface_.interior);
+    SwapSurface();
     const int64_t n = topo_.BreakEdges(edges);
-    topo_.SwapTriangles(surface_.indices, surface_.interior);
+    SwapSurface();
     return n;
-  }
-  // The rest of the rest-space surface into surface_. Owner and rest point are append-only,
-  // so only new vertices are copied; the buffers grow geometrically, so a growing surface does
-  // not reallocate (and first-touch) them every frame.
-  void CopyTopology() {
-    surface_.topology_version = topo_.version();
-    const size_t V = size_t(topo_.num_vertices());
-    const size_t v0 = std::min(surface_.owner.size(), V);
-    AppendTail(surface_.owner, topo_.vertex_owner(), v0);
-    AppendTail(surface_.rest, topo_.vertex_rest(), 3 * v0);
-  }
-  /// dst = src, where dst already equals src's first `keep` elements.
-  template <class T>
-  static void AppendTail(std::vector<T>& dst, const std::vector<T>& src, size_t keep) {
-    if (src.size() > dst.capacity()) dst.reserve(std::max(src.size(), 2 * dst.capacity()));
-    dst.resize(keep);
-    dst.insert(dst.end(), src.begin() + std::ptrdiff_t(keep), src.end());
   }
 
   std::shared_ptr<const RestMesh> mesh_;

@@ -271,7 +271,7 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
   if (incremental_normals) {
     std::vector<uint32_t>& touched = scratch_.touched;
     touched.clear();
-    scratch_.touched_mark.resize(vowner_.size(), 0);
+    scratch_.touched_mark.resize(vkey_.size(), 0);
     for (int64_t c = 0; c < nch; ++c) {
       const int32_t em = changed[c];
       AccumulateNormals(old_tri.data() + 3 * old_off[c], old_off[c + 1] - old_off[c], -1.0, touched);
@@ -325,7 +325,7 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
       vrest_[3 * v + c] = float(p[c]);
     }
   }
-  for (size_t v = v0; v < vowner_.size(); ++v) owns_[size_t(vowner_[v])] = 1;
+  for (size_t v = v0; v < vkey_.size(); ++v) owns_[size_t(vowner_[v])] = 1;
 }
 
 void Topology::RecomputeRestNormals() {
@@ -333,7 +333,7 @@ void Topology::RecomputeRestNormals() {
   // added in thread order: deterministic for a given thread count, and the double sums make
   // the float normals independent of it in practice.
   const int64_t nt = num_triangles();
-  const int64_t nv = int64_t(vowner_.size());
+  const int64_t nv = int64_t(vkey_.size());
   int nthreads = 1;
 #ifdef _OPENMP
   nthreads = omp_get_max_threads();

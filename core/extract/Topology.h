@@ -48,17 +48,22 @@ class Topology {
   const std::vector<float>& vertex_rest_normal() const { return vnormal_; }  ///< V x 3
   const std::vector<uint32_t>& triangles() const { return tri_; }      ///< T x 3
   const std::vector<uint8_t>& triangle_interior() const { return tri_interior_; }  ///< T
-  /// Exchanges the triangle buffers (indices T x 3, interior T) with the caller's. A caller
-  /// that hands the triangles out (the CPU extractor's Surface) takes them after each change
-  /// and gives them back before the next one, with this same call, so they are never copied;
-  /// in between, triangles() and triangle_interior() are the caller's old buffers.
-  void SwapTriangles(std::vector<uint32_t>& indices, std::vector<uint8_t>& interior) {
+  /// Exchanges the buffers a Surface holds (indices T x 3, interior T, vertex owners V, rest
+  /// points V x 3) with the caller's. A caller that hands them out (the CPU extractor's
+  /// Surface) takes them after each change and gives them back before the next one, with this
+  /// same call, so they are never copied; in between, triangles(), triangle_interior(),
+  /// vertex_owner() and vertex_rest() are the caller's old buffers (num_vertices() and the
+  /// other per-vertex arrays stay).
+  void SwapSurface(std::vector<uint32_t>& indices, std::vector<uint8_t>& interior, std::vector<int32_t>& owner,
+                   std::vector<float>& rest) {
     tri_.swap(indices);
     tri_interior_.swap(interior);
+    vowner_.swap(owner);
+    vrest_.swap(rest);
   }
   /// Per particle: 1 if some vertex has it as owner (append-only, like the vertices).
   const std::vector<uint8_t>& owns_vertex() const { return owns_; }
-  int64_t num_vertices() const { return int64_t(vowner_.size()); }
+  int64_t num_vertices() const { return int64_t(vkey_.size()); }
   int64_t num_triangles() const { return int64_t(tri_interior_.size()); }
   /// Tets whose pattern is non-zero (the active set, with the boundary faces).
   int64_t num_active_tets() const;
