@@ -205,6 +205,10 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
     if (!lists_valid_) RebuildBondLists(bond_broken, newly_broken);
     const BondLists live{off, live_cnt_.data(), live_nbr_.data()};
     const float* Xr = rest_rows_.data();
+    // The fit gathers neighbours' rest rows in no order the hardware prefetcher follows: ask
+    // for all of them first, in order (N x 16 B; they are out of cache after whatever ran
+    // since the last frame).
+    for (size_t k = 0; k < rest_rows_.size(); k += 16) __builtin_prefetch(Xr + k);
     if (!only) {
       DropFromBondLists(newly_broken);
       PositionRowsOf(x, N, pos_rows_);
