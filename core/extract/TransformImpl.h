@@ -306,6 +306,7 @@ struct Row4 {
 };
 SHARDMESH_HD Row4 operator-(Row4 a, Row4 b) { return {{a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] - b.v[2], a.v[3] - b.v[3]}}; }
 SHARDMESH_HD Row4 operator*(float s, Row4 a) { return {{s * a.v[0], s * a.v[1], s * a.v[2], s * a.v[3]}}; }
+SHARDMESH_HD Row4 operator+(Row4 a, Row4 b) { return {{a.v[0] + b.v[0], a.v[1] + b.v[1], a.v[2] + b.v[2], a.v[3] + b.v[3]}}; }
 SHARDMESH_HD Row4& operator+=(Row4& a, Row4 b) {
   for (int c = 0; c < 4; ++c) a.v[c] += b.v[c];
   return a;
@@ -325,32 +326,56 @@ SHARDMESH_HD Row LoadRow(const float* p) {
   return r;
 }
 
+/// How ParticleCovariance reads the world positions: Delta(j, i, d) writes x_j - x_i, one
+/// float subtraction a component. Positions3: x as given (N x 3 floats).
+struct Positions3 {
+  const float* x;
+  template <class Row>
+  SHARDMESH_HD void Delta(int32_t j, int32_t i, float d[3]) const {
+    for (int c = 0; c < 3; ++c) d[c] = x[3 * j + c] - x[3 * i + c];
+  }
+};
+/// PositionRows: x copied into 16-byte rows (N x 4 floats, PositionRowsOf), so a neighbour's
+/// three components are one load and one subtraction of rows (the same float differences).
+struct PositionRows {
+  const float* x4;
+  template <class Row>
+  SHARDMESH_HD void Delta(int32_t j, int32_t i, float d[3]) const {
+    const Row r = LoadRow<Row>(x4 + 4 * size_t(j)) - LoadRow<Row>(x4 + 4 * size_t(i));
+    for (int c = 0; c < 3; ++c) d[c] = RowAt(r, c);
+  }
+};
+
 /// Covariance of particle i over its intact bonds, the list entries k in [begin, end) of
 /// bond_nbr (neighbour ids, ascending), entry k skipped where bond_broken[bond_id[k]] (both
 /// null: every listed bond is intact, a list kept of the intact ones only):
 /// A = sum_j (x_j - x_i)(X_j - X_i)^T (row-major), in float: the world positions x (N x 3) are
 /// float, and so is the rest Xr (N x 4, RestRows: the rest positions less the rest bounding
-/// box's centre, 16-byte rows). Row holds 4 floats (Row4, or a CPU vector register).
+/// box's centre, 16-byte rows). Row holds 4 floats (Row4, or a CPU vector register); Pos reads
+/// x (Positions3, PositionRows: the same values).
 /// Returns false where i has no intact bond.
-template <class Row = Row4>
-SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
-                                     const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
-                                     const float* x, double A_out[9]) {
+template <class Row, class Pos>
+SHARDMESH_HD bool ParticleCovarianceOf(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
+                                       const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
+                                       const Pos& x, double A_out[9]) {
   const Row zero = 0.f * LoadRow<Row>(Xr + 4 * size_t(i));
   Row A0 = zero, A1 = zero, A2 = zero;  // the rows of A (4th column unused)
   bool any = false;
-  const float xi0 = x[3 * i], xi1 = x[3 * i + 1], xi2 = x[3 * i + 2];
   const Row Xi = LoadRow<Row>(Xr + 4 * size_t(i));
+#if !defined(__CUDACC__)
+#pragma GCC unroll 4
+#endif
   for (int32_t k = begin; k < end; ++k) {
     // The neighbour's rows are read before the broken test (every listed neighbour is a
     // particle), so that a GPU thread has several bonds' loads in flight; the sums are the same.
     const int32_t j = bond_nbr[k];
     const Row p = LoadRow<Row>(Xr + 4 * size_t(j)) - Xi;
-    const float d0 = x[3 * j] - xi0, d1 = x[3 * j + 1] - xi1, d2 = x[3 * j + 2] - xi2;
+    float d[3];
+    x.template Delta<Row>(j, i, d);
     if (bond_broken && bond_broken[bond_id[k]]) continue;
-    A0 += d0 * p;
-    A1 += d1 * p;
-    A2 += d2 * p;
+    A0 += d[0] * p;
+    A1 += d[1] * p;
+    A2 += d[2] * p;
     any = true;
   }
   for (int c = 0; c < 3; ++c) {
@@ -359,6 +384,12 @@ SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, cons
     A_out[6 + c] = RowAt(A2, c);
   }
   return any;
+}
+template <class Row = Row4>
+SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
+                                     const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
+                                     const float* x, double A_out[9]) {
+  return ParticleCovarianceOf<Row>(i, begin, end, bond_nbr, bond_id, bond_broken, Xr, Positions3{x}, A_out);
 }
 
 /// Per-particle fit of particle i over the CSR bond_off/bond_nbr/bond_id with bond_broken per
@@ -400,20 +431,25 @@ SHARDMESH_HD void ComponentAnchor(Quatf r, const double Xi[3], const double cX[3
 /// offset p_rest - X_owner (float, V x 3) and w_owner the world position the owner's
 /// transform gives the owner's rest position (x_owner for the per-particle method).
 /// Working relative to the owner keeps float32 accurate far from the origin.
-/// PlaceVertex takes the owner's R (QuatToMat of its rotation) and w; TransformVertex looks
-/// them up (one rotation matrix a vertex; the CPU makes each owner's matrix once a frame).
+/// PlaceVertexCols takes the owner's R as its columns c[0..2] and w as a Row (the products
+/// summed in the order of Mat3f * Vec3f: (c0 d.x + c1 d.y) + c2 d.z, lane by lane); PlaceVertex
+/// takes R (QuatToMat of the rotation) and w and calls it with Row4 columns; TransformVertex looks
+/// them up (one rotation matrix a vertex; the CPU makes each owner's columns once a frame, in
+/// vector registers).
+template <class Row>
+SHARDMESH_HD void PlaceVertexCols(int32_t v, const Row c[3], const Row& w, const float* offset,
+                                  const float* rest_normal, float* out_pos, float* out_nrm) {
+  const Row p = ((offset[3 * v] * c[0] + offset[3 * v + 1] * c[1]) + offset[3 * v + 2] * c[2]) + w;
+  const Row rn = (rest_normal[3 * v] * c[0] + rest_normal[3 * v + 1] * c[1]) + rest_normal[3 * v + 2] * c[2];
+  for (int k = 0; k < 3; ++k) {
+    out_pos[3 * v + k] = RowAt(p, k);
+    out_nrm[3 * v + k] = RowAt(rn, k);
+  }
+}
 SHARDMESH_HD void PlaceVertex(int32_t v, const Mat3f& R, const float* w, const float* offset,
                               const float* rest_normal, float* out_pos, float* out_nrm) {
-  const Vec3f d{offset[3 * v], offset[3 * v + 1], offset[3 * v + 2]};
-  const Vec3f n{rest_normal[3 * v], rest_normal[3 * v + 1], rest_normal[3 * v + 2]};
-  const Vec3f p = R * d;
-  const Vec3f rn = R * n;
-  out_pos[3 * v] = p.x + w[0];
-  out_pos[3 * v + 1] = p.y + w[1];
-  out_pos[3 * v + 2] = p.z + w[2];
-  out_nrm[3 * v] = rn.x;
-  out_nrm[3 * v + 1] = rn.y;
-  out_nrm[3 * v + 2] = rn.z;
+  const Row4 c[3] = {{{R.m[0], R.m[3], R.m[6], 0.f}}, {{R.m[1], R.m[4], R.m[7], 0.f}}, {{R.m[2], R.m[5], R.m[8], 0.f}}};
+  PlaceVertexCols(v, c, Row4{{w[0], w[1], w[2], 0.f}}, offset, rest_normal, out_pos, out_nrm);
 }
 
 SHARDMESH_HD void TransformVertex(int32_t v, const int32_t* owner, const float* offset,
