@@ -903,20 +903,24 @@ struct Session::Impl : ErrorState {
   template <class T>
   bool Alloc(T*& p, size_t count, const char* what) {
     const size_t b = std::max<size_t>(count, 1) * sizeof(T);
-    if (max_bytes && bytes + b > max_bytes) {
-      if (code == kOk) {
-        code = kResourceExhausted;
-        err = std::string("cuda: ") + what + ": " + std::to_string(b) + " bytes would exceed the session's bound of " +
-              std::to_string(max_bytes) + " (holding " + std::to_string(bytes) + ")";
-      }
-      return false;
-    }
+    if (!WithinBound(b, what)) return false;
     void* q = nullptr;
     const cudaError_t c = cudaMalloc(&q, b);
     if (c != cudaSuccess) return Fail(c, what);
     p = static_cast<T*>(q);
     bytes += b;
     return true;
+  }
+  // Whether b more bytes keep the session within max_bytes; if not, RESOURCE_EXHAUSTED naming
+  // `what` (the first such error is kept).
+  bool WithinBound(size_t b, const char* what) {
+    if (!max_bytes || bytes + b <= max_bytes) return true;
+    if (code == kOk) {
+      code = kResourceExhausted;
+      err = std::string("cuda: ") + what + ": " + std::to_string(b) + " bytes would exceed the session's bound of " +
+            std::to_string(max_bytes) + " (holding " + std::to_string(bytes) + ")";
+    }
+    return false;
   }
   template <class T>
   void Free(T*& p, size_t count) {
@@ -970,15 +974,7 @@ struct Session::Impl : ErrorState {
     bool in_place = false;
     auto map_more = [&](GrowBuf& b, size_t to) {  // maps [b.bytes, to) of b's range
       const size_t add = to - b.bytes;
-      if (max_bytes && bytes + add > max_bytes) {
-        if (code == kOk) {
-          code = kResourceExhausted;
-          err = std::string("cuda: ") + what + ": " + std::to_string(add) +
-                " bytes would exceed the session's bound of " + std::to_string(max_bytes) + " (holding " +
-                std::to_string(bytes) + ")";
-        }
-        return false;
-      }
+      if (!WithinBound(add, what)) return false;
       if (!MapRange(b, to)) return Fail(cudaErrorMemoryAllocation, what);
       bytes += add;
       return true;
