@@ -92,7 +92,7 @@ struct alignas(64) OwnerFrame {
 /// Vertex positions and normals for V vertices over N particles' rotations and anchors (CPU,
 /// parallel). With many vertices a particle (V >= 4 N: a cracked plate's surface) the OwnerFrame
 /// of each particle with owns[i] (the vertex owners) is made once (in `frames`, kept by the
-/// caller between frames) and each vertex reads its owner's (PlaceVertex); with few (a large
+/// caller between frames) and each vertex reads its owner's (PlaceVertexCols); with few (a large
 /// block's shell) each vertex converts its owner's rotation itself (TransformVertex), which
 /// spares the pass over the particles and the frames' memory traffic. The same result.
 void TransformVertices(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal, int32_t N,
