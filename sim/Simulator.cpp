@@ -533,21 +533,21 @@ void Simulator::BuildSkin() {
     const Material& m = model_.materials[size_t(b.material)];
     const double d = m.skin_depth;
     if (b.motion != Motion::Dynamic || m.skin_factor == 1 || !(d > 0)) continue;
-    auto key = [](int64_t cx, int64_t cy, int64_t cz) { return PackCell(cx, cy, cz); };
+    const double inv = 1 / d;
     std::unordered_map<int64_t, std::vector<int32_t>> cells;
     for (int32_t i = b.first; i < b.first + b.count; ++i)
       if (surface[size_t(i)]) {
         const Vec3d p = model_.X[size_t(i)];
-        cells[key(GridCoord(p.x, 1 / d), GridCoord(p.y, 1 / d), GridCoord(p.z, 1 / d))].push_back(i);
+        cells[PackCell(GridCoord(p.x, inv), GridCoord(p.y, inv), GridCoord(p.z, inv))].push_back(i);
       }
     for (int32_t i = b.first; i < b.first + b.count; ++i) {
       if (surface[size_t(i)]) continue;
       const Vec3d p = model_.X[size_t(i)];
-      const int64_t cx = GridCoord(p.x, 1 / d), cy = GridCoord(p.y, 1 / d), cz = GridCoord(p.z, 1 / d);
+      const int64_t cx = GridCoord(p.x, inv), cy = GridCoord(p.y, inv), cz = GridCoord(p.z, inv);
       for (int64_t a = -1; a <= 1 && !skin[size_t(i)]; ++a)
         for (int64_t e = -1; e <= 1 && !skin[size_t(i)]; ++e)
           for (int64_t c = -1; c <= 1 && !skin[size_t(i)]; ++c) {
-            auto it = cells.find(key(cx + a, cy + e, cz + c));
+            auto it = cells.find(PackCell(cx + a, cy + e, cz + c));
             if (it == cells.end()) continue;
             for (int32_t j : it->second)
               if (Norm(model_.X[size_t(j)] - p) <= d) {
