@@ -537,11 +537,13 @@ __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
 // rank-deficient neighbourhood, a large turn) go to a list that KFitDeferred re-fits from the
 // start (FitParticleRotation), so the rare long paths neither stall the main kernel's warps nor
 // cost it registers. KFitDeferred's grid is fixed and strides over the list's length on the device.
-template <int kMinBlocks>
+// Pos reads the positions: PositionRows (x in 16-byte rows, KPositionRows: a neighbour's point
+// in one vector load) or Positions3 (x as uploaded, three loads; SHARDMESH_CUDA_FIT_ROWS=0).
+template <int kMinBlocks, class Pos>
 __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, const int32_t* __restrict__ off,
                                                      const int32_t* __restrict__ nbr, const int32_t* __restrict__ bid,
                                                      const uint8_t* __restrict__ br, const float* __restrict__ Xr,
-                                                     const float* __restrict__ x, Quatf* __restrict__ rot,
+                                                     const Pos x, Quatf* __restrict__ rot,
                                                      int32_t* __restrict__ deferred, unsigned long long* ndeferred) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
   const int lane = int(threadIdx.x & 31);
@@ -549,7 +551,7 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, cons
   if (i < N) {
     Mat3d M;
     double A[9];
-    const bool any = ParticleCovariance(i, off[i], off[i + 1], nbr, bid, br, Xr, x, M.m);
+    const bool any = ParticleCovarianceOf<Row4>(i, off[i], off[i + 1], nbr, bid, br, Xr, x, M.m);
     if (any && NormalizedCovariance(M, A)) {
       Quatf r;
       if (NewtonFirstSteps(A, rot[i], &r)) rot[i] = r;
@@ -565,23 +567,63 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, cons
   if (defer) deferred[base + __popc(mask & ((1u << lane) - 1u))] = i;
 }
 constexpr int kDeferredBlocks = 264;  // as measured (22:50 UTC: 20 us for the Horn fits at 20% broken)
+template <class Pos>
 __global__ void KFitDeferred(const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
-                             const float* Xr, const float* x, Quatf* rot, const int32_t* deferred,
+                             const float* Xr, const Pos x, Quatf* rot, const int32_t* deferred,
                              const unsigned long long* ndeferred) {
   const int64_t n = int64_t(*ndeferred);
   for (int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; c < n; c += int64_t(gridDim.x) * blockDim.x) {
     const int32_t i = deferred[c];
-    rot[i] = FitParticleRotation(i, off, nbr, bid, br, Xr, x, rot[i]);
+    rot[i] = FitParticleRotationOf(i, off, nbr, bid, br, Xr, x, rot[i]);
   }
 }
 __global__ void KIdentity(int32_t N, Quatf* rot) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
   if (i < N) rot[i] = Quatf{1.f, 0.f, 0.f, 0.f};
 }
-__global__ void KTransform(int64_t V, const int32_t* owner, const float* offset, const float* rest_normal,
-                           const Quatf* rot, const float* anchor, float* pos, float* nrm) {
-  const int64_t v = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (v < V) TransformVertex(int32_t(v), owner, offset, rest_normal, rot, anchor, pos, nrm);
+// x (N x 3) into 16-byte rows (the 4th lane 0), for PositionRows.
+__global__ void KPositionRows(int32_t N, const float* __restrict__ x, float* __restrict__ x4) {
+  const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i < N) reinterpret_cast<float4*>(x4)[i] = make_float4(x[3 * i], x[3 * i + 1], x[3 * i + 2], 0.f);
+}
+// Anchor: Positions3 (the anchors as 3 floats a particle) or PositionRows (the positions' rows).
+// kStaged (SHARDMESH_CUDA_XFORM_STAGE=1): a block reads its vertices' offsets and rest normals
+// and writes their positions and normals through shared memory, in whole 16-byte words, instead
+// of three 4-byte accesses a vertex and array.
+template <class Anchor, bool kStaged>
+__global__ void __launch_bounds__(kBlock) KTransform(int64_t V, const int32_t* __restrict__ owner,
+                                                     const float* __restrict__ offset,
+                                                     const float* __restrict__ rest_normal,
+                                                     const Quatf* __restrict__ rot, const Anchor anchor,
+                                                     float* __restrict__ pos, float* __restrict__ nrm) {
+  const int64_t v0 = blockIdx.x * int64_t(kBlock);
+  if (!kStaged || v0 + kBlock > V) {  // the last, partial block is never staged
+    const int64_t v = v0 + threadIdx.x;
+    if (v < V) TransformVertexOf(int32_t(v), owner, offset, rest_normal, rot, anchor, pos, nrm);
+    return;
+  }
+  constexpr int kWords = 3 * kBlock / 4;  // float4 words of a block's 3 x kBlock floats
+  __shared__ float4 s_in[2][kWords], s_out[2][kWords];
+  const float4* off4 = reinterpret_cast<const float4*>(offset + 3 * v0);
+  const float4* rn4 = reinterpret_cast<const float4*>(rest_normal + 3 * v0);
+  for (int k = threadIdx.x; k < kWords; k += kBlock) {
+    s_in[0][k] = off4[k];
+    s_in[1][k] = rn4[k];
+  }
+  __syncthreads();
+  const int t = int(threadIdx.x);
+  const int32_t o = owner[v0 + t];
+  Row4 c[3];
+  RotationCols(QuatToMat(rot[o]), c);
+  PlaceVertexCols(t, c, anchor.At(o), reinterpret_cast<const float*>(s_in[0]), reinterpret_cast<const float*>(s_in[1]),
+                  reinterpret_cast<float*>(s_out[0]), reinterpret_cast<float*>(s_out[1]));
+  __syncthreads();
+  float4* pos4 = reinterpret_cast<float4*>(pos + 3 * v0);
+  float4* nrm4 = reinterpret_cast<float4*>(nrm + 3 * v0);
+  for (int k = threadIdx.x; k < kWords; k += kBlock) {
+    pos4[k] = s_out[0][k];
+    nrm4[k] = s_out[1][k];
+  }
 }
 
 // ---- per-component transforms ---------------------------------------------------------------
@@ -825,6 +867,7 @@ struct Session::Impl : ErrorState {
   int64_t nwords = 0;             // words of fresh_bits
   int32_t* key_to_vid = nullptr;
   Quatf* rot = nullptr;
+  float* x4 = nullptr;  // x in 16-byte rows (KPositionRows), made by FitRotations
   int32_t* fit_deferred = nullptr;  // the per-particle fits KFitDeferred finishes (N entries)
   unsigned long long* fit_ndeferred = nullptr;
   float *x = nullptr, *anchor = nullptr;
@@ -834,6 +877,7 @@ struct Session::Impl : ErrorState {
   Quatf* c_rot = nullptr;
   int32_t c_nseg = -1;  // -1: components not computed yet
   const float* anchor_now = nullptr;  // x (per particle, translation) or anchor (SetTransforms)
+  const float* anchor_rows = nullptr; // x4 where anchor_now is x and x4 holds this frame's x, else null
   VertexArrays va{};
   Vmm vmm;
   GrowBuf vbuf[9];  // va's arrays (GrowVertices)
@@ -1396,6 +1440,7 @@ struct Session::Impl : ErrorState {
     KCompRotation<<<Grid(c_nseg), kBlock, 0, s>>>(c_nseg, cov, cent, c_seg_root, rot, c_rot);
     KCompApply<<<Grid(N), kBlock, 0, s>>>(N, c_seg_of, c_rot, cent, X, rot, anchor);
     anchor_now = anchor;
+    anchor_rows = nullptr;
     return Check("component transforms");
   }
 
@@ -1423,7 +1468,7 @@ struct Session::Impl : ErrorState {
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
                     (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr, (void*)fresh_bits,
-                    (void*)key_to_vid, (void*)rot, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x,
+                    (void*)key_to_vid, (void*)rot, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x, (void*)x4,
                     (void*)anchor, (void*)d_elist, (void*)d_blist,
                     (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
                     (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot})
@@ -1492,7 +1537,8 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
             d->Alloc(d->fresh_bits, size_t(d->ks.size() + 32) / 32, "new-key bitmap") &&
             d->Alloc(d->key_to_vid, size_t(d->ks.size()), "key -> vertex id map") && d->Alloc(d->rot, N, "rotations") &&
             d->Alloc(d->fit_deferred, N, "deferred fits") && d->Alloc(d->fit_ndeferred, 1, "deferred fit count") &&
-            d->Alloc(d->x, 3 * N, "positions") && d->Alloc(d->anchor, 3 * N, "anchors") && d->NeedPool(0, 1);
+            d->Alloc(d->x, 3 * N, "positions") && d->Alloc(d->x4, 4 * N, "position rows") &&
+            d->Alloc(d->anchor, 3 * N, "anchors") && d->NeedPool(0, 1);
   if (!ok) return fail();
   d->anchor_now = d->x;
   for (size_t e = 0; e < E; ++e)
@@ -1619,6 +1665,7 @@ int Session::Upload(const float* x, const int32_t* bonds, int64_t nb) {
     return d.code;
   }
   d.Record(0);
+  d.anchor_rows = nullptr;  // x4 is the last frame's until FitRotations remakes it
   // Positions through pinned staging in chunks: the copy of chunk k overlaps the memcpy of k+1.
   const size_t total = 3 * size_t(d.m.N) * sizeof(float), chunk = size_t(4) << 20;
   for (size_t o = 0; o < total; o += chunk) {
@@ -1642,6 +1689,13 @@ int Session::FitRotations(int method) {
   Impl& d = *d_;
   d.Record(2);
   const int32_t N = d.m.N;
+  // the positions in rows for the fit's neighbour reads and the vertices' anchors;
+  // SHARDMESH_CUDA_FIT_ROWS=0 reads x as uploaded (3 floats a particle), for benchmarking
+  static const bool rows = [] {
+    const char* e = std::getenv("SHARDMESH_CUDA_FIT_ROWS");
+    return !e || std::atoi(e) != 0;
+  }();
+  if (rows) KPositionRows<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.x, d.x4);
   if (method == 0) {
     cudaMemsetAsync(d.fit_ndeferred, 0, sizeof(unsigned long long), d.xfer);
     // the main fit kernel's register cap: 3 blocks of 256 an SM (85 registers);
@@ -1650,14 +1704,20 @@ int Session::FitRotations(int method) {
       const char* e = std::getenv("SHARDMESH_CUDA_FIT_BLOCKS");
       return e ? std::atoi(e) : 3;
     }();
-    auto k = blocks == 1 ? KFitNewton<1> : blocks == 4 ? KFitNewton<4> : KFitNewton<3>;
-    k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x, d.rot,
-                                      d.fit_deferred, d.fit_ndeferred);
-    KFitDeferred<<<kDeferredBlocks, 128, 0, d.xfer>>>(d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, d.x,
-                                                      d.rot, d.fit_deferred, d.fit_ndeferred);
+    auto fit = [&](auto x) {
+      using Pos = decltype(x);
+      auto k = blocks == 1 ? KFitNewton<1, Pos> : blocks == 4 ? KFitNewton<4, Pos> : KFitNewton<3, Pos>;
+      k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, x, d.rot,
+                                        d.fit_deferred, d.fit_ndeferred);
+      KFitDeferred<<<kDeferredBlocks, 128, 0, d.xfer>>>(d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, x,
+                                                        d.rot, d.fit_deferred, d.fit_ndeferred);
+    };
+    if (rows) fit(PositionRows{d.x4});
+    else fit(Positions3{d.x});
   } else
     KIdentity<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.rot);
   d.anchor_now = d.x;  // both methods anchor each particle's transform at its position
+  d.anchor_rows = rows ? d.x4 : nullptr;
   d.Record(3);
   return d.Check("rotations") ? kOk : d.code;
 }
@@ -1677,6 +1737,7 @@ int Session::SetTransforms(const Quatf* rot, const float* anchor) {
   cudaMemcpyAsync(d.rot, rot, N * sizeof(Quatf), cudaMemcpyHostToDevice, d.xfer);
   cudaMemcpyAsync(d.anchor, anchor, 3 * N * sizeof(float), cudaMemcpyHostToDevice, d.xfer);
   d.anchor_now = d.anchor;
+  d.anchor_rows = nullptr;
   d.Record(3);
   // rot and anchor are the caller's (pageable) memory: done with them before returning
   if (!d.SyncCheck(d.xfer, "transforms")) return d.code;
@@ -1687,9 +1748,18 @@ int Session::TransformVertices() {
   Impl& d = *d_;
   cudaStreamWaitEvent(d.xfer, d.topo_done, 0);  // the vertex table is the topology step's
   d.Record(4);
-  if (d.V)
-    KTransform<<<Grid(d.V), kBlock, 0, d.xfer>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot, d.anchor_now,
-                                                d.va.pos, d.va.nrm);
+  static const bool staged = [] {
+    const char* e = std::getenv("SHARDMESH_CUDA_XFORM_STAGE");
+    return e && std::atoi(e) != 0;
+  }();
+  auto place = [&](auto anchor) {
+    auto k = staged ? KTransform<decltype(anchor), true> : KTransform<decltype(anchor), false>;
+    k<<<Grid(d.V), kBlock, 0, d.xfer>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot, anchor, d.va.pos, d.va.nrm);
+  };
+  if (d.V) {
+    if (d.anchor_rows) place(PositionRows{d.anchor_rows});
+    else place(Positions3{d.anchor_now});
+  }
   d.Record(5);
   return d.Check("vertex positions") ? kOk : d.code;
 }

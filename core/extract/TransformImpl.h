@@ -17,11 +17,13 @@
 
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
 
 namespace shardmesh {
 
-/// Unit quaternion (w, x, y, z).
-struct Quatf {
+/// Unit quaternion (w, x, y, z). 16-byte aligned, so that a GPU thread reads one in a single
+/// vector load (a gathered owner's rotation: one L1 request instead of four).
+struct alignas(16) Quatf {
   float w, x, y, z;
 };
 
@@ -319,8 +321,17 @@ typedef float CovarianceRow __attribute__((vector_size(16)));
 inline float RowAt(const CovarianceRow& a, int c) { return a[c]; }
 #endif
 
+/// One row from p, which is 16-byte aligned (a row of an N x 4 array). A GPU thread reads a Row4
+/// in one vector load; memcpy there would be compiled to byte loads (p's alignment is unknown to
+/// it): twelve L1 requests a neighbour instead of one.
 template <class Row>
 SHARDMESH_HD Row LoadRow(const float* p) {
+#if defined(__CUDA_ARCH__)
+  if constexpr (std::is_same<Row, Row4>::value) {
+    const float4 f = *reinterpret_cast<const float4*>(p);
+    return Row4{{f.x, f.y, f.z, f.w}};
+  }
+#endif
   Row r;
   memcpy(&r, p, sizeof(Row));
   return r;
@@ -328,12 +339,14 @@ SHARDMESH_HD Row LoadRow(const float* p) {
 
 /// How ParticleCovariance reads the world positions: Delta(j, i, d) writes x_j - x_i, one
 /// float subtraction a component. Positions3: x as given (N x 3 floats).
+/// At(i) is point i as a Row (4th lane 0 for Positions3).
 struct Positions3 {
   const float* x;
   template <class Row>
   SHARDMESH_HD void Delta(int32_t j, int32_t i, float d[3]) const {
     for (int c = 0; c < 3; ++c) d[c] = x[3 * j + c] - x[3 * i + c];
   }
+  SHARDMESH_HD Row4 At(int32_t i) const { return Row4{{x[3 * i], x[3 * i + 1], x[3 * i + 2], 0.f}}; }
 };
 /// PositionRows: x copied into 16-byte rows (N x 4 floats, PositionRowsOf), so a neighbour's
 /// three components are one load and one subtraction of rows (the same float differences).
@@ -344,6 +357,7 @@ struct PositionRows {
     const Row r = LoadRow<Row>(x4 + 4 * size_t(j)) - LoadRow<Row>(x4 + 4 * size_t(i));
     for (int c = 0; c < 3; ++c) d[c] = RowAt(r, c);
   }
+  SHARDMESH_HD Row4 At(int32_t i) const { return LoadRow<Row4>(x4 + 4 * size_t(i)); }
 };
 
 /// Covariance of particle i over its intact bonds, the list entries k in [begin, end) of
@@ -394,14 +408,21 @@ SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, cons
 
 /// Per-particle fit of particle i over the CSR bond_off/bond_nbr/bond_id with bond_broken per
 /// bond (ParticleCovariance, then ExtractRotation warm-started from `prev`). Returns the new
-/// rotation; with no intact bond it returns `prev` unchanged (spec section 6).
+/// rotation; with no intact bond it returns `prev` unchanged (spec section 6). x: the world
+/// positions (N x 3), or a Pos reader of them (Positions3, PositionRows).
+template <class Pos>
+SHARDMESH_HD Quatf FitParticleRotationOf(int32_t i, const int32_t* bond_off, const int32_t* bond_nbr,
+                                         const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
+                                         const Pos& x, Quatf prev) {
+  Mat3d M;
+  if (!ParticleCovarianceOf<Row4>(i, bond_off[i], bond_off[i + 1], bond_nbr, bond_id, bond_broken, Xr, x, M.m))
+    return prev;
+  return ExtractRotation(M, prev);
+}
 SHARDMESH_HD Quatf FitParticleRotation(int32_t i, const int32_t* bond_off, const int32_t* bond_nbr,
                                        const int32_t* bond_id, const uint8_t* bond_broken,
                                        const float* Xr, const float* x, Quatf prev) {
-  Mat3d M;
-  if (!ParticleCovariance(i, bond_off[i], bond_off[i + 1], bond_nbr, bond_id, bond_broken, Xr, x, M.m))
-    return prev;
-  return ExtractRotation(M, prev);
+  return FitParticleRotationOf(i, bond_off, bond_nbr, bond_id, bond_broken, Xr, Positions3{x}, prev);
 }
 
 /// The per-component method (one Kabsch fit per connected component of intact bonds), in
@@ -431,11 +452,11 @@ SHARDMESH_HD void ComponentAnchor(Quatf r, const double Xi[3], const double cX[3
 /// offset p_rest - X_owner (float, V x 3) and w_owner the world position the owner's
 /// transform gives the owner's rest position (x_owner for the per-particle method).
 /// Working relative to the owner keeps float32 accurate far from the origin.
-/// PlaceVertexCols takes the owner's R as its columns c[0..2] and w as a Row (the products
-/// summed in the order of Mat3f * Vec3f: (c0 d.x + c1 d.y) + c2 d.z, lane by lane); PlaceVertex
-/// takes R (QuatToMat of the rotation) and w and calls it with Row4 columns; TransformVertex looks
-/// them up (one rotation matrix a vertex; the CPU makes each owner's columns once a frame, in
-/// vector registers).
+/// PlaceVertexCols takes the owner's R as its columns c[0..2] (RotationCols) and w as a Row
+/// (the products summed in the order of Mat3f * Vec3f: (c0 d.x + c1 d.y) + c2 d.z, lane by
+/// lane); TransformVertexOf looks them up per vertex (QuatToMat of the owner's rotation, w read
+/// through an Anchor: Positions3 or PositionRows); the CPU makes each owner's columns once a
+/// frame instead, in vector registers, where there are many vertices a particle.
 template <class Row>
 SHARDMESH_HD void PlaceVertexCols(int32_t v, const Row c[3], const Row& w, const float* offset,
                                   const float* rest_normal, float* out_pos, float* out_nrm) {
@@ -446,17 +467,21 @@ SHARDMESH_HD void PlaceVertexCols(int32_t v, const Row c[3], const Row& w, const
     out_nrm[3 * v + k] = RowAt(rn, k);
   }
 }
-SHARDMESH_HD void PlaceVertex(int32_t v, const Mat3f& R, const float* w, const float* offset,
-                              const float* rest_normal, float* out_pos, float* out_nrm) {
-  const Row4 c[3] = {{{R.m[0], R.m[3], R.m[6], 0.f}}, {{R.m[1], R.m[4], R.m[7], 0.f}}, {{R.m[2], R.m[5], R.m[8], 0.f}}};
-  PlaceVertexCols(v, c, Row4{{w[0], w[1], w[2], 0.f}}, offset, rest_normal, out_pos, out_nrm);
+SHARDMESH_HD void RotationCols(const Mat3f& R, Row4 c[3]) {
+  for (int k = 0; k < 3; ++k) c[k] = Row4{{R.m[k], R.m[3 + k], R.m[6 + k], 0.f}};
 }
-
+template <class Anchor>
+SHARDMESH_HD void TransformVertexOf(int32_t v, const int32_t* owner, const float* offset, const float* rest_normal,
+                                    const Quatf* rot, const Anchor& anchor, float* out_pos, float* out_nrm) {
+  const int32_t o = owner[v];
+  Row4 c[3];
+  RotationCols(QuatToMat(rot[o]), c);
+  PlaceVertexCols(v, c, anchor.At(o), offset, rest_normal, out_pos, out_nrm);
+}
 SHARDMESH_HD void TransformVertex(int32_t v, const int32_t* owner, const float* offset,
                                   const float* rest_normal, const Quatf* rot, const float* anchor,
                                   float* out_pos, float* out_nrm) {
-  const int32_t o = owner[v];
-  PlaceVertex(v, QuatToMat(rot[o]), anchor + 3 * o, offset, rest_normal, out_pos, out_nrm);
+  TransformVertexOf(v, owner, offset, rest_normal, rot, Positions3{anchor}, out_pos, out_nrm);
 }
 
 }  // namespace shardmesh
