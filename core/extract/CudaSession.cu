@@ -40,9 +40,15 @@ inline unsigned Grid(int64_t n) { return unsigned(std::max<int64_t>(1, (n + kBlo
 
 // ---- kernels -------------------------------------------------------------------------------
 
-__global__ void KSetFlags(uint8_t* flags, const int32_t* idx, int64_t n) {
+// A frame's broken bonds: each bond's flag, and the flag bit of its two list entries in the
+// fit's FlaggedLists copy (slots: the entries of bond b are slots[2b], slots[2b + 1]).
+__global__ void KBreakBonds(uint8_t* flags, const int32_t* slots, int32_t* flagged, const int32_t* idx, int64_t n) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (i < n) flags[idx[i]] = 1;
+  if (i >= n) return;
+  const int32_t b = idx[i];
+  flags[b] = 1;
+  for (int e = 0; e < 2; ++e)
+    if (const int32_t k = slots[2 * b + e]; k >= 0) flagged[k] |= int32_t(FlaggedLists::kBroken);
 }
 __global__ void KIota(int32_t* out, int64_t n) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
@@ -539,10 +545,11 @@ __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
 // cost it registers. KFitDeferred's grid is fixed and strides over the list's length on the device.
 // Pos reads the positions: PositionRows (x in 16-byte rows, KPositionRows: a neighbour's point
 // in one vector load) or Positions3 (x as uploaded, three loads; SHARDMESH_CUDA_FIT_ROWS=0).
-template <int kMinBlocks, class Pos>
+// Links reads the bond lists: FlaggedLists (the neighbour and its bond's flag in one word,
+// KBreakBonds) or BondIdLists (neighbour, bond id and flag; SHARDMESH_CUDA_FIT_LINKS=0).
+template <int kMinBlocks, class Links, class Pos>
 __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, const int32_t* __restrict__ off,
-                                                     const int32_t* __restrict__ nbr, const int32_t* __restrict__ bid,
-                                                     const uint8_t* __restrict__ br, const float* __restrict__ Xr,
+                                                     const Links bonds, const float* __restrict__ Xr,
                                                      const Pos x, Quatf* __restrict__ rot,
                                                      int32_t* __restrict__ deferred, unsigned long long* ndeferred) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
@@ -551,7 +558,7 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, cons
   if (i < N) {
     Mat3d M;
     double A[9];
-    const bool any = ParticleCovarianceOf<Row4>(i, off[i], off[i + 1], nbr, bid, br, Xr, x, M.m);
+    const bool any = ParticleCovarianceOver<Row4>(i, off[i], off[i + 1], bonds, Xr, x, M.m);
     if (any && NormalizedCovariance(M, A)) {
       Quatf r;
       if (NewtonFirstSteps(A, rot[i], &r)) rot[i] = r;
@@ -567,14 +574,13 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, cons
   if (defer) deferred[base + __popc(mask & ((1u << lane) - 1u))] = i;
 }
 constexpr int kDeferredBlocks = 264;  // as measured (22:50 UTC: 20 us for the Horn fits at 20% broken)
-template <class Pos>
-__global__ void KFitDeferred(const int32_t* off, const int32_t* nbr, const int32_t* bid, const uint8_t* br,
-                             const float* Xr, const Pos x, Quatf* rot, const int32_t* deferred,
-                             const unsigned long long* ndeferred) {
+template <class Links, class Pos>
+__global__ void KFitDeferred(const int32_t* off, const Links bonds, const float* Xr, const Pos x, Quatf* rot,
+                             const int32_t* deferred, const unsigned long long* ndeferred) {
   const int64_t n = int64_t(*ndeferred);
   for (int64_t c = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; c < n; c += int64_t(gridDim.x) * blockDim.x) {
     const int32_t i = deferred[c];
-    rot[i] = FitParticleRotationOf(i, off, nbr, bid, br, Xr, x, rot[i]);
+    rot[i] = FitParticleRotationOf(i, off, bonds, Xr, x, rot[i]);
   }
 }
 __global__ void KIdentity(int32_t N, Quatf* rot) {
@@ -867,6 +873,8 @@ struct Session::Impl : ErrorState {
   int64_t nwords = 0;             // words of fresh_bits
   int32_t* key_to_vid = nullptr;
   Quatf* rot = nullptr;
+  int32_t* bond_flagged = nullptr;  // the fit's FlaggedLists: bond_nbr with each bond's flag in bit 31
+  int32_t* bond_slots = nullptr;    // B x 2: the two list entries of each bond (KBreakBonds)
   float* x4 = nullptr;  // x in 16-byte rows (KPositionRows), made by FitRotations
   int32_t* fit_deferred = nullptr;  // the per-particle fits KFitDeferred finishes (N entries)
   unsigned long long* fit_ndeferred = nullptr;
@@ -1468,7 +1476,7 @@ struct Session::Impl : ErrorState {
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
                     (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr, (void*)fresh_bits,
-                    (void*)key_to_vid, (void*)rot, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x, (void*)x4,
+                    (void*)key_to_vid, (void*)rot, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x, (void*)x4, (void*)bond_flagged, (void*)bond_slots,
                     (void*)anchor, (void*)d_elist, (void*)d_blist,
                     (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
                     (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot})
@@ -1518,6 +1526,13 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   }
   const size_t N = size_t(m.N), T = size_t(m.T), E = size_t(m.E), F = size_t(m.F), A = size_t(m.bond_off[m.N]);
   const size_t nem = size_t(d->nem);
+  std::vector<int32_t> slots(2 * size_t(m.B), -1);  // each bond's two entries in the lists
+  for (size_t k = 0; k < A; ++k) {
+    int32_t* e = &slots[2 * size_t(m.bond_id[k])];
+    e[e[0] >= 0] = int32_t(k);
+  }
+  for (size_t b = 0; b < size_t(m.B); ++b)
+    if (slots[2 * b + 1] < 0) slots[2 * b + 1] = slots[2 * b];  // a bond listed once (or not: -1 twice)
   bool ok = d->Upload(d->X, m.X, 3 * N, "rest positions") && d->Upload(d->Xr, m.rest_rows, 4 * N, "fit rest rows") &&
             d->Upload(d->tets, m.tets, 4 * T, "tets") &&
             d->Upload(d->tet_edges, m.tet_edges, 6 * T, "tet edges") &&
@@ -1526,6 +1541,8 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
             d->Upload(d->bfaces, m.boundary_faces, size_t(m.NBF), "boundary faces") &&
             d->Upload(d->bond_off, m.bond_off, N + 1, "bond offsets") &&
             d->Upload(d->bond_nbr, m.bond_nbr, A, "bond neighbours") && d->Upload(d->bond_id, m.bond_id, A, "bond ids") &&
+            d->Upload(d->bond_flagged, m.bond_nbr, A, "flagged bond neighbours") &&
+            d->Upload(d->bond_slots, slots.data(), slots.size(), "bond list entries") &&
             d->Upload(d->edge_em_off, m.edge_em_off, E + 1, "edge emitter offsets") &&
             d->Upload(d->edge_em, m.edge_em, size_t(m.edge_em_off[m.E]), "edge emitters") &&
             d->Upload(d->table, m.table, 1, "case table") &&
@@ -1678,7 +1695,7 @@ int Session::Upload(const float* x, const int32_t* bonds, int64_t nb) {
     if (!d.GrowList(d.d_blist, d.h_blist, d.blist_cap, nb, "break deltas (bonds)")) return d.code;
     std::memcpy(d.h_blist, bonds, size_t(nb) * sizeof(int32_t));
     cudaMemcpyAsync(d.d_blist, d.h_blist, size_t(nb) * sizeof(int32_t), cudaMemcpyHostToDevice, d.xfer);
-    KSetFlags<<<Grid(nb), kBlock, 0, d.xfer>>>(d.bond_broken, d.d_blist, nb);
+    KBreakBonds<<<Grid(nb), kBlock, 0, d.xfer>>>(d.bond_broken, d.bond_slots, d.bond_flagged, d.d_blist, nb);
   }
   d.Record(1);
   cudaEventRecord(d.staged, d.xfer);
@@ -1704,16 +1721,25 @@ int Session::FitRotations(int method) {
       const char* e = std::getenv("SHARDMESH_CUDA_FIT_BLOCKS");
       return e ? std::atoi(e) : 3;
     }();
-    auto fit = [&](auto x) {
+    static const bool flagged = [] {
+      const char* e = std::getenv("SHARDMESH_CUDA_FIT_LINKS");
+      return !e || std::atoi(e) != 0;
+    }();
+    auto fit = [&](auto bonds, auto x) {
+      using Links = decltype(bonds);
       using Pos = decltype(x);
-      auto k = blocks == 1 ? KFitNewton<1, Pos> : blocks == 4 ? KFitNewton<4, Pos> : KFitNewton<3, Pos>;
-      k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, x, d.rot,
-                                        d.fit_deferred, d.fit_ndeferred);
-      KFitDeferred<<<kDeferredBlocks, 128, 0, d.xfer>>>(d.bond_off, d.bond_nbr, d.bond_id, d.bond_broken, d.Xr, x,
-                                                        d.rot, d.fit_deferred, d.fit_ndeferred);
+      auto k = blocks == 1   ? KFitNewton<1, Links, Pos>
+               : blocks == 4 ? KFitNewton<4, Links, Pos>
+                             : KFitNewton<3, Links, Pos>;
+      k<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.bond_off, bonds, d.Xr, x, d.rot, d.fit_deferred, d.fit_ndeferred);
+      KFitDeferred<<<kDeferredBlocks, 128, 0, d.xfer>>>(d.bond_off, bonds, d.Xr, x, d.rot, d.fit_deferred,
+                                                        d.fit_ndeferred);
     };
-    if (rows) fit(PositionRows{d.x4});
-    else fit(Positions3{d.x});
+    const BondIdLists lists{d.bond_nbr, d.bond_id, d.bond_broken};
+    if (flagged && rows) fit(FlaggedLists{d.bond_flagged}, PositionRows{d.x4});
+    else if (flagged) fit(FlaggedLists{d.bond_flagged}, Positions3{d.x});
+    else if (rows) fit(lists, PositionRows{d.x4});
+    else fit(lists, Positions3{d.x});
   } else
     KIdentity<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.rot);
   d.anchor_now = d.x;  // both methods anchor each particle's transform at its position

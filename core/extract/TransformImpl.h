@@ -360,6 +360,34 @@ struct PositionRows {
   SHARDMESH_HD Row4 At(int32_t i) const { return LoadRow<Row4>(x4 + 4 * size_t(i)); }
 };
 
+/// How ParticleCovarianceOver reads entry k of a particle's bond list: Nbr(k), the neighbour,
+/// and Broken(k), whether that bond is broken.
+/// BondIdLists: neighbour ids, bond ids and a flag a bond (`broken` null: the list holds intact
+/// bonds only).
+struct BondIdLists {
+  const int32_t* nbr;
+  const int32_t* id;
+  const uint8_t* broken;
+  SHARDMESH_HD int32_t Nbr(int32_t k) const { return nbr[k]; }
+  SHARDMESH_HD bool Broken(int32_t k) const { return broken && broken[id[k]]; }
+};
+/// FlaggedLists: an entry is the neighbour id with its bond's broken flag in bit 31 (the CUDA
+/// backend's copy of the lists, kept by the upload of a frame's breaks): one 4-byte read an
+/// entry, where BondIdLists needs three (neighbour, bond id, flag).
+struct FlaggedLists {
+  static constexpr uint32_t kBroken = 0x80000000u;
+  const int32_t* nbr;
+  SHARDMESH_HD uint32_t Entry(int32_t k) const {
+#if defined(__CUDA_ARCH__)
+    return uint32_t(__ldg(nbr + k));  // read-only during the fit
+#else
+    return uint32_t(nbr[k]);
+#endif
+  }
+  SHARDMESH_HD int32_t Nbr(int32_t k) const { return int32_t(Entry(k) & ~kBroken); }
+  SHARDMESH_HD bool Broken(int32_t k) const { return (Entry(k) & kBroken) != 0; }
+};
+
 /// Covariance of particle i over its intact bonds, the list entries k in [begin, end) of
 /// bond_nbr (neighbour ids, ascending), entry k skipped where bond_broken[bond_id[k]] (both
 /// null: every listed bond is intact, a list kept of the intact ones only):
@@ -367,11 +395,11 @@ struct PositionRows {
 /// float, and so is the rest Xr (N x 4, RestRows: the rest positions less the rest bounding
 /// box's centre, 16-byte rows). Row holds 4 floats (Row4, or a CPU vector register); Pos reads
 /// x (Positions3, PositionRows: the same values).
-/// Returns false where i has no intact bond.
-template <class Row, class Pos>
-SHARDMESH_HD bool ParticleCovarianceOf(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
-                                       const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
-                                       const Pos& x, double A_out[9]) {
+/// Returns false where i has no intact bond. ParticleCovarianceOver reads the lists through a
+/// Links reader (BondIdLists, FlaggedLists).
+template <class Row, class Pos, class Links>
+SHARDMESH_HD bool ParticleCovarianceOver(int32_t i, int32_t begin, int32_t end, const Links& bonds,
+                                         const float* Xr, const Pos& x, double A_out[9]) {
   const Row zero = 0.f * LoadRow<Row>(Xr + 4 * size_t(i));
   Row A0 = zero, A1 = zero, A2 = zero;  // the rows of A (4th column unused)
   bool any = false;
@@ -382,11 +410,11 @@ SHARDMESH_HD bool ParticleCovarianceOf(int32_t i, int32_t begin, int32_t end, co
   for (int32_t k = begin; k < end; ++k) {
     // The neighbour's rows are read before the broken test (every listed neighbour is a
     // particle), so that a GPU thread has several bonds' loads in flight; the sums are the same.
-    const int32_t j = bond_nbr[k];
+    const int32_t j = bonds.Nbr(k);
     const Row p = LoadRow<Row>(Xr + 4 * size_t(j)) - Xi;
     float d[3];
     x.template Delta<Row>(j, i, d);
-    if (bond_broken && bond_broken[bond_id[k]]) continue;
+    if (bonds.Broken(k)) continue;
     A0 += d[0] * p;
     A1 += d[1] * p;
     A2 += d[2] * p;
@@ -399,6 +427,12 @@ SHARDMESH_HD bool ParticleCovarianceOf(int32_t i, int32_t begin, int32_t end, co
   }
   return any;
 }
+template <class Row, class Pos>
+SHARDMESH_HD bool ParticleCovarianceOf(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
+                                       const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
+                                       const Pos& x, double A_out[9]) {
+  return ParticleCovarianceOver<Row>(i, begin, end, BondIdLists{bond_nbr, bond_id, bond_broken}, Xr, x, A_out);
+}
 template <class Row = Row4>
 SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
                                      const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
@@ -409,20 +443,19 @@ SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, cons
 /// Per-particle fit of particle i over the CSR bond_off/bond_nbr/bond_id with bond_broken per
 /// bond (ParticleCovariance, then ExtractRotation warm-started from `prev`). Returns the new
 /// rotation; with no intact bond it returns `prev` unchanged (spec section 6). x: the world
-/// positions (N x 3), or a Pos reader of them (Positions3, PositionRows).
-template <class Pos>
-SHARDMESH_HD Quatf FitParticleRotationOf(int32_t i, const int32_t* bond_off, const int32_t* bond_nbr,
-                                         const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
+/// positions (N x 3); FitParticleRotationOf reads the lists and the positions through readers
+/// (BondIdLists or FlaggedLists; Positions3 or PositionRows).
+template <class Links, class Pos>
+SHARDMESH_HD Quatf FitParticleRotationOf(int32_t i, const int32_t* bond_off, const Links& bonds, const float* Xr,
                                          const Pos& x, Quatf prev) {
   Mat3d M;
-  if (!ParticleCovarianceOf<Row4>(i, bond_off[i], bond_off[i + 1], bond_nbr, bond_id, bond_broken, Xr, x, M.m))
-    return prev;
+  if (!ParticleCovarianceOver<Row4>(i, bond_off[i], bond_off[i + 1], bonds, Xr, x, M.m)) return prev;
   return ExtractRotation(M, prev);
 }
 SHARDMESH_HD Quatf FitParticleRotation(int32_t i, const int32_t* bond_off, const int32_t* bond_nbr,
                                        const int32_t* bond_id, const uint8_t* bond_broken,
                                        const float* Xr, const float* x, Quatf prev) {
-  return FitParticleRotationOf(i, bond_off, bond_nbr, bond_id, bond_broken, Xr, Positions3{x}, prev);
+  return FitParticleRotationOf(i, bond_off, BondIdLists{bond_nbr, bond_id, bond_broken}, Xr, Positions3{x}, prev);
 }
 
 /// The per-component method (one Kabsch fit per connected component of intact bonds), in
