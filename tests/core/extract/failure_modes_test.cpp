@@ -1,5 +1,6 @@
 // Spec section 7, "where methods fail": each case shows the behaviour chosen.
 #include "ExtractTestUtil.h"
+#include "core/extract/Transform.h"
 #include "core/extract/TransformImpl.h"
 #include "core/metrics/Closure.h"
 #include "core/metrics/Metrics.h"
@@ -183,6 +184,65 @@ TEST(FailureModes, BatchedFitEqualsOneAtATime) {
   }
   EXPECT_EQ(compared, 780);
   EXPECT_GT(first_converged, 300);  // started at the answer, most converge in the first steps
+}
+
+TEST(FailureModes, ListAndPositionReadersGiveTheSameFit) {
+  // The CUDA fit reads the bond lists with each bond's flag in the neighbour word (FlaggedLists)
+  // and the positions in 16-byte rows (PositionRows); the vertices' anchors too. On a jittered
+  // block, rotated and stretched, with a fifth of its bonds broken, every covariance and every
+  // vertex position must be the one the plain readers (BondIdLists, Positions3) give, bit for bit.
+  auto m = BlockLattice(6, 5, 4, 0.1, 0.25, 3);
+  ASSERT_TRUE(m.ok()) << m.status();
+  const int32_t N = m->num_particles();
+  const Mat3f Rw = R(AxisAngle({1, 2, -1}, 0.6));
+  std::vector<float> x(3 * size_t(N));
+  for (int32_t i = 0; i < N; ++i) {
+    const Vec3f p = Rw * Vec3f{float(m->X[i][0] * 1.1), float(m->X[i][1]), float(m->X[i][2] * 0.9)};
+    for (int k = 0; k < 3; ++k) x[3 * i + k] = p[k] + 2.f;
+  }
+  std::vector<uint8_t> broken(size_t(m->num_bonds()), 0);
+  for (const int32_t b : RandomBonds(*m, 0.2, 9)) broken[size_t(b)] = 1;
+  std::vector<int32_t> flagged(m->bond_adj.size());
+  for (size_t k = 0; k < flagged.size(); ++k)
+    flagged[k] = int32_t(uint32_t(m->bond_adj[k]) | (broken[size_t(m->bond_adj_id[k])] ? FlaggedLists::kBroken : 0u));
+  const std::vector<float> Xr = RestRows(*m);
+  std::vector<float> x4;
+  PositionRowsOf(x.data(), N, x4);
+  const int32_t* off = m->bond_adj_offsets.data();
+  const BondIdLists ids{m->bond_adj.data(), m->bond_adj_id.data(), broken.data()};
+  int with_bonds = 0;
+  for (int32_t i = 0; i < N; ++i) {
+    double a[9], b[9];
+    const bool any = ParticleCovarianceOver<Row4>(i, off[i], off[i + 1], ids, Xr.data(), Positions3{x.data()}, a);
+    ASSERT_EQ(ParticleCovarianceOver<Row4>(i, off[i], off[i + 1], FlaggedLists{flagged.data()}, Xr.data(),
+                                           PositionRows{x4.data()}, b),
+              any);
+    with_bonds += any;
+    for (int k = 0; k < 9; ++k) ASSERT_EQ(a[k], b[k]) << "particle " << i << " entry " << k;
+  }
+  EXPECT_GT(with_bonds, N / 2);
+  // vertices: one per particle, offset by a fixed vector, owned by it, under a random rotation each
+  std::mt19937 rng(4);
+  std::normal_distribution<double> g(0.0, 1.0);
+  const size_t n = size_t(N);
+  std::vector<Quatf> rot(n);
+  for (Quatf& q : rot) q = AxisAngle({g(rng), g(rng), g(rng)}, 1.0);
+  std::vector<int32_t> owner(n);
+  std::vector<float> offset(3 * n), rn(3 * n);
+  for (int32_t v = 0; v < N; ++v) {
+    owner[v] = N - 1 - v;
+    for (int k = 0; k < 3; ++k) {
+      offset[3 * v + k] = float(0.03 * g(rng));
+      rn[3 * v + k] = float(g(rng));
+    }
+  }
+  std::vector<float> p3(3 * n), n3(3 * n), p4(3 * n), n4(3 * n);
+  for (int32_t v = 0; v < N; ++v) {
+    TransformVertexOf(v, owner.data(), offset.data(), rn.data(), rot.data(), Positions3{x.data()}, p3.data(), n3.data());
+    TransformVertexOf(v, owner.data(), offset.data(), rn.data(), rot.data(), PositionRows{x4.data()}, p4.data(), n4.data());
+  }
+  EXPECT_EQ(p3, p4);
+  EXPECT_EQ(n3, n4);
 }
 
 TEST(FailureModes, RotationOverNinetyDegreesInOneFrame) {
