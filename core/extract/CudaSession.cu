@@ -592,44 +592,14 @@ __global__ void KPositionRows(int32_t N, const float* __restrict__ x, float* __r
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
   if (i < N) reinterpret_cast<float4*>(x4)[i] = make_float4(x[3 * i], x[3 * i + 1], x[3 * i + 2], 0.f);
 }
-// Anchor: Positions3 (the anchors as 3 floats a particle) or PositionRows (the positions' rows).
-// kStaged (SHARDMESH_CUDA_XFORM_STAGE=1): a block reads its vertices' offsets and rest normals
-// and writes their positions and normals through shared memory, in whole 16-byte words, instead
-// of three 4-byte accesses a vertex and array.
-template <class Anchor, bool kStaged>
-__global__ void __launch_bounds__(kBlock) KTransform(int64_t V, const int32_t* __restrict__ owner,
-                                                     const float* __restrict__ offset,
-                                                     const float* __restrict__ rest_normal,
-                                                     const Quatf* __restrict__ rot, const Anchor anchor,
-                                                     float* __restrict__ pos, float* __restrict__ nrm) {
-  const int64_t v0 = blockIdx.x * int64_t(kBlock);
-  if (!kStaged || v0 + kBlock > V) {  // the last, partial block is never staged
-    const int64_t v = v0 + threadIdx.x;
-    if (v < V) TransformVertexOf(int32_t(v), owner, offset, rest_normal, rot, anchor, pos, nrm);
-    return;
-  }
-  constexpr int kWords = 3 * kBlock / 4;  // float4 words of a block's 3 x kBlock floats
-  __shared__ float4 s_in[2][kWords], s_out[2][kWords];
-  const float4* off4 = reinterpret_cast<const float4*>(offset + 3 * v0);
-  const float4* rn4 = reinterpret_cast<const float4*>(rest_normal + 3 * v0);
-  for (int k = threadIdx.x; k < kWords; k += kBlock) {
-    s_in[0][k] = off4[k];
-    s_in[1][k] = rn4[k];
-  }
-  __syncthreads();
-  const int t = int(threadIdx.x);
-  const int32_t o = owner[v0 + t];
-  Row4 c[3];
-  RotationCols(QuatToMat(rot[o]), c);
-  PlaceVertexCols(t, c, anchor.At(o), reinterpret_cast<const float*>(s_in[0]), reinterpret_cast<const float*>(s_in[1]),
-                  reinterpret_cast<float*>(s_out[0]), reinterpret_cast<float*>(s_out[1]));
-  __syncthreads();
-  float4* pos4 = reinterpret_cast<float4*>(pos + 3 * v0);
-  float4* nrm4 = reinterpret_cast<float4*>(nrm + 3 * v0);
-  for (int k = threadIdx.x; k < kWords; k += kBlock) {
-    pos4[k] = s_out[0][k];
-    nrm4[k] = s_out[1][k];
-  }
+// Anchor: Positions3 (the anchors as 3 floats a particle) or PositionRows (the positions' rows:
+// an owner's anchor in one vector load).
+template <class Anchor>
+__global__ void KTransform(int64_t V, const int32_t* __restrict__ owner, const float* __restrict__ offset,
+                           const float* __restrict__ rest_normal, const Quatf* __restrict__ rot, const Anchor anchor,
+                           float* __restrict__ pos, float* __restrict__ nrm) {
+  const int64_t v = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
+  if (v < V) TransformVertexOf(int32_t(v), owner, offset, rest_normal, rot, anchor, pos, nrm);
 }
 
 // ---- per-component transforms ---------------------------------------------------------------
@@ -1137,6 +1107,18 @@ struct Session::Impl : ErrorState {
     vcap = got;
     return true;
   }
+  // Past three quarters of the vertex table, its next growth is mapped now, at the end of a
+  // step whose kernels are queued, so that the host's mapping (0.4-0.6 ms for 300 MB at 8M tets,
+  // with the device idle) overlaps the device's work instead of stalling a later step between
+  // its read-back and its next kernels. Only where every array grows in place (VMM, within its
+  // reservation): a copy would synchronise.
+  bool GrowVerticesAhead() {
+    if (4 * V <= 3 * vcap) return true;
+    const int64_t cap = 2 * vcap + 1024;  // GrowVertices' rule
+    for (int k = 0; k < 9; ++k)
+      if (!vbuf[k].reserved || size_t(cap) * kVertexElem[k] > vbuf[k].reserved) return true;
+    return GrowVertices(vcap + 1);
+  }
   // A device list and its pinned host staging, grown on demand.
   bool GrowList(int32_t*& dl, int32_t*& hl, int64_t& cap_now, int64_t n, const char* what) {
     if (n <= cap_now) return true;
@@ -1366,7 +1348,7 @@ struct Session::Impl : ErrorState {
       Mark("compact + normals");
     }
     ++version;
-    return true;
+    return GrowVerticesAhead();
   }
 
   AppendArgs Append() const {
@@ -1774,18 +1756,12 @@ int Session::TransformVertices() {
   Impl& d = *d_;
   cudaStreamWaitEvent(d.xfer, d.topo_done, 0);  // the vertex table is the topology step's
   d.Record(4);
-  static const bool staged = [] {
-    const char* e = std::getenv("SHARDMESH_CUDA_XFORM_STAGE");
-    return e && std::atoi(e) != 0;
-  }();
-  auto place = [&](auto anchor) {
-    auto k = staged ? KTransform<decltype(anchor), true> : KTransform<decltype(anchor), false>;
-    k<<<Grid(d.V), kBlock, 0, d.xfer>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot, anchor, d.va.pos, d.va.nrm);
-  };
-  if (d.V) {
-    if (d.anchor_rows) place(PositionRows{d.anchor_rows});
-    else place(Positions3{d.anchor_now});
-  }
+  if (d.V && d.anchor_rows)
+    KTransform<<<Grid(d.V), kBlock, 0, d.xfer>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot,
+                                                PositionRows{d.anchor_rows}, d.va.pos, d.va.nrm);
+  else if (d.V)
+    KTransform<<<Grid(d.V), kBlock, 0, d.xfer>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot,
+                                                Positions3{d.anchor_now}, d.va.pos, d.va.nrm);
   d.Record(5);
   return d.Check("vertex positions") ? kOk : d.code;
 }
