@@ -1107,18 +1107,6 @@ struct Session::Impl : ErrorState {
     vcap = got;
     return true;
   }
-  // Past three quarters of the vertex table, its next growth is mapped now, at the end of a
-  // step whose kernels are queued, so that the host's mapping (0.4-0.6 ms for 300 MB at 8M tets,
-  // with the device idle) overlaps the device's work instead of stalling a later step between
-  // its read-back and its next kernels. Only where every array grows in place (VMM, within its
-  // reservation): a copy would synchronise.
-  bool GrowVerticesAhead() {
-    if (4 * V <= 3 * vcap) return true;
-    const int64_t cap = 2 * vcap + 1024;  // GrowVertices' rule
-    for (int k = 0; k < 9; ++k)
-      if (!vbuf[k].reserved || size_t(cap) * kVertexElem[k] > vbuf[k].reserved) return true;
-    return GrowVertices(vcap + 1);
-  }
   // A device list and its pinned host staging, grown on demand.
   bool GrowList(int32_t*& dl, int32_t*& hl, int64_t& cap_now, int64_t n, const char* what) {
     if (n <= cap_now) return true;
@@ -1348,7 +1336,7 @@ struct Session::Impl : ErrorState {
       Mark("compact + normals");
     }
     ++version;
-    return GrowVerticesAhead();
+    return true;
   }
 
   AppendArgs Append() const {
