@@ -115,7 +115,7 @@ class Session {
   /// Rotations and anchors computed elsewhere (the per-component fit, on the host): N each;
   /// copied before returning.
   int SetTransforms(const Quatf* rot, const float* anchor);
-  /// Vertex positions and normals on the device (TransformVertex), after the topology step.
+  /// Vertex positions and normals on the device (TransformVertexOf), after the topology step.
   int TransformVertices();
   /// Enqueues the download of positions and normals (V x 3 each) into host buffers; they are
   /// written by Sync().

@@ -9,7 +9,7 @@
 //   per-component fit   host: the CPU Transformer (union-find components on break frames and
 //                       the serial Kabsch sums), its rotations and anchors uploaded (28 B a particle)
 //   translation only    device
-//   vertex positions    device (TransformVertex)
+//   vertex positions    device (TransformVertexOf)
 // A CUDA error in the middle of a Feed (e.g. the device running out of memory) leaves the
 // session unusable: later calls return the same error.
 #pragma once
