@@ -251,17 +251,28 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
 
   // 6. new vertex identities, appended in ascending key order (backend-independent ids):
   // each key once (key_to_vid_ -2 marks one already taken; AppendVertices overwrites it),
-  // so only the distinct keys are sorted
+  // so only the distinct keys are ordered
   std::vector<int64_t>& fresh = scratch_.fresh;
   fresh.clear();
+  int64_t key_lo = ks_.size(), key_hi = -1;
   for (const auto& mine : pending_of)
     for (const auto& pk : mine)
       if (key_to_vid_[pk.second] == -1) {
         key_to_vid_[pk.second] = -2;
         fresh.push_back(pk.second);
+        key_lo = std::min(key_lo, pk.second);
+        key_hi = std::max(key_hi, pk.second);
       }
   if (!fresh.empty()) {
-    std::sort(fresh.begin(), fresh.end());
+    // Ascending: many for their key range are read back from the -2 marks in key order
+    // (a pass over the range, no sort), few are sorted.
+    if (int64_t(fresh.size()) * 64 > key_hi - key_lo) {
+      fresh.clear();
+      for (int64_t k = key_lo; k <= key_hi; ++k)
+        if (key_to_vid_[size_t(k)] == -2) fresh.push_back(k);
+    } else {
+      std::sort(fresh.begin(), fresh.end());
+    }
     AppendVertices(fresh);
     for (const auto& mine : pending_of)
       for (const auto& pk : mine) tri_[size_t(pk.first)] = uint32_t(key_to_vid_[pk.second]);

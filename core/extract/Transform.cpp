@@ -39,38 +39,36 @@ Transformer::Transformer(const RestMesh& mesh, TransformMethod method)
   BondsChanged(std::vector<uint8_t>(mesh.num_bonds(), 0));
 }
 
+void Transformer::FillBondList(int32_t i, const uint8_t* broken) {
+  const int32_t* off = mesh_.bond_adj_offsets.data();
+  const int32_t* nbr = mesh_.bond_adj.data();
+  const int32_t* id = mesh_.bond_adj_id.data();
+  int32_t* out = live_nbr_.data() + off[i];
+  int32_t n = 0;
+  for (int32_t k = off[i]; k < off[i + 1]; ++k) {  // written always, kept where intact (no branch)
+    out[n] = nbr[k];
+    n += broken[id[k]] ? 0 : 1;
+  }
+  live_cnt_[size_t(i)] = n;
+}
+
 void Transformer::RebuildBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken) {
-  const std::vector<int32_t>& off = mesh_.bond_adj_offsets;
   std::vector<uint8_t> before = bond_broken;  // the bonds of the last frame: newly_broken intact
   for (int32_t bnd : newly_broken) before[size_t(bnd)] = 0;
   live_nbr_.resize(mesh_.bond_adj.size());
   live_cnt_.assign(size_t(mesh_.num_particles()), 0);
-  for (int32_t i = 0; i < mesh_.num_particles(); ++i)
-    for (int32_t k = off[i]; k < off[i + 1]; ++k)
-      if (!before[size_t(mesh_.bond_adj_id[k])]) live_nbr_[size_t(off[i] + live_cnt_[i]++)] = mesh_.bond_adj[k];
+  for (int32_t i = 0; i < mesh_.num_particles(); ++i) FillBondList(i, before.data());
   lists_valid_ = true;
 }
 
-void Transformer::DropFromBondLists(const std::vector<int32_t>& newly_broken) {
+void Transformer::DropFromBondLists(const std::vector<int32_t>& newly_broken, const std::vector<uint8_t>& bond_broken) {
   if (newly_broken.empty()) return;
   const int32_t N = mesh_.num_particles();
-  const std::vector<int32_t>& off = mesh_.bond_adj_offsets;
-  // Drops d..d_end (ascending) from i's list in one merge pass, keeping the rest in order (a
-  // drop absent from the list was dropped before).
-  auto merge = [&](int32_t i, const int32_t* d, const int32_t* d_end) {
-    int32_t* b = live_nbr_.data() + off[i];
-    int32_t* e = b + live_cnt_[i];
-    int32_t* w = std::lower_bound(b, e, *d);
-    for (int32_t* r = w; r < e; ++r) {
-      while (d < d_end && *d < *r) ++d;
-      if (d < d_end && *d == *r) continue;
-      *w++ = *r;
-    }
-    live_cnt_[i] = int32_t(w - b);
-  };
-  drop_nbr_.resize(2 * newly_broken.size());
-  if (64 * newly_broken.size() < size_t(N)) {
-    // Few drops for the particle count: sort (particle, neighbour) pairs, no pass over every particle.
+  const size_t nb = newly_broken.size();
+  if (16 * nb < size_t(N)) {
+    // Few drops for the particle count: (particle, neighbour) pairs sorted, each list merged
+    // with its drops (ascending) in one pass from the first, the rest kept in order; no pass
+    // over every particle.
     drop_key_.clear();
     for (int32_t bnd : newly_broken) {
       const int64_t a = mesh_.bonds[bnd][0], b = mesh_.bonds[bnd][1];
@@ -78,35 +76,34 @@ void Transformer::DropFromBondLists(const std::vector<int32_t>& newly_broken) {
       drop_key_.push_back(b << 32 | a);
     }
     std::sort(drop_key_.begin(), drop_key_.end());
-    for (size_t k = 0; k < drop_key_.size(); ++k) drop_nbr_[k] = int32_t(drop_key_[k] & 0xffffffff);
+    const int32_t* off = mesh_.bond_adj_offsets.data();
     for (size_t k0 = 0, k1; k0 < drop_key_.size(); k0 = k1) {
       const int32_t i = int32_t(drop_key_[k0] >> 32);
       for (k1 = k0 + 1; k1 < drop_key_.size() && int32_t(drop_key_[k1] >> 32) == i;) ++k1;
-      merge(i, drop_nbr_.data() + k0, drop_nbr_.data() + k1);
+      int32_t* b = live_nbr_.data() + off[i];
+      int32_t* e = b + live_cnt_[i];
+      size_t d = k0;
+      int32_t* w = std::lower_bound(b, e, int32_t(drop_key_[d] & 0xffffffff));
+      for (int32_t* r = w; r < e; ++r) {
+        while (d < k1 && int32_t(drop_key_[d] & 0xffffffff) < *r) ++d;
+        if (d < k1 && int32_t(drop_key_[d] & 0xffffffff) == *r) continue;
+        *w++ = *r;
+      }
+      live_cnt_[i] = int32_t(w - b);
     }
     return;
   }
-  // Many: grouped by particle with a counting sort, so each list is visited once, in memory order.
-  drop_off_.assign(size_t(N) + 1, 0);
-  for (int32_t bnd : newly_broken) {
-    ++drop_off_[size_t(mesh_.bonds[bnd][0]) + 1];
-    ++drop_off_[size_t(mesh_.bonds[bnd][1]) + 1];
+  // Many: their particles marked, then each list refilled from bond_broken, in particle order
+  // (the bonds read in the drops' order, which is none: asked for ahead).
+  drop_mark_.assign(size_t(N), 0);
+  for (size_t k = 0; k < nb; ++k) {
+    if (k + 16 < nb) __builtin_prefetch(&mesh_.bonds[newly_broken[k + 16]]);
+    const int32_t bnd = newly_broken[k];
+    drop_mark_[size_t(mesh_.bonds[bnd][0])] = 1;
+    drop_mark_[size_t(mesh_.bonds[bnd][1])] = 1;
   }
-  for (int32_t i = 0; i < N; ++i) drop_off_[i + 1] += drop_off_[i];
-  for (int32_t bnd : newly_broken) {  // drop_off_[i] advances to i's end, then is restored below
-    const int32_t a = mesh_.bonds[bnd][0], b = mesh_.bonds[bnd][1];
-    drop_nbr_[size_t(drop_off_[a]++)] = b;
-    drop_nbr_[size_t(drop_off_[b]++)] = a;
-  }
-  for (int32_t i = N; i > 0; --i) drop_off_[i] = drop_off_[i - 1];
-  drop_off_[0] = 0;
-  for (int32_t i = 0; i < N; ++i) {
-    int32_t* d = drop_nbr_.data() + drop_off_[i];
-    int32_t* d_end = drop_nbr_.data() + drop_off_[i + 1];
-    if (d == d_end) continue;
-    std::sort(d, d_end);
-    merge(i, d, d_end);
-  }
+  for (int32_t i = 0; i < N; ++i)
+    if (drop_mark_[size_t(i)]) FillBondList(i, bond_broken.data());
 }
 
 void Transformer::BondsChanged(const std::vector<uint8_t>& bond_broken) {
@@ -210,7 +207,7 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
     // since the last frame).
     for (size_t k = 0; k < rest_rows_.size(); k += 16) __builtin_prefetch(Xr + k);
     if (!only) {
-      DropFromBondLists(newly_broken);
+      DropFromBondLists(newly_broken, bond_broken);
       PositionRowsOf(x, N, pos_rows_);
       FitParticles(N, [](int32_t) { return true; }, live, Xr, pos_rows_.data(), rot_.data());
     } else {
@@ -224,7 +221,7 @@ void Transformer::Fit(const float* x, const std::vector<uint8_t>& bond_broken, c
         const uint8_t* was = fitted_.data();
         FitParticles(N, [&](int32_t i) { return only[i] && !was[i]; }, live, Xr, pos_rows_.data(), rot_.data());
       }
-      DropFromBondLists(newly_broken);
+      DropFromBondLists(newly_broken, bond_broken);
       PositionRowsOf(x, N, pos_rows_);
       FitParticles(N, [&](int32_t i) { return only[i] != 0; }, live, Xr, pos_rows_.data(), rot_.data());
       std::copy(only, only + N, fitted_.begin());

@@ -55,10 +55,13 @@ class Transformer {
   // Kept by each Fit from its newly_broken, rebuilt after construction or a restore.
   std::vector<int32_t> live_nbr_, live_cnt_;
   bool lists_valid_ = false;
-  std::vector<int32_t> drop_off_, drop_nbr_;  // DropFromBondLists' scratch: a frame's drops by particle
-  std::vector<int64_t> drop_key_;              // (particle << 32 | neighbour) of a frame's few drops
+  std::vector<int64_t> drop_key_;   // DropFromBondLists' scratch: (particle << 32 | neighbour) of a frame's few drops
+  std::vector<uint8_t> drop_mark_;  // and the particles of many (N flags)
+  /// i's list afresh: its CSR neighbours whose bond is not `broken`, in CSR order.
+  void FillBondList(int32_t i, const uint8_t* broken);
   void RebuildBondLists(const std::vector<uint8_t>& bond_broken, const std::vector<int32_t>& newly_broken);
-  void DropFromBondLists(const std::vector<int32_t>& newly_broken);
+  /// Drops newly_broken from the lists (bond_broken has them): few merged out, many refilled.
+  void DropFromBondLists(const std::vector<int32_t>& newly_broken, const std::vector<uint8_t>& bond_broken);
   std::vector<float> anchor_;
   std::vector<uint8_t> fitted_;  // per particle: fitted in the last frame (`only` set)
   bool have_prev_ = false;       // anchor_ holds the last frame's positions (a frame was fitted with `only`)
