@@ -5,6 +5,10 @@
 #include <algorithm>
 #include <numeric>
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 namespace shardmesh {
 
 std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint8_t>& bond_broken) {
@@ -134,23 +138,107 @@ struct BondLists {
   const int32_t* nbr;
 };
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#define SHARDMESH_FIT_AVX 1
+// With AVX (asked of the CPU once; the portable build's baseline is SSE2) the batch runs as an
+// AVX build of the same body (FitBatchAvx): NewtonBatch's lanes of four doubles are then one
+// register each, not two, and the covariances go two particles to a register (CovariancePair).
+// No FMA: every product and sum is rounded as in the SSE build, so the rotations are the same
+// bits (the glass plate's 40 frames: the same surface, bit for bit).
+
+/// Rows a (low 128 bits) and b (high) of a 16-byte-row array in one register.
+__attribute__((target("avx"), always_inline)) inline __m256 LoadRowPair(const float* ra, const float* rb) {
+  return _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(ra)), _mm_loadu_ps(rb), 1);
+}
+/// One bond of each half: ParticleCovarianceOf<CovarianceRow>'s step over PositionRows (row
+/// differences, then each row of A plus that component of x_j - x_i times X_j - X_i), the two
+/// halves independent. kKeep (a blend mask): the half whose list has ended keeps its sums.
+template <int kKeep>
+__attribute__((target("avx"), always_inline)) inline void AddBondPair(int32_t ja, int32_t jb, const float* Xr,
+                                                                     const float* x4, __m256 Xi, __m256 xi,
+                                                                     __m256& A0, __m256& A1, __m256& A2) {
+  const __m256 p = _mm256_sub_ps(LoadRowPair(Xr + 4 * size_t(ja), Xr + 4 * size_t(jb)), Xi);
+  const __m256 d = _mm256_sub_ps(LoadRowPair(x4 + 4 * size_t(ja), x4 + 4 * size_t(jb)), xi);
+  const __m256 B0 = _mm256_add_ps(A0, _mm256_mul_ps(_mm256_permute_ps(d, 0x00), p));
+  const __m256 B1 = _mm256_add_ps(A1, _mm256_mul_ps(_mm256_permute_ps(d, 0x55), p));
+  const __m256 B2 = _mm256_add_ps(A2, _mm256_mul_ps(_mm256_permute_ps(d, 0xaa), p));
+  A0 = kKeep ? _mm256_blend_ps(B0, A0, kKeep) : B0;
+  A1 = kKeep ? _mm256_blend_ps(B1, A1, kKeep) : B1;
+  A2 = kKeep ? _mm256_blend_ps(B2, A2, kKeep) : B2;
+}
+/// ParticleCovarianceOf<CovarianceRow> over PositionRows for particles a and b side by side:
+/// each half the same sums, bond by bond in list order, as the single body gives.
+__attribute__((target("avx"))) inline void CovariancePair(int32_t a, int32_t b, const BondLists& bl,
+                                                          const float* Xr, const float* x4, double Aa[9],
+                                                          double Ab[9]) {
+  const int32_t na = bl.cnt[a], nb = bl.cnt[b];
+  const int32_t* la = bl.nbr + bl.off[a];
+  const int32_t* lb = bl.nbr + bl.off[b];
+  const __m256 Xi = LoadRowPair(Xr + 4 * size_t(a), Xr + 4 * size_t(b));
+  const __m256 xi = LoadRowPair(x4 + 4 * size_t(a), x4 + 4 * size_t(b));
+  const __m256 zero = _mm256_mul_ps(_mm256_setzero_ps(), Xi);  // the single body's 0.f * Xi
+  __m256 A0 = zero, A1 = zero, A2 = zero;
+  int32_t k = 0;
+  for (const int32_t m = std::min(na, nb); k < m; ++k) AddBondPair<0>(la[k], lb[k], Xr, x4, Xi, xi, A0, A1, A2);
+  for (; k < na; ++k) AddBondPair<0xf0>(la[k], b, Xr, x4, Xi, xi, A0, A1, A2);  // b's list has ended
+  for (; k < nb; ++k) AddBondPair<0x0f>(a, lb[k], Xr, x4, Xi, xi, A0, A1, A2);  // a's
+  alignas(32) float r[3][8];
+  _mm256_store_ps(r[0], A0);
+  _mm256_store_ps(r[1], A1);
+  _mm256_store_ps(r[2], A2);
+  for (int row = 0; row < 3; ++row)
+    for (int c = 0; c < 3; ++c) {
+      Aa[3 * row + c] = r[row][c];
+      Ab[3 * row + c] = r[row][4 + c];
+    }
+}
+#endif
+
 /// Per-particle fits of the particles ids[0..n) (n <= kNewtonBatch): the covariances in SSE
-/// rows (ParticleCovarianceOf<CovarianceRow>, the positions x4 in rows too: PositionRowsOf),
-/// the rotations as one NewtonBatch.
-void FitBatch(const int32_t* ids, int n, const BondLists& bl, const float* Xr, const float* x4, Quatf* rot) {
+/// rows (ParticleCovarianceOf<CovarianceRow>, the positions x4 in rows too: PositionRowsOf;
+/// with kPairs two at a time, CovariancePair), the rotations as one NewtonBatch.
+template <bool kPairs>
+inline void FitBatchBody(const int32_t* ids, int n, const BondLists& bl, const float* Xr, const float* x4,
+                         Quatf* rot) {
   double A[kNewtonBatch][9];
   bool valid[kNewtonBatch] = {};
   Quatf r[kNewtonBatch];
-  for (int l = 0; l < n; ++l) {
+  int l = 0;
+#ifdef SHARDMESH_FIT_AVX
+  if constexpr (kPairs)
+    for (; l + 1 < n; l += 2) {
+      Mat3d Ma, Mb;
+      CovariancePair(ids[l], ids[l + 1], bl, Xr, x4, Ma.m, Mb.m);
+      // ParticleCovarianceOf is false where the list is empty
+      valid[l] = bl.cnt[ids[l]] > 0 && NormalizedCovariance(Ma, A[l]);
+      valid[l + 1] = bl.cnt[ids[l + 1]] > 0 && NormalizedCovariance(Mb, A[l + 1]);
+    }
+#endif
+  for (; l < n; ++l) {
     Mat3d M;
     const int32_t i = ids[l];
     valid[l] = ParticleCovarianceOf<CovarianceRow>(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, nullptr, nullptr,
                                                    Xr, PositionRows{x4}, M.m) &&
                NormalizedCovariance(M, A[l]);
-    r[l] = rot[ids[l]];
   }
+  for (l = 0; l < n; ++l) r[l] = rot[ids[l]];
   NewtonBatch(n, A, valid, r);
-  for (int l = 0; l < n; ++l) rot[ids[l]] = r[l];
+  for (l = 0; l < n; ++l) rot[ids[l]] = r[l];
+}
+
+#ifdef SHARDMESH_FIT_AVX
+__attribute__((target("avx"), flatten)) void FitBatchAvx(const int32_t* ids, int n, const BondLists& bl,
+                                                         const float* Xr, const float* x4, Quatf* rot) {
+  FitBatchBody<true>(ids, n, bl, Xr, x4, rot);
+}
+#endif
+
+void FitBatch(const int32_t* ids, int n, const BondLists& bl, const float* Xr, const float* x4, Quatf* rot) {
+#ifdef SHARDMESH_FIT_AVX
+  static const bool avx = __builtin_cpu_supports("avx");
+  if (avx) return FitBatchAvx(ids, n, bl, Xr, x4, rot);
+#endif
+  FitBatchBody<false>(ids, n, bl, Xr, x4, rot);
 }
 
 /// FitParticleRotation for every particle i < N with sel(i), in batches (parallel).

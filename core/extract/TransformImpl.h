@@ -17,6 +17,9 @@
 
 #include <cstdint>
 #include <cstring>
+#if !defined(__CUDACC__) && defined(__x86_64__)
+#include <emmintrin.h>
+#endif
 
 namespace shardmesh {
 
@@ -154,13 +157,24 @@ SHARDMESH_HD double Sqrt(double v) { return std::sqrt(v); }
 
 #if !defined(__CUDACC__)
 // The CPU's lanes for NewtonBatch: kNewtonLanes doubles in a GCC/Clang vector (two SSE2
-// registers in the portable x86-64 build: independent fits side by side hide the latency of
-// the step's division and square root).
+// registers in the portable x86-64 build, one in the AVX build of the fit, FitBatchAvx in
+// Transform.cpp: independent fits side by side hide the latency of the step's division and
+// square root).
 constexpr int kNewtonLanes = 4;
 typedef double NewtonLanes __attribute__((vector_size(8 * kNewtonLanes)));
 typedef int64_t NewtonMask __attribute__((vector_size(8 * kNewtonLanes)));
 inline NewtonLanes Sqrt(NewtonLanes v) {
+#if defined(__x86_64__)
+  // The correctly rounded square root of each lane, as std::sqrt (no errno path: the
+  // arguments here are >= 1), two lanes an instruction.
+  for (int l = 0; l < kNewtonLanes; l += 2) {
+    const __m128d r = _mm_sqrt_pd(_mm_set_pd(v[l + 1], v[l]));
+    v[l] = _mm_cvtsd_f64(r);
+    v[l + 1] = _mm_cvtsd_f64(_mm_unpackhi_pd(r, r));
+  }
+#else
   for (int l = 0; l < kNewtonLanes; ++l) v[l] = std::sqrt(v[l]);
+#endif
   return v;
 }
 #endif
