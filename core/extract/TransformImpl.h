@@ -330,7 +330,7 @@ SHARDMESH_HD Row4& operator+=(Row4& a, Row4 b) {
 SHARDMESH_HD float RowAt(const Row4& a, int c) { return a.v[c]; }
 
 #if !defined(__CUDACC__)
-/// The CPU's Row for ParticleCovariance: 4 floats in one SSE register.
+/// The CPU's Row for ParticleCovarianceOver: 4 floats in one SSE register.
 typedef float CovarianceRow __attribute__((vector_size(16)));
 inline float RowAt(const CovarianceRow& a, int c) { return a[c]; }
 #endif
@@ -351,7 +351,7 @@ SHARDMESH_HD Row LoadRow(const float* p) {
   return r;
 }
 
-/// How ParticleCovariance reads the world positions: Delta(j, i, d) writes x_j - x_i, one
+/// How ParticleCovarianceOver reads the world positions: Delta(j, i, d) writes x_j - x_i, one
 /// float subtraction a component. Positions3: x as given (N x 3 floats).
 /// At(i) is point i as a Row (4th lane 0 for Positions3).
 struct Positions3 {
@@ -447,15 +447,9 @@ SHARDMESH_HD bool ParticleCovarianceOf(int32_t i, int32_t begin, int32_t end, co
                                        const Pos& x, double A_out[9]) {
   return ParticleCovarianceOver<Row>(i, begin, end, BondIdLists{bond_nbr, bond_id, bond_broken}, Xr, x, A_out);
 }
-template <class Row = Row4>
-SHARDMESH_HD bool ParticleCovariance(int32_t i, int32_t begin, int32_t end, const int32_t* bond_nbr,
-                                     const int32_t* bond_id, const uint8_t* bond_broken, const float* Xr,
-                                     const float* x, double A_out[9]) {
-  return ParticleCovarianceOf<Row>(i, begin, end, bond_nbr, bond_id, bond_broken, Xr, Positions3{x}, A_out);
-}
 
 /// Per-particle fit of particle i over the CSR bond_off/bond_nbr/bond_id with bond_broken per
-/// bond (ParticleCovariance, then ExtractRotation warm-started from `prev`). Returns the new
+/// bond (ParticleCovarianceOver, then ExtractRotation warm-started from `prev`). Returns the new
 /// rotation; with no intact bond it returns `prev` unchanged (spec section 6). x: the world
 /// positions (N x 3); FitParticleRotationOf reads the lists and the positions through readers
 /// (BondIdLists or FlaggedLists; Positions3 or PositionRows).
