@@ -3,6 +3,7 @@
 #include "core/common/DisjointSets.h"
 
 #include <algorithm>
+#include <cstring>
 #include <numeric>
 
 namespace shardmesh {
@@ -13,10 +14,7 @@ std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint
 
 void PositionRowsOf(const float* x, int32_t N, std::vector<float>& rows) {
   rows.resize(4 * size_t(N));
-  for (int32_t i = 0; i < N; ++i) {
-    for (int c = 0; c < 3; ++c) rows[4 * size_t(i) + c] = x[3 * size_t(i) + c];
-    rows[4 * size_t(i) + 3] = 0.f;
-  }
+  for (int32_t i = 0; i < N; ++i) std::memcpy(&rows[4 * size_t(i)], Positions3{x}.At(i).v, 4 * sizeof(float));
 }
 
 std::vector<float> RestRows(const RestMesh& mesh) {
@@ -77,16 +75,17 @@ void Transformer::DropFromBondLists(const std::vector<int32_t>& newly_broken, co
     }
     std::sort(drop_key_.begin(), drop_key_.end());
     const int32_t* off = mesh_.bond_adj_offsets.data();
+    const auto nbr_of = [&](size_t k) { return int32_t(drop_key_[k] & 0xffffffff); };
     for (size_t k0 = 0, k1; k0 < drop_key_.size(); k0 = k1) {
       const int32_t i = int32_t(drop_key_[k0] >> 32);
       for (k1 = k0 + 1; k1 < drop_key_.size() && int32_t(drop_key_[k1] >> 32) == i;) ++k1;
       int32_t* b = live_nbr_.data() + off[i];
       int32_t* e = b + live_cnt_[i];
       size_t d = k0;
-      int32_t* w = std::lower_bound(b, e, int32_t(drop_key_[d] & 0xffffffff));
+      int32_t* w = std::lower_bound(b, e, nbr_of(d));
       for (int32_t* r = w; r < e; ++r) {
-        while (d < k1 && int32_t(drop_key_[d] & 0xffffffff) < *r) ++d;
-        if (d < k1 && int32_t(drop_key_[d] & 0xffffffff) == *r) continue;
+        while (d < k1 && nbr_of(d) < *r) ++d;
+        if (d < k1 && nbr_of(d) == *r) continue;
         *w++ = *r;
       }
       live_cnt_[i] = int32_t(w - b);
@@ -150,17 +149,16 @@ inline void FitBatchBody(const int32_t* ids, int n, const BondLists& bl, const f
   double A[kNewtonBatch][9];
   bool valid[kNewtonBatch] = {};
   Quatf r[kNewtonBatch];
-  int l = 0;
-  for (; l < n; ++l) {
+  for (int l = 0; l < n; ++l) {
     Mat3d M;
     const int32_t i = ids[l];
     valid[l] = ParticleCovarianceOf<CovarianceRow>(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, nullptr, nullptr,
                                                    Xr, PositionRows{x4}, M.m) &&
                NormalizedCovariance(M, A[l]);
   }
-  for (l = 0; l < n; ++l) r[l] = rot[ids[l]];
+  for (int l = 0; l < n; ++l) r[l] = rot[ids[l]];
   NewtonBatch(n, A, valid, r);
-  for (l = 0; l < n; ++l) rot[ids[l]] = r[l];
+  for (int l = 0; l < n; ++l) rot[ids[l]] = r[l];
 }
 
 #ifdef SHARDMESH_FIT_AVX
