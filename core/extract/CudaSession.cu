@@ -202,6 +202,12 @@ __device__ inline void GroupLane(int log2g, int64_t* c, int* k) {
   *k = int(t & ((int64_t(1) << log2g) - 1));
 }
 
+// The integer in environment variable `name` (benchmarking switches), or `fallback` where unset.
+int EnvInt(const char* name, int fallback) {
+  const char* e = std::getenv(name);
+  return e ? std::atoi(e) : fallback;
+}
+
 // log2 of the group size: 1 lane (a thread per emitter) for a (near) full re-derive, 4 for an
 // incremental step. SHARDMESH_CUDA_EMIT_GROUPS="FULL,INCR" (powers of two up to 32) overrides
 // both, for benchmarking.
@@ -590,7 +596,9 @@ __global__ void KIdentity(int32_t N, Quatf* rot) {
 // x (N x 3) into 16-byte rows (the 4th lane 0), for PositionRows.
 __global__ void KPositionRows(int32_t N, const float* __restrict__ x, float* __restrict__ x4) {
   const int32_t i = int32_t(blockIdx.x * blockDim.x + threadIdx.x);
-  if (i < N) reinterpret_cast<float4*>(x4)[i] = make_float4(x[3 * i], x[3 * i + 1], x[3 * i + 2], 0.f);
+  if (i >= N) return;
+  const Row4 r = Positions3{x}.At(i);
+  reinterpret_cast<float4*>(x4)[i] = make_float4(r.v[0], r.v[1], r.v[2], r.v[3]);
 }
 // Anchor: Positions3 (the anchors as 3 floats a particle) or PositionRows (the positions' rows:
 // an owner's anchor in one vector load).
@@ -749,8 +757,7 @@ struct Vmm {
   PFN_cuMemUnmap_v10020 unmap = nullptr;
   PFN_cuMemSetAccess_v10020 set_access = nullptr;
   bool Init() {
-    if (const char* e = std::getenv("SHARDMESH_CUDA_VMM"))
-      if (std::atoi(e) == 0) return false;
+    if (EnvInt("SHARDMESH_CUDA_VMM", 1) == 0) return false;
     int dev = 0, vmm_supported = 0;
     if (cudaGetDevice(&dev) != cudaSuccess) return (cudaGetLastError(), false);
     auto get = [](const char* name, auto& fn) {
@@ -1678,23 +1685,14 @@ int Session::FitRotations(int method) {
   const int32_t N = d.m.N;
   // the positions in rows for the fit's neighbour reads and the vertices' anchors;
   // SHARDMESH_CUDA_FIT_ROWS=0 reads x as uploaded (3 floats a particle), for benchmarking
-  static const bool rows = [] {
-    const char* e = std::getenv("SHARDMESH_CUDA_FIT_ROWS");
-    return !e || std::atoi(e) != 0;
-  }();
+  static const bool rows = EnvInt("SHARDMESH_CUDA_FIT_ROWS", 1) != 0;
   if (rows) KPositionRows<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.x, d.x4);
   if (method == 0) {
     cudaMemsetAsync(d.fit_ndeferred, 0, sizeof(unsigned long long), d.xfer);
     // the main fit kernel's register cap: 3 blocks of 256 an SM (85 registers);
     // SHARDMESH_CUDA_FIT_BLOCKS=1 (no cap) or 4 (64 registers) for benchmarking
-    static const int blocks = [] {
-      const char* e = std::getenv("SHARDMESH_CUDA_FIT_BLOCKS");
-      return e ? std::atoi(e) : 3;
-    }();
-    static const bool flagged = [] {
-      const char* e = std::getenv("SHARDMESH_CUDA_FIT_LINKS");
-      return !e || std::atoi(e) != 0;
-    }();
+    static const int blocks = EnvInt("SHARDMESH_CUDA_FIT_BLOCKS", 3);
+    static const bool flagged = EnvInt("SHARDMESH_CUDA_FIT_LINKS", 1) != 0;
     auto fit = [&](auto bonds, auto x) {
       using Links = decltype(bonds);
       using Pos = decltype(x);
@@ -1705,11 +1703,12 @@ int Session::FitRotations(int method) {
       KFitDeferred<<<kDeferredBlocks, 128, 0, d.xfer>>>(d.bond_off, bonds, d.Xr, x, d.rot, d.fit_deferred,
                                                         d.fit_ndeferred);
     };
-    const BondIdLists lists{d.bond_nbr, d.bond_id, d.bond_broken};
-    if (flagged && rows) fit(FlaggedLists{d.bond_flagged}, PositionRows{d.x4});
-    else if (flagged) fit(FlaggedLists{d.bond_flagged}, Positions3{d.x});
-    else if (rows) fit(lists, PositionRows{d.x4});
-    else fit(lists, Positions3{d.x});
+    auto fit_over = [&](auto bonds) {
+      if (rows) fit(bonds, PositionRows{d.x4});
+      else fit(bonds, Positions3{d.x});
+    };
+    if (flagged) fit_over(FlaggedLists{d.bond_flagged});
+    else fit_over(BondIdLists{d.bond_nbr, d.bond_id, d.bond_broken});
   } else
     KIdentity<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.rot);
   d.anchor_now = d.x;  // both methods anchor each particle's transform at its position
@@ -1744,12 +1743,12 @@ int Session::TransformVertices() {
   Impl& d = *d_;
   cudaStreamWaitEvent(d.xfer, d.topo_done, 0);  // the vertex table is the topology step's
   d.Record(4);
-  if (d.V && d.anchor_rows)
-    KTransform<<<Grid(d.V), kBlock, 0, d.xfer>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot,
-                                                PositionRows{d.anchor_rows}, d.va.pos, d.va.nrm);
-  else if (d.V)
-    KTransform<<<Grid(d.V), kBlock, 0, d.xfer>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot,
-                                                Positions3{d.anchor_now}, d.va.pos, d.va.nrm);
+  auto place = [&](auto anchor) {
+    KTransform<<<Grid(d.V), kBlock, 0, d.xfer>>>(d.V, d.va.owner, d.va.offset, d.va.normal, d.rot, anchor, d.va.pos,
+                                                d.va.nrm);
+  };
+  if (d.V && d.anchor_rows) place(PositionRows{d.anchor_rows});
+  else if (d.V) place(Positions3{d.anchor_now});
   d.Record(5);
   return d.Check("vertex positions") ? kOk : d.code;
 }
