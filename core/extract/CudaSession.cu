@@ -207,6 +207,14 @@ int EnvInt(const char* name, int fallback) {
   const char* e = std::getenv(name);
   return e ? std::atoi(e) : fallback;
 }
+// Whether the fit and the vertex kernel read the positions in 16-byte rows (KPositionRows) or as
+// uploaded. As uploaded is the default: with FlaggedLists the row pass cost more than its
+// single loads saved (H100, 2026-12-14 05:07 UTC: transform 0.228 against 0.238 ms); the rows
+// stay behind SHARDMESH_CUDA_FIT_ROWS=1, for benchmarking.
+bool FitRows() {
+  static const bool rows = EnvInt("SHARDMESH_CUDA_FIT_ROWS", 0) != 0;
+  return rows;
+}
 
 // log2 of the group size: 1 lane (a thread per emitter) for a (near) full re-derive, 4 for an
 // incremental step. SHARDMESH_CUDA_EMIT_GROUPS="FULL,INCR" (powers of two up to 32) overrides
@@ -230,13 +238,19 @@ int EmitGroupLog2(bool incremental) {
   return incremental ? groups.second : groups.first;
 }
 
+// The new keys' ranks come from a bitmap over the key space and a count per chunk of
+// 2^kRankChunkLog2 keys (32 of the bitmap's words), both kept by KEmit: a step scans the chunk
+// counts (100k at 8M tets; the bitmap's 3.1M words were 0.04 ms of scan) and each new key adds
+// the bits before its own in its chunk.
+constexpr int kRankChunkLog2 = 10;
 // The changed emitters' triangles as keys (keys[3 (run start - top0 + k) ..]) and interior
 // flags (straight into the pool); keys with no vertex yet are claimed once each (-1 -> -2,
-// atomic), appended to `fresh` (in no particular order) and marked in the bitmap `fresh_bits`
-// over the key space. Every lane of a warp runs the same trips (warp appends).
+// atomic), appended to `fresh` (in no particular order), marked in the bitmap `fresh_bits`
+// over the key space and counted in their chunk's `fresh_cnt`. Every lane of a warp runs the
+// same trips (warp appends).
 __global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t ub, const uint32_t* ch_new, const uint32_t* ch_cnt,
                       uint32_t top0, int64_t* keys, uint8_t* pool_int, int32_t* key_to_vid, int64_t* fresh,
-                      uint32_t* fresh_bits, u64* ctr, int log2g) {
+                      uint32_t* fresh_bits, uint32_t* fresh_cnt, u64* ctr, int log2g) {
   int64_t c;
   int k0;
   GroupLane(log2g, &c, &k0);
@@ -264,7 +278,10 @@ __global__ void KEmit(EmitMesh m, const int32_t* changed, int64_t ub, const uint
     }
     for (int j = 0; j < 3; ++j) {
       const bool won = on && key_to_vid[kk[j]] == -1 && atomicCAS(&key_to_vid[kk[j]], -1, -2) == -1;
-      if (won) atomicOr(&fresh_bits[kk[j] >> 5], 1u << (kk[j] & 31));
+      if (won) {
+        atomicOr(&fresh_bits[kk[j] >> 5], 1u << (kk[j] & 31));
+        atomicAdd(&fresh_cnt[kk[j] >> kRankChunkLog2], 1u);
+      }
       WarpAppend(won, kk[j], fresh, &ctr[kFresh]);
     }
   }
@@ -315,29 +332,26 @@ __global__ void KAppend(const int64_t* keys, int64_t n, int64_t v0, AppendArgs a
 }
 // A step's new keys (in no particular order): ids v0 + the key's rank among them, so in
 // ascending key order as the CPU numbers them. The rank is the exclusive prefix count of the
-// bitmap's words (rank) plus the bits below the key's in its word.
+// chunk counts (rank) plus the bits before the key's in its chunk (the words of its chunk
+// before its own: one 128-byte line).
 __global__ void KAppendRanked(const int64_t* fresh, int64_t n, int64_t v0, const uint32_t* bits, const uint32_t* rank,
                               AppendArgs a) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (i >= n) return;
-  const int64_t k = fresh[i];
-  const uint32_t w = bits[k >> 5], below = w & ((1u << (k & 31)) - 1u);
-  AppendVertex(k, v0 + int64_t(rank[k >> 5]) + __popc(below), a);
+  const int64_t k = fresh[i], w = k >> 5;
+  int64_t r = rank[k >> kRankChunkLog2];
+  for (int64_t j = (k >> kRankChunkLog2) << (kRankChunkLog2 - 5); j < w; ++j) r += __popc(bits[j]);
+  r += __popc(bits[w] & ((1u << (k & 31)) - 1u));
+  AppendVertex(k, v0 + r, a);
 }
-// Clears the new keys' words of the bitmap (after KAppendRanked has read them).
-__global__ void KClearBits(const int64_t* fresh, int64_t n, uint32_t* bits) {
+// Clears the new keys' words of the bitmap and their chunks' counts (after KAppendRanked has
+// read them).
+__global__ void KClearBits(const int64_t* fresh, int64_t n, uint32_t* bits, uint32_t* cnt) {
   const int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (i < n) bits[fresh[i] >> 5] = 0u;
+  if (i >= n) return;
+  bits[fresh[i] >> 5] = 0u;
+  cnt[fresh[i] >> kRankChunkLog2] = 0u;
 }
-struct PopCount {
-  __host__ __device__ uint32_t operator()(uint32_t w) const {
-#ifdef __CUDA_ARCH__
-    return uint32_t(__popc(w));
-#else
-    return uint32_t(__builtin_popcount(w));
-#endif
-  }
-};
 
 // Adds sign x (area-weighted normal, area, 1) of triangle (a, b, c) to its vertices' sums.
 __device__ void AccumulateTri(uint32_t a, uint32_t b, uint32_t c, const double* rest, double* acc, double sign) {
@@ -549,8 +563,8 @@ __global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
 // rank-deficient neighbourhood, a large turn) go to a list that KFitDeferred re-fits from the
 // start (FitParticleRotation), so the rare long paths neither stall the main kernel's warps nor
 // cost it registers. KFitDeferred's grid is fixed and strides over the list's length on the device.
-// Pos reads the positions: PositionRows (x in 16-byte rows, KPositionRows: a neighbour's point
-// in one vector load) or Positions3 (x as uploaded, three loads; SHARDMESH_CUDA_FIT_ROWS=0).
+// Pos reads the positions: Positions3 (x as uploaded, three loads) or PositionRows (x in
+// 16-byte rows, KPositionRows: a neighbour's point in one vector load; FitRows()).
 // Links reads the bond lists: FlaggedLists (the neighbour and its bond's flag in one word,
 // KBreakBonds) or BondIdLists (neighbour, bond id and flag; SHARDMESH_CUDA_FIT_LINKS=0).
 template <int kMinBlocks, class Links, class Pos>
@@ -847,12 +861,13 @@ struct Session::Impl : ErrorState {
   uint32_t *em_flag = nullptr, *em_start = nullptr;
   u64* ctr = nullptr;  // kNumCounters device counters
   uint32_t* fresh_bits = nullptr;  // a bit per key: the step's new keys (zero between steps)
-  int64_t nwords = 0;             // words of fresh_bits
+  uint32_t* fresh_cnt = nullptr;   // new keys a chunk of 2^kRankChunkLog2 keys (zero between steps)
+  int64_t nchunks = 0;             // entries of fresh_cnt
   int32_t* key_to_vid = nullptr;
   Quatf* rot = nullptr;
   int32_t* bond_flagged = nullptr;  // the fit's FlaggedLists: bond_nbr with each bond's flag in bit 31
   int32_t* bond_slots = nullptr;    // B x 2: the two list entries of each bond (KBreakBonds)
-  float* x4 = nullptr;  // x in 16-byte rows (KPositionRows), made by FitRotations
+  float* x4 = nullptr;  // x in 16-byte rows (KPositionRows), made by FitRotations where FitRows()
   int32_t* fit_deferred = nullptr;  // the per-particle fits KFitDeferred finishes (N entries)
   unsigned long long* fit_ndeferred = nullptr;
   float *x = nullptr, *anchor = nullptr;
@@ -1292,7 +1307,7 @@ struct Session::Impl : ErrorState {
     const int lg = EmitGroupLog2(incr_groups), g = 1 << lg;
     int64_t* keys = P<int64_t>(t_keys);
     KEmit<<<GroupGrid(n_emit, g), kBlock, 0, topo>>>(em, changed, n_emit, ch_new, ch_cnt, uint32_t(top0), keys,
-                                                     Int(dst), key_to_vid, P<int64_t>(t_fresh), fresh_bits, ctr, lg);
+                                                     Int(dst), key_to_vid, P<int64_t>(t_fresh), fresh_bits, fresh_cnt, ctr, lg);
     if (!Check("emit")) return false;
     Mark("emit");
     if (!ReadCounters(h)) return false;
@@ -1301,20 +1316,20 @@ struct Session::Impl : ErrorState {
     *nch_out = nch;
     if (nch == 0) return true;
     // keys not yet mapped: ids appended in ascending key order, each new key's id from its
-    // rank in the bitmap (a scan of the bitmap's word counts, 4 bytes per 32 keys of the key
-    // space; it replaced a radix sort of the new keys, which cost 0.10-0.14 ms a step)
+    // rank (a scan of the chunk counts, 4 bytes per 1024 keys of the key space; before, a scan
+    // of the bitmap's word counts, 32 times as long, and before that a radix sort of the new
+    // keys, 0.10-0.14 ms a step)
     if (nfresh > 0) {
-      if (!GrowVertices(V + nfresh) || !Need(t_rank, size_t(nwords) * sizeof(uint32_t), "key ranks")) return false;
-      const auto counts = thrust::make_transform_iterator(static_cast<const uint32_t*>(fresh_bits), PopCount{});
+      if (!GrowVertices(V + nfresh) || !Need(t_rank, size_t(nchunks) * sizeof(uint32_t), "key ranks")) return false;
       size_t tb = 0;
-      cub::DeviceScan::ExclusiveSum(nullptr, tb, counts, P<uint32_t>(t_rank), int(nwords), topo);
+      cub::DeviceScan::ExclusiveSum(nullptr, tb, fresh_cnt, P<uint32_t>(t_rank), int(nchunks), topo);
       if (!CubTemp(tb)) return false;
       tb = t_cub.bytes;
-      cub::DeviceScan::ExclusiveSum(t_cub.p, tb, counts, P<uint32_t>(t_rank), int(nwords), topo);
+      cub::DeviceScan::ExclusiveSum(t_cub.p, tb, fresh_cnt, P<uint32_t>(t_rank), int(nchunks), topo);
       Mark("rank new keys");
       KAppendRanked<<<Grid(nfresh), kBlock, 0, topo>>>(P<int64_t>(t_fresh), nfresh, V, fresh_bits, P<uint32_t>(t_rank),
                                                        Append());
-      KClearBits<<<Grid(nfresh), kBlock, 0, topo>>>(P<int64_t>(t_fresh), nfresh, fresh_bits);
+      KClearBits<<<Grid(nfresh), kBlock, 0, topo>>>(P<int64_t>(t_fresh), nfresh, fresh_bits, fresh_cnt);
       if (!Check("new vertices")) return false;
       V += nfresh;
       Mark("new vertices");
@@ -1452,7 +1467,7 @@ struct Session::Impl : ErrorState {
     for (void* p : {(void*)X, (void*)Xr, (void*)tets, (void*)tet_edges, (void*)tet_faces, (void*)edges, (void*)faces,
                     (void*)face_tets, (void*)bfaces, (void*)bond_off, (void*)bond_nbr, (void*)bond_id,
                     (void*)edge_em_off, (void*)edge_em, (void*)iota, (void*)cut_t, (void*)table, (void*)edge_broken,
-                    (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr, (void*)fresh_bits,
+                    (void*)tet_pattern, (void*)bond_broken, (void*)em_flag, (void*)em_start, (void*)em_cnt, (void*)ctr, (void*)fresh_bits, (void*)fresh_cnt,
                     (void*)key_to_vid, (void*)rot, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x, (void*)x4, (void*)bond_flagged, (void*)bond_slots,
                     (void*)anchor, (void*)d_elist, (void*)d_blist,
                     (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
@@ -1529,9 +1544,10 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
             d->Alloc(d->em_flag, nem, "emitter flags") && d->Alloc(d->em_start, nem, "emitter runs") &&
             d->Alloc(d->em_cnt, nem, "emitter counts") && d->Alloc(d->ctr, kNumCounters, "step counters") &&
             d->Alloc(d->fresh_bits, size_t(d->ks.size() + 32) / 32, "new-key bitmap") &&
+            d->Alloc(d->fresh_cnt, size_t(d->ks.size() >> kRankChunkLog2) + 1, "new-key chunk counts") &&
             d->Alloc(d->key_to_vid, size_t(d->ks.size()), "key -> vertex id map") && d->Alloc(d->rot, N, "rotations") &&
             d->Alloc(d->fit_deferred, N, "deferred fits") && d->Alloc(d->fit_ndeferred, 1, "deferred fit count") &&
-            d->Alloc(d->x, 3 * N, "positions") && d->Alloc(d->x4, 4 * N, "position rows") &&
+            d->Alloc(d->x, 3 * N, "positions") && (!FitRows() || d->Alloc(d->x4, 4 * N, "position rows")) &&
             d->Alloc(d->anchor, 3 * N, "anchors") && d->NeedPool(0, 1);
   if (!ok) return fail();
   d->anchor_now = d->x;
@@ -1551,8 +1567,9 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   cudaMemsetAsync(d->em_start, 0, nem * sizeof(uint32_t), s);
   cudaMemsetAsync(d->em_cnt, 0, nem, s);
   cudaMemsetAsync(d->ctr, 0, kNumCounters * sizeof(u64), s);
-  d->nwords = (d->ks.size() + 32) / 32;
-  cudaMemsetAsync(d->fresh_bits, 0, size_t(d->nwords) * sizeof(uint32_t), s);
+  d->nchunks = (d->ks.size() >> kRankChunkLog2) + 1;
+  cudaMemsetAsync(d->fresh_bits, 0, size_t(d->ks.size() + 32) / 32 * sizeof(uint32_t), s);
+  cudaMemsetAsync(d->fresh_cnt, 0, size_t(d->nchunks) * sizeof(uint32_t), s);
   cudaMemsetAsync(d->key_to_vid, 0xff, size_t(d->ks.size()) * sizeof(int32_t), s);  // -1
   KIota<<<Grid(int64_t(nem)), kBlock, 0, s>>>(d->iota, int64_t(nem));
   KIdentity<<<Grid(m.N), kBlock, 0, s>>>(m.N, d->rot);
@@ -1683,9 +1700,9 @@ int Session::FitRotations(int method) {
   Impl& d = *d_;
   d.Record(2);
   const int32_t N = d.m.N;
-  // the positions in rows for the fit's neighbour reads and the vertices' anchors;
-  // SHARDMESH_CUDA_FIT_ROWS=0 reads x as uploaded (3 floats a particle), for benchmarking
-  static const bool rows = EnvInt("SHARDMESH_CUDA_FIT_ROWS", 1) != 0;
+  // the positions as uploaded for the fit's neighbour reads and the vertices' anchors, or in
+  // rows (FitRows)
+  const bool rows = FitRows();
   if (rows) KPositionRows<<<Grid(N), kBlock, 0, d.xfer>>>(N, d.x, d.x4);
   if (method == 0) {
     cudaMemsetAsync(d.fit_ndeferred, 0, sizeof(unsigned long long), d.xfer);
