@@ -240,8 +240,8 @@ int EmitGroupLog2(bool incremental) {
 
 // The new keys' ranks come from a bitmap over the key space and a count per chunk of
 // 2^kRankChunkLog2 keys (32 of the bitmap's words), both kept by KEmit: a step scans the chunk
-// counts (100k at 8M tets; the bitmap's 3.1M words were 0.04 ms of scan) and each new key adds
-// the bits before its own in its chunk.
+// counts (98k at 8M tets, where a scan of the bitmap's 3.1M words took the step 0.008 ms longer)
+// and each new key adds the bits before its own in its chunk.
 constexpr int kRankChunkLog2 = 10;
 // The changed emitters' triangles as keys (keys[3 (run start - top0 + k) ..]) and interior
 // flags (straight into the pool); keys with no vertex yet are claimed once each (-1 -> -2,
