@@ -1,12 +1,12 @@
 // shardmesh sim: fracture statistics of a run (see Analysis.h).
 #include "sim/Analysis.h"
+#include "sim/PointHash.h"
 
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <unordered_map>
 
 namespace shardmesh::sim {
 
@@ -67,15 +67,17 @@ InteriorDamage HiddenInteriorDamage(const Simulator& sim, int32_t body, double t
     r.surface.push_back(surface[size_t(i)]);
   }
   auto damaged = [&](int32_t i) { return r.damage[size_t(i - b.first)] > threshold; };
-  const double h = b.spacing;
-  const int t = BodyRestBox(m, b).thinnest(), u = (t + 1) % 3, v = (t + 2) % 3;
-  auto cell = [&](double pu, double pv) {
-    return (int64_t(std::floor(pu / h)) & 0xffffffff) << 32 | (int64_t(std::floor(pv / h)) & 0xffffffff);
+  // Damaged surface particles of the body, in the plane across its thinnest axis (that
+  // coordinate zeroed): an interior particle is seen through a face when one lies within h.
+  const int t = BodyRestBox(m, b).thinnest();
+  auto planar = [&](int32_t i) {
+    Vec3d p = m.X[size_t(i)];
+    p[t] = 0;
+    return p;
   };
-  // Damaged surface particles of the body, hashed by (u, v) cells of side h.
-  std::unordered_map<int64_t, std::vector<int32_t>> grid;
+  PointHash grid(b.spacing);
   for (int32_t i = b.first; i < b.first + b.count; ++i)
-    if (surface[size_t(i)] && damaged(i)) grid[cell(m.X[size_t(i)][u], m.X[size_t(i)][v])].push_back(i);
+    if (surface[size_t(i)] && damaged(i)) grid.Add(planar(i));
   for (int32_t i = b.first; i < b.first + b.count; ++i) {
     if (surface[size_t(i)]) {
       ++r.surface_particles;
@@ -84,16 +86,7 @@ InteriorDamage HiddenInteriorDamage(const Simulator& sim, int32_t body, double t
     }
     if (!damaged(i)) continue;
     ++r.interior;
-    const Vec3d p = m.X[size_t(i)];
-    bool seen = false;
-    for (int du = -1; du <= 1 && !seen; ++du)
-      for (int dv = -1; dv <= 1 && !seen; ++dv) {
-        auto it = grid.find(cell(p[u] + du * h, p[v] + dv * h));
-        if (it == grid.end()) continue;
-        for (int32_t j : it->second)
-          seen = seen || std::hypot(m.X[size_t(j)][u] - p[u], m.X[size_t(j)][v] - p[v]) <= h;
-      }
-    r.hidden += !seen;
+    r.hidden += !grid.AnyWithin(planar(i));
   }
   return r;
 }

@@ -3,6 +3,7 @@
 #include "sim/Simulator.h"
 #include "core/common/DisjointSets.h"
 #include "sim/Analysis.h"
+#include "sim/PointHash.h"
 #ifdef SHARDMESH_HAVE_CUDA
 #include "sim/CudaSim.h"
 #endif
@@ -10,7 +11,6 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <unordered_map>
 
 namespace shardmesh::sim {
 namespace {
@@ -533,29 +533,11 @@ void Simulator::BuildSkin() {
     const Material& m = model_.materials[size_t(b.material)];
     const double d = m.skin_depth;
     if (b.motion != Motion::Dynamic || m.skin_factor == 1 || !(d > 0)) continue;
-    const double inv = 1 / d;
-    std::unordered_map<int64_t, std::vector<int32_t>> cells;
+    PointHash near(d);
     for (int32_t i = b.first; i < b.first + b.count; ++i)
-      if (surface[size_t(i)]) {
-        const Vec3d p = model_.X[size_t(i)];
-        cells[PackCell(GridCoord(p.x, inv), GridCoord(p.y, inv), GridCoord(p.z, inv))].push_back(i);
-      }
-    for (int32_t i = b.first; i < b.first + b.count; ++i) {
-      if (surface[size_t(i)]) continue;
-      const Vec3d p = model_.X[size_t(i)];
-      const int64_t cx = GridCoord(p.x, inv), cy = GridCoord(p.y, inv), cz = GridCoord(p.z, inv);
-      for (int64_t a = -1; a <= 1 && !skin[size_t(i)]; ++a)
-        for (int64_t e = -1; e <= 1 && !skin[size_t(i)]; ++e)
-          for (int64_t c = -1; c <= 1 && !skin[size_t(i)]; ++c) {
-            auto it = cells.find(PackCell(cx + a, cy + e, cz + c));
-            if (it == cells.end()) continue;
-            for (int32_t j : it->second)
-              if (Norm(model_.X[size_t(j)] - p) <= d) {
-                skin[size_t(i)] = 1;
-                break;
-              }
-          }
-    }
+      if (surface[size_t(i)]) near.Add(model_.X[size_t(i)]);
+    for (int32_t i = b.first; i < b.first + b.count; ++i)
+      if (!surface[size_t(i)] && near.AnyWithin(model_.X[size_t(i)])) skin[size_t(i)] = 1;
   }
   slot_s0_.resize(slot_len_.size());
   for (int32_t i = 0; i < model_.num_particles(); ++i) {
