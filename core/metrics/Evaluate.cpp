@@ -93,6 +93,7 @@ struct Runner {
   std::vector<float> prev_vertices;
   bool has_prev = false;
   double last_ms = 0, last_cpu_ms = 0;
+  int64_t last_faults = 0;
 };
 
 }  // namespace
@@ -161,7 +162,9 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
       if (r.ex) {
         const auto t0 = Clock::now();
         const double c0 = ProcessCpuMs();
+        const int64_t f0 = ProcessMinorFaults();
         Status st = r.ex->Feed(x.data(), x.size(), broken);
+        r.last_faults = ProcessMinorFaults() - f0;
         r.last_cpu_ms = ProcessCpuMs() - c0;
         r.last_ms = Ms(t0, Clock::now());
         if (!st.ok()) return Internal("evaluate: method {} frame {}: {}", r.spec.label, k, std::string(st.message()));
@@ -291,7 +294,12 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
         if (r.spec.kind == EvalMethod::Kind::Shardmesh) {
           row.ms = r.last_ms;  // the wall time of Feed
           row.cpu_ms = r.last_cpu_ms;
-          row.tets_rederived = r.ex->last_stats().tets_rederived;
+          const FeedStats& fs = r.ex->last_stats();
+          row.tets_rederived = fs.tets_rederived;
+          row.topology_ms = fs.topology_ms;
+          row.rotations_ms = fs.rotations_ms;
+          row.positions_ms = fs.positions_ms;
+          row.page_faults = r.last_faults;
           s = &r.ex->surface();
         } else {
           s = &gt;
@@ -419,8 +427,16 @@ std::vector<FrameRow> Totals(const std::vector<FrameRow>& rows) {
     if (r.dropped_particles >= 0) t.dropped_particles = std::max(t.dropped_particles, r.dropped_particles);
     t.active_tets = std::max(t.active_tets, r.active_tets);
     if (r.tets_rederived >= 0) t.tets_rederived = std::max<int64_t>(0, t.tets_rederived) + r.tets_rederived;
+    t.topology_ms += r.topology_ms;  // NaN for the skins, in every row
+    t.rotations_ms += r.rotations_ms;
+    t.positions_ms += r.positions_ms;
+    if (r.page_faults >= 0) t.page_faults = std::max<int64_t>(0, t.page_faults) + r.page_faults;
   }
-  for (size_t i = 0; i < out.size(); ++i) out[i].ms /= frames[i], out[i].cpu_ms /= frames[i];
+  for (size_t i = 0; i < out.size(); ++i) {
+    const double n = frames[i];
+    out[i].ms /= n, out[i].cpu_ms /= n;
+    out[i].topology_ms /= n, out[i].rotations_ms /= n, out[i].positions_ms /= n;
+  }
   return out;
 }
 
@@ -464,20 +480,22 @@ std::string CsvHeader() {
   return "scene,method,frame,ms,triangles,vertices,vertex_rms_h,vertex_max_h,closure,self_intersections,"
          "volume_ratio_min,volume_ratio_max,pieces,jump_ratio,max_vertex_jump_h,flipped_normals,stretch,"
          "rotation_error_deg,to_truth_mean_h,to_truth_max_h,from_truth_mean_h,from_truth_max_h,cracks,cracks_open,"
-         "dropped_particles,active_tets,total_tets,tets_rederived,cpu_ms,reference";
+         "dropped_particles,active_tets,total_tets,tets_rederived,cpu_ms,reference,topology_ms,rotations_ms,"
+         "positions_ms,page_faults";
 }
 
 std::string CsvLine(const FrameRow& r) {
   auto d = [](double v) { return std::isnan(v) ? std::string("") : fmt::format("{:.6g}", v); };
   auto i = [](int64_t v) { return v < 0 ? std::string("") : std::to_string(v); };
-  return fmt::format("{},{},{},{:.4f},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.4f},{}",
+  return fmt::format("{},{},{},{:.4f},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.4f},{},{},{},{},{}",
                      r.scene,
                      r.method, r.frame, r.ms, r.triangles, r.vertices, d(r.vertex_rms), d(r.vertex_max), d(r.closure),
                      i(r.self_intersections), d(r.volume_ratio_min), d(r.volume_ratio_max), i(r.pieces),
                      d(r.jump_ratio), d(r.max_vertex_jump), i(r.flipped_normals), d(r.stretch),
                      d(r.rotation_error_deg), d(r.to_truth_mean), d(r.to_truth_max), d(r.from_truth_mean),
                      d(r.from_truth_max), i(r.cracks), i(r.cracks_open), i(r.dropped_particles), r.active_tets,
-                     r.total_tets, i(r.tets_rederived), r.cpu_ms, r.reference);
+                     r.total_tets, i(r.tets_rederived), r.cpu_ms, r.reference, d(r.topology_ms), d(r.rotations_ms),
+                     d(r.positions_ms), i(r.page_faults));
 }
 
 }  // namespace shardmesh

@@ -89,6 +89,10 @@ struct FrameRow {
   int64_t dropped_particles = -1;  ///< skin: particles OpenVDB ignored
   int64_t active_tets = 0, total_tets = 0;  ///< tets with a broken edge or a boundary face
   int64_t tets_rederived = -1;
+  /// Shardmesh: the Feed's split (FeedStats, wall clock) and the minor page faults it took
+  /// (frame -1: the split's means and the faults' sum).
+  double topology_ms = NAN, rotations_ms = NAN, positions_ms = NAN;
+  int64_t page_faults = -1;
 };
 
 /// Called after each row (for printing while the run goes on); may be empty.

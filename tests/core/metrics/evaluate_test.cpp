@@ -86,6 +86,16 @@ TEST(Evaluate, WithoutTruthThePerParticleSurfaceIsTheReference) {
     ASSERT_GE(r.cracks, 0);
     EXPECT_LE(r.cracks_open, r.cracks);
     EXPECT_GE(r.cpu_ms, 0.0);
+    // the Feed's split and page faults for shardmesh's methods, none for the skins
+    const bool skin = r.method.rfind("vdb:", 0) == 0;
+    EXPECT_EQ(std::isnan(r.topology_ms), skin);
+    EXPECT_EQ(r.page_faults < 0, skin);
+    if (!skin) {
+      EXPECT_GE(r.topology_ms, 0.0);
+      EXPECT_GE(r.rotations_ms, 0.0);
+      EXPECT_GE(r.positions_ms, 0.0);
+      EXPECT_LE(r.topology_ms + r.rotations_ms + r.positions_ms, r.ms + 1e-3);
+    }
     if (r.method == "particle") {
       EXPECT_LT(r.to_truth_max, 1e-5);  // the reference itself (float rounding only)
       EXPECT_LT(r.from_truth_max, 1e-5);
