@@ -420,17 +420,7 @@ void Topology::RecomputeRestNormals() {
 }
 
 void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched) {
-  constexpr int64_t kAhead = 4;
   for (int64_t t = 0; t < count; ++t) {
-    if (t + kAhead < count)
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t w = tris[3 * (t + kAhead) + k];
-        __builtin_prefetch(&vrest_d_[w]);
-        __builtin_prefetch(&vnacc_[w], 1);
-        __builtin_prefetch(&vnarea_[w], 1);
-        __builtin_prefetch(&vntri_[w], 1);
-        __builtin_prefetch(&scratch_.touched_mark[w], 1);
-      }
     const uint32_t va = tris[3 * t], vb = tris[3 * t + 1], vc = tris[3 * t + 2];
     const Vec3d pa = vrest_d_[va];
     const Vec3d n = sign * Cross(vrest_d_[vb] - pa, vrest_d_[vc] - pa);
