@@ -861,6 +861,7 @@ struct Session::Impl : ErrorState {
   uint32_t *em_flag = nullptr, *em_start = nullptr;
   u64* ctr = nullptr;  // kNumCounters device counters
   uint32_t* fresh_bits = nullptr;  // a bit per key: the step's new keys (zero between steps)
+  int64_t nwords = 0;              // words of fresh_bits
   uint32_t* fresh_cnt = nullptr;   // new keys a chunk of 2^kRankChunkLog2 keys (zero between steps)
   int64_t nchunks = 0;             // entries of fresh_cnt
   int32_t* key_to_vid = nullptr;
@@ -1518,6 +1519,8 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   }
   const size_t N = size_t(m.N), T = size_t(m.T), E = size_t(m.E), F = size_t(m.F), A = size_t(m.bond_off[m.N]);
   const size_t nem = size_t(d->nem);
+  d->nwords = (d->ks.size() + 32) / 32;
+  d->nchunks = (d->ks.size() >> kRankChunkLog2) + 1;
   std::vector<int32_t> slots(2 * size_t(m.B), -1);  // each bond's two entries in the lists
   for (size_t k = 0; k < A; ++k) {
     int32_t* e = &slots[2 * size_t(m.bond_id[k])];
@@ -1543,8 +1546,8 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
             d->Alloc(d->tet_pattern, T, "tet patterns") && d->Alloc(d->bond_broken, size_t(m.B), "bond flags") &&
             d->Alloc(d->em_flag, nem, "emitter flags") && d->Alloc(d->em_start, nem, "emitter runs") &&
             d->Alloc(d->em_cnt, nem, "emitter counts") && d->Alloc(d->ctr, kNumCounters, "step counters") &&
-            d->Alloc(d->fresh_bits, size_t(d->ks.size() + 32) / 32, "new-key bitmap") &&
-            d->Alloc(d->fresh_cnt, size_t(d->ks.size() >> kRankChunkLog2) + 1, "new-key chunk counts") &&
+            d->Alloc(d->fresh_bits, size_t(d->nwords), "new-key bitmap") &&
+            d->Alloc(d->fresh_cnt, size_t(d->nchunks), "new-key chunk counts") &&
             d->Alloc(d->key_to_vid, size_t(d->ks.size()), "key -> vertex id map") && d->Alloc(d->rot, N, "rotations") &&
             d->Alloc(d->fit_deferred, N, "deferred fits") && d->Alloc(d->fit_ndeferred, 1, "deferred fit count") &&
             d->Alloc(d->x, 3 * N, "positions") && (!FitRows() || d->Alloc(d->x4, 4 * N, "position rows")) &&
@@ -1567,8 +1570,7 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   cudaMemsetAsync(d->em_start, 0, nem * sizeof(uint32_t), s);
   cudaMemsetAsync(d->em_cnt, 0, nem, s);
   cudaMemsetAsync(d->ctr, 0, kNumCounters * sizeof(u64), s);
-  d->nchunks = (d->ks.size() >> kRankChunkLog2) + 1;
-  cudaMemsetAsync(d->fresh_bits, 0, size_t(d->ks.size() + 32) / 32 * sizeof(uint32_t), s);
+  cudaMemsetAsync(d->fresh_bits, 0, size_t(d->nwords) * sizeof(uint32_t), s);
   cudaMemsetAsync(d->fresh_cnt, 0, size_t(d->nchunks) * sizeof(uint32_t), s);
   cudaMemsetAsync(d->key_to_vid, 0xff, size_t(d->ks.size()) * sizeof(int32_t), s);  // -1
   KIota<<<Grid(int64_t(nem)), kBlock, 0, s>>>(d->iota, int64_t(nem));
