@@ -160,13 +160,13 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
     if (reference) SHARDMESH_RETURN_IF_ERROR(reference->Feed(x.data(), x.size(), broken));
     for (auto& r : runners)
       if (r.ex) {
+        const int64_t f0 = ProcessMinorFaults();  // outside the timed work (a system call each)
         const auto t0 = Clock::now();
         const double c0 = ProcessCpuMs();
-        const int64_t f0 = ProcessMinorFaults();
         Status st = r.ex->Feed(x.data(), x.size(), broken);
-        r.last_faults = ProcessMinorFaults() - f0;
         r.last_cpu_ms = ProcessCpuMs() - c0;
         r.last_ms = Ms(t0, Clock::now());
+        r.last_faults = ProcessMinorFaults() - f0;
         if (!st.ok()) return Internal("evaluate: method {} frame {}: {}", r.spec.label, k, std::string(st.message()));
       }
     if (k < first) {
