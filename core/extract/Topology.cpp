@@ -48,6 +48,72 @@ EmitMesh MakeEmitMesh(const RestMesh& m, const KeySpace& ks, const std::vector<i
 
 }  // namespace
 
+// The topology step's reads are scattered over the rest mesh and the key map, which a frame
+// finds out of cache (whatever ran since the last frame evicted them), so the emission, the
+// new vertices and the rest normals ask for each item's rows a few items ahead: first the rows
+// an item's id points at, then, some items later, the rows those point at. Prefetches only: the
+// results do not depend on them.
+void Topology::PrefetchEmitter(int32_t emitter, int stage) const {
+  const int32_t nbf = int32_t(boundary_faces_.size());
+  int32_t t = emitter - nbf;
+  if (emitter < nbf) {
+    const int32_t f = boundary_faces_[size_t(emitter)];
+    if (stage == 0) return __builtin_prefetch(&mesh_.face_tets[size_t(f)]);
+    t = mesh_.face_tets[size_t(f)][0] >= 0 ? mesh_.face_tets[size_t(f)][0] : mesh_.face_tets[size_t(f)][1];
+  } else if (stage == 0) {
+    return __builtin_prefetch(&tet_pattern_[size_t(t)]);
+  }
+  if (stage == 1) {
+    __builtin_prefetch(&mesh_.tets[size_t(t)]);
+    __builtin_prefetch(&mesh_.tet_edges[size_t(t)]);
+    return __builtin_prefetch(&mesh_.tet_faces[size_t(t)]);
+  }
+  // stage 2: the edges, faces and key-map entries of the tet's points (LocalPointKey)
+  for (int k = 0; k < 6; ++k) {
+    const int32_t e = mesh_.tet_edges[size_t(t)][k];
+    if (!edge_broken_[size_t(e)]) continue;  // only a broken edge has cut points
+    __builtin_prefetch(&mesh_.edges[size_t(e)]);
+    __builtin_prefetch(&key_to_vid_[size_t(ks_.edge_cut(e, 0))]);
+  }
+  for (int k = 0; k < 4; ++k) {
+    const int32_t f = mesh_.tet_faces[size_t(t)][k];
+    __builtin_prefetch(&mesh_.faces[size_t(f)]);
+    __builtin_prefetch(&key_to_vid_[size_t(ks_.face_cut(f, 0))]);
+    __builtin_prefetch(&key_to_vid_[size_t(ks_.particle(mesh_.tets[size_t(t)][k]))]);
+  }
+  __builtin_prefetch(&key_to_vid_[size_t(ks_.interior(t, 0))]);
+}
+
+void Topology::PrefetchKeyPoint(int64_t key, int stage) const {
+  if (key < ks_.N) {
+    if (stage == 1) __builtin_prefetch(&mesh_.X[size_t(key)]);
+    return;
+  }
+  key -= ks_.N;
+  const int32_t* row;
+  int n;
+  if (key < 2 * ks_.E) {
+    row = mesh_.edges[size_t(key / 2)].data(), n = 2;
+  } else if ((key -= 2 * ks_.E) < 3 * ks_.F) {
+    row = mesh_.faces[size_t(key / 3)].data(), n = 3;
+  } else {
+    row = mesh_.tets[size_t((key - 3 * ks_.F) / 4)].data(), n = 4;
+  }
+  if (stage == 0) return __builtin_prefetch(row);
+  for (int k = 0; k < n; ++k) __builtin_prefetch(&mesh_.X[size_t(row[k])]);
+}
+
+void Topology::PrefetchNormalSums(const uint32_t* tris, int64_t count) const {
+  for (int64_t c = 0; c < 3 * count; ++c) {
+    const uint32_t v = tris[c];
+    __builtin_prefetch(&vrest_d_[v]);
+    __builtin_prefetch(&vnacc_[v], 1);
+    __builtin_prefetch(&vnarea_[v], 1);
+    __builtin_prefetch(&vntri_[v], 1);
+    __builtin_prefetch(&scratch_.touched_mark[v], 1);
+  }
+}
+
 Topology::Topology(const RestMesh& mesh, F3Set set, std::vector<float> cut_t)
     : mesh_(mesh), set_(set), cut_t_(std::move(cut_t)) {
   ks_ = {mesh.num_particles(), mesh.num_edges(), mesh.num_faces(), mesh.num_tets()};
@@ -237,6 +303,9 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
     mine.clear();
 #pragma omp for schedule(dynamic, 256) nowait
     for (int64_t c = 0; c < nch; ++c) {
+      if (c + 3 * kPrefetchAhead < nch) PrefetchEmitter(changed[c + 3 * kPrefetchAhead], 0);
+      if (c + 2 * kPrefetchAhead < nch) PrefetchEmitter(changed[c + 2 * kPrefetchAhead], 1);
+      if (c + kPrefetchAhead < nch) PrefetchEmitter(changed[c + kPrefetchAhead], 2);
       EmitInto(changed[c], buf);
       const int64_t n0 = new_off[changed[c]];
       for (int k = 0; k < 3 * buf.count; ++k) {
@@ -283,8 +352,15 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
     std::vector<uint32_t>& touched = scratch_.touched;
     touched.clear();
     scratch_.touched_mark.resize(vkey_.size(), 0);
+    constexpr int64_t kAhead = kPrefetchAhead / 2;  // an emitter has several triangles
     for (int64_t c = 0; c < nch; ++c) {
       const int32_t em = changed[c];
+      if (c + kAhead < nch) {
+        const int64_t a = c + kAhead;
+        const int32_t ea = changed[a];
+        PrefetchNormalSums(old_tri.data() + 3 * old_off[a], old_off[a + 1] - old_off[a]);
+        PrefetchNormalSums(tri_.data() + 3 * emit_off_[ea], emit_off_[ea + 1] - emit_off_[ea]);
+      }
       AccumulateNormals(old_tri.data() + 3 * old_off[c], old_off[c + 1] - old_off[c], -1.0, touched);
       AccumulateNormals(tri_.data() + 3 * emit_off_[em], emit_off_[em + 1] - emit_off_[em], 1.0, touched);
     }
@@ -322,6 +398,9 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
   vnarea_.resize(v0 + fresh.size(), 0.0);
 #pragma omp parallel for schedule(static)
   for (int64_t i = 0; i < int64_t(fresh.size()); ++i) {
+    const int64_t nf = int64_t(fresh.size());
+    if (i + 2 * kPrefetchAhead < nf) PrefetchKeyPoint(fresh[size_t(i + 2 * kPrefetchAhead)], 0);
+    if (i + kPrefetchAhead < nf) PrefetchKeyPoint(fresh[size_t(i + kPrefetchAhead)], 1);
     const int64_t k = fresh[i];
     const size_t v = v0 + size_t(i);
     key_to_vid_[k] = int32_t(v);

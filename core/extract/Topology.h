@@ -82,6 +82,12 @@ class Topology {
   void Rederive(const std::vector<int32_t>& emitters);
   void AppendVertices(const std::vector<int64_t>& fresh);
   void EmitInto(int32_t emitter, Emitted& out) const;
+  // Cache prefetches a few items ahead of the emission, the new vertices and the rest-normal
+  // update (Topology.cpp); stage 0 the item's own rows, the later stages what they point at.
+  static constexpr int64_t kPrefetchAhead = 8;
+  void PrefetchEmitter(int32_t emitter, int stage) const;
+  void PrefetchKeyPoint(int64_t key, int stage) const;
+  void PrefetchNormalSums(const uint32_t* tris, int64_t count) const;
   void RecomputeRestNormals();
   void AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched);
   void NormalizeRestNormal(uint32_t v);
