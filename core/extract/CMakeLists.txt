@@ -2,6 +2,9 @@ file(GLOB SRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(shardmesh_extract STATIC ${SRC})
 target_link_libraries(shardmesh_extract PUBLIC shardmesh_common shardmesh_mesh shardmesh_cases
   spdlog::spdlog PRIVATE OpenMP::OpenMP_CXX Eigen3::Eigen shardmesh_warnings)
+# No FMA contraction on the host either: the fit's AVX-512 build (Transform.cpp) may use FMA
+# instructions, and must round every product and sum as the portable SSE2 build does.
+target_compile_options(shardmesh_extract PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=off>)
 if(SHARDMESH_WITH_CUDA)
   # The .cu side (CudaSession.h): plain structs and the shared *Impl.h kernel bodies only; no
   # absl/spdlog/CGAL/gRPC headers, so it links only the include path.

@@ -2,8 +2,16 @@
 
 #include "core/common/DisjointSets.h"
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 #include <numeric>
 
 namespace shardmesh {
@@ -135,15 +143,48 @@ struct BondLists {
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define SHARDMESH_FIT_AVX 1
+// With AVX-512 as well, the covariances too take one register for all of A (CovarianceAvx512).
 // With AVX (asked of the CPU once; the portable build's baseline is SSE2) the batch runs as an
 // AVX build of the same body (FitBatchAvx): NewtonBatch's lanes of four doubles are then one
 // register each, not two. No FMA: every product and sum is rounded as in the SSE build, so the
 // rotations are the same bits (the glass plate's 40 frames: the same surface, bit for bit).
 #endif
 
+#ifdef SHARDMESH_FIT_AVX
+/// ParticleCovarianceOf<CovarianceRow>'s sums over an intact-bond list (positions in rows,
+/// PositionRows) with A's three rows side by side in one 512-bit register (lanes 4r..4r+3: row
+/// r): per bond p = X_j - X_i repeated in each row, a permute spreading d = x_j - x_i over the
+/// rows (d_r in row r's lanes), one multiply, one add. Every lane does what the row form
+/// does to its entry (d_r * p_c, added in bond order to the same signed zero; no FMA, the
+/// library is built with -ffp-contract=off), so the sums are the same bits, in 8 vector
+/// instructions a bond instead of 14.
+__attribute__((target("avx512f"))) inline bool CovarianceAvx512(int32_t i, int32_t begin, int32_t end,
+                                                                const int32_t* nbr, const float* Xr,
+                                                                const float* x4, double A_out[9]) {
+  const __m128 Xi = _mm_loadu_ps(Xr + 4 * size_t(i)), xi = _mm_loadu_ps(x4 + 4 * size_t(i));
+  // (The zero-masked forms with every lane set: GCC 12's unmasked ones read an undefined
+  // register, which -Wmaybe-uninitialized reports.)
+  constexpr __mmask16 kAll = 0xffff;
+  __m512 A = _mm512_maskz_broadcast_f32x4(kAll, _mm_mul_ps(_mm_setzero_ps(), Xi));
+  const __m512i spread = _mm512_set_epi32(3, 3, 3, 3, 2, 2, 2, 2, 1, 1, 1, 1, 0, 0, 0, 0);
+  for (int32_t k = begin; k < end; ++k) {
+    const int32_t j = nbr[k];
+    const __m512 p = _mm512_maskz_broadcast_f32x4(kAll, _mm_sub_ps(_mm_loadu_ps(Xr + 4 * size_t(j)), Xi));
+    const __m512 d = _mm512_maskz_broadcast_f32x4(kAll, _mm_sub_ps(_mm_loadu_ps(x4 + 4 * size_t(j)), xi));
+    A = _mm512_add_ps(A, _mm512_mul_ps(_mm512_maskz_permutexvar_ps(kAll, spread, d), p));
+  }
+  alignas(64) float a[16];
+  _mm512_store_ps(a, A);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) A_out[3 * r + c] = a[4 * r + c];
+  return end > begin;
+}
+#endif
+
 /// Per-particle fits of the particles ids[0..n) (n <= kNewtonBatch): the covariances in SSE
-/// rows (ParticleCovarianceOf<CovarianceRow>, the positions x4 in rows too: PositionRowsOf),
-/// the rotations as one NewtonBatch.
+/// rows (ParticleCovarianceOf<CovarianceRow>, the positions x4 in rows too: PositionRowsOf;
+/// kAvx512: CovarianceAvx512, the same sums), the rotations as one NewtonBatch.
+template <bool kAvx512 = false>
 inline void FitBatchBody(const int32_t* ids, int n, const BondLists& bl, const float* Xr, const float* x4,
                          Quatf* rot) {
   double A[kNewtonBatch][9];
@@ -152,9 +193,15 @@ inline void FitBatchBody(const int32_t* ids, int n, const BondLists& bl, const f
   for (int l = 0; l < n; ++l) {
     Mat3d M;
     const int32_t i = ids[l];
-    valid[l] = ParticleCovarianceOf<CovarianceRow>(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, nullptr, nullptr,
-                                                   Xr, PositionRows{x4}, M.m) &&
-               NormalizedCovariance(M, A[l]);
+    bool any;
+#ifdef SHARDMESH_FIT_AVX
+    if constexpr (kAvx512)
+      any = CovarianceAvx512(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, Xr, x4, M.m);
+    else
+#endif
+      any = ParticleCovarianceOf<CovarianceRow>(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, nullptr, nullptr, Xr,
+                                                PositionRows{x4}, M.m);
+    valid[l] = any && NormalizedCovariance(M, A[l]);
   }
   for (int l = 0; l < n; ++l) r[l] = rot[ids[l]];
   NewtonBatch(n, A, valid, r);
@@ -166,10 +213,16 @@ __attribute__((target("avx"), flatten)) void FitBatchAvx(const int32_t* ids, int
                                                          const float* Xr, const float* x4, Quatf* rot) {
   FitBatchBody(ids, n, bl, Xr, x4, rot);
 }
+__attribute__((target("avx512f"), flatten)) void FitBatchAvx512(const int32_t* ids, int n, const BondLists& bl,
+                                                               const float* Xr, const float* x4, Quatf* rot) {
+  FitBatchBody<true>(ids, n, bl, Xr, x4, rot);
+}
 #endif
 
 void FitBatch(const int32_t* ids, int n, const BondLists& bl, const float* Xr, const float* x4, Quatf* rot) {
 #ifdef SHARDMESH_FIT_AVX
+  static const bool avx512 = __builtin_cpu_supports("avx512f") && !std::getenv("SHARDMESH_NO_AVX512");
+  if (avx512) return FitBatchAvx512(ids, n, bl, Xr, x4, rot);
   static const bool avx = __builtin_cpu_supports("avx");
   if (avx) return FitBatchAvx(ids, n, bl, Xr, x4, rot);
 #endif
@@ -316,10 +369,28 @@ void TransformVertices(int64_t V, const int32_t* owner, const float* offset, con
     for (int k = 0; k < 3; ++k) frames[i].c[k] = CovarianceRow{R.m[k], R.m[3 + k], R.m[6 + k], 0.f};
     frames[i].w = CovarianceRow{anchor[3 * i], anchor[3 * i + 1], anchor[3 * i + 2], 0.f};
   }
-#pragma omp parallel for schedule(static)
-  for (int64_t v = 0; v < V; ++v) {
-    const OwnerFrame& f = frames[size_t(owner[v])];
-    PlaceVertexCols(int32_t(v), f.c, f.w, offset, rest_normal, pos, nrm);
+  // Each thread a block of vertices in order; each row goes out as one 16-byte store, whose 4th
+  // lane (0) lands on the next vertex's first coordinate, which that vertex's store replaces
+  // next; the block's last vertex is stored lane by lane, so no store crosses into a block
+  // another thread writes. The same values as PlaceVertexCols', in half the store instructions.
+#pragma omp parallel
+  {
+    int64_t v0 = 0, v1 = V;
+#ifdef _OPENMP
+    const int64_t nt = omp_get_num_threads(), t = omp_get_thread_num();
+    v0 = V * t / nt, v1 = V * (t + 1) / nt;
+#endif
+    for (int64_t v = v0; v + 1 < v1; ++v) {
+      const OwnerFrame& f = frames[size_t(owner[v])];
+      CovarianceRow p, rn;
+      VertexRows(int32_t(v), f.c, f.w, offset, rest_normal, p, rn);
+      std::memcpy(pos + 3 * v, &p, sizeof p);
+      std::memcpy(nrm + 3 * v, &rn, sizeof rn);
+    }
+    if (v1 > v0) {
+      const OwnerFrame& f = frames[size_t(owner[v1 - 1])];
+      PlaceVertexCols(int32_t(v1 - 1), f.c, f.w, offset, rest_normal, pos, nrm);
+    }
   }
 }
 

@@ -498,11 +498,19 @@ SHARDMESH_HD void ComponentAnchor(Quatf r, const double Xi[3], const double cX[3
 /// lane); TransformVertexOf looks them up per vertex (QuatToMat of the owner's rotation, w read
 /// through an Anchor: Positions3 or PositionRows); the CPU makes each owner's columns once a
 /// frame instead, in vector registers, where there are many vertices a particle.
+/// VertexRows: the same two rows, left in registers (lanes 0-2; the 4th lane is c's and w's
+/// 4th, 0 for an OwnerFrame), for a caller that stores them its own way.
+template <class Row>
+SHARDMESH_HD void VertexRows(int32_t v, const Row c[3], const Row& w, const float* offset, const float* rest_normal,
+                             Row& p, Row& rn) {
+  p = ((offset[3 * v] * c[0] + offset[3 * v + 1] * c[1]) + offset[3 * v + 2] * c[2]) + w;
+  rn = (rest_normal[3 * v] * c[0] + rest_normal[3 * v + 1] * c[1]) + rest_normal[3 * v + 2] * c[2];
+}
 template <class Row>
 SHARDMESH_HD void PlaceVertexCols(int32_t v, const Row c[3], const Row& w, const float* offset,
                                   const float* rest_normal, float* out_pos, float* out_nrm) {
-  const Row p = ((offset[3 * v] * c[0] + offset[3 * v + 1] * c[1]) + offset[3 * v + 2] * c[2]) + w;
-  const Row rn = (rest_normal[3 * v] * c[0] + rest_normal[3 * v + 1] * c[1]) + rest_normal[3 * v + 2] * c[2];
+  Row p, rn;
+  VertexRows(v, c, w, offset, rest_normal, p, rn);
   for (int k = 0; k < 3; ++k) {
     out_pos[3 * v + k] = RowAt(p, k);
     out_nrm[3 * v + k] = RowAt(rn, k);

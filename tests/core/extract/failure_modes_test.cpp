@@ -5,6 +5,8 @@
 #include "core/metrics/Closure.h"
 #include "core/metrics/Metrics.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <limits>
@@ -243,6 +245,78 @@ TEST(FailureModes, ListAndPositionReadersGiveTheSameFit) {
   }
   EXPECT_EQ(p3, p4);
   EXPECT_EQ(n3, n4);
+}
+
+TEST(FailureModes, CpuFitEqualsTheSingleFitBitForBit) {
+  // Transformer::Fit runs this machine's fastest build of the batch (AVX-512, AVX or SSE2;
+  // core/extract/Transform.cpp); every rotation must be FitParticleRotation's (the portable
+  // single fit over the full bond lists with their flags, as the CUDA fit reads them) bit for
+  // bit, over frames that rotate, stretch and break the block, each fit warm-started from the last.
+  auto m = BlockLattice(7, 6, 5, 0.1, 0.25, 5);
+  ASSERT_TRUE(m.ok()) << m.status();
+  const int32_t N = m->num_particles();
+  Transformer xf(*m, TransformMethod::PerParticle);
+  std::vector<uint8_t> broken(size_t(m->num_bonds()), 0);
+  std::vector<Quatf> prev(size_t(N), Quatf{1, 0, 0, 0});
+  const std::vector<float> Xr = RestRows(*m);
+  int compared = 0;
+  for (int frame = 0; frame < 4; ++frame) {
+    std::vector<int32_t> newly;
+    for (const int32_t b : RandomBonds(*m, 0.08, 20 + frame))
+      if (!broken[size_t(b)]) broken[size_t(b)] = 1, newly.push_back(b);
+    const Mat3f Rw = R(AxisAngle({1.0, 2.0 - frame, -1.0}, 0.3 * frame));
+    std::vector<float> x(3 * size_t(N));
+    for (int32_t i = 0; i < N; ++i) {
+      const Vec3f p = Rw * Vec3f{float(m->X[i][0] * (1 + 0.05 * frame)), float(m->X[i][1]), float(m->X[i][2])};
+      for (int k = 0; k < 3; ++k) x[3 * i + k] = p[k] + 1.5f;
+    }
+    xf.Fit(x.data(), broken, nullptr, newly);
+    for (int32_t i = 0; i < N; ++i) {
+      const Quatf one = FitParticleRotation(i, m->bond_adj_offsets.data(), m->bond_adj.data(), m->bond_adj_id.data(),
+                                            broken.data(), Xr.data(), x.data(), prev[size_t(i)]);
+      const Quatf got = xf.rotations()[size_t(i)];
+      ASSERT_TRUE(got.w == one.w && got.x == one.x && got.y == one.y && got.z == one.z)
+          << "frame " << frame << " particle " << i;
+      prev[size_t(i)] = one;
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 4 * N);
+}
+
+TEST(FailureModes, VertexPlacementEqualsThePortableBodyOnAnyThreadCount) {
+  // TransformVertices with many vertices a particle stores each vertex's rows as 16-byte
+  // writes, each thread over its own block; the positions and normals must be TransformVertex's
+  // (the CUDA kernel's body) bit for bit, with 1, 2 and 3 threads.
+  constexpr size_t N = 40;
+  constexpr int64_t V = 9 * int64_t(N) + 5;
+  std::mt19937 rng(8);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::vector<Quatf> rot(N);
+  for (Quatf& q : rot) q = AxisAngle({g(rng), g(rng), g(rng)}, 2.0);
+  std::vector<float> anchor(3 * N), offset(3 * size_t(V)), rn(3 * size_t(V));
+  for (float& a : anchor) a = float(10 * g(rng));
+  std::vector<int32_t> owner(static_cast<size_t>(V));
+  std::vector<uint8_t> owns(N, 0);
+  for (int64_t v = 0; v < V; ++v) {
+    owner[size_t(v)] = int32_t((v * 7) % int64_t(N));
+    owns[size_t(owner[size_t(v)])] = 1;
+    for (int k = 0; k < 3; ++k) offset[size_t(3 * v + k)] = float(0.05 * g(rng)), rn[size_t(3 * v + k)] = float(g(rng));
+  }
+  std::vector<float> p_ref(3 * size_t(V)), n_ref(3 * size_t(V));
+  for (int64_t v = 0; v < V; ++v)
+    TransformVertex(int32_t(v), owner.data(), offset.data(), rn.data(), rot.data(), anchor.data(), p_ref.data(), n_ref.data());
+  const int threads_before = omp_get_max_threads();
+  for (int threads : {1, 2, 3}) {
+    omp_set_num_threads(threads);
+    std::vector<OwnerFrame> frames;
+    std::vector<float> p(3 * size_t(V), -1.f), n(3 * size_t(V), -1.f);
+    TransformVertices(V, owner.data(), offset.data(), rn.data(), int32_t(N), owns.data(), rot.data(), anchor.data(), frames,
+                      p.data(), n.data());
+    EXPECT_EQ(p, p_ref) << threads << " threads";
+    EXPECT_EQ(n, n_ref) << threads << " threads";
+  }
+  omp_set_num_threads(threads_before);
 }
 
 TEST(FailureModes, RotationOverNinetyDegreesInOneFrame) {
