@@ -396,9 +396,9 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
   vnacc_.resize(v0 + fresh.size(), Vec3d{0, 0, 0});
   vntri_.resize(v0 + fresh.size(), 0);
   vnarea_.resize(v0 + fresh.size(), 0.0);
+  const int64_t nf = int64_t(fresh.size());
 #pragma omp parallel for schedule(static)
-  for (int64_t i = 0; i < int64_t(fresh.size()); ++i) {
-    const int64_t nf = int64_t(fresh.size());
+  for (int64_t i = 0; i < nf; ++i) {
     if (i + 2 * kPrefetchAhead < nf) PrefetchKeyPoint(fresh[size_t(i + 2 * kPrefetchAhead)], 0);
     if (i + kPrefetchAhead < nf) PrefetchKeyPoint(fresh[size_t(i + kPrefetchAhead)], 1);
     const int64_t k = fresh[i];

@@ -143,11 +143,12 @@ struct BondLists {
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define SHARDMESH_FIT_AVX 1
-// With AVX-512 as well, the covariances too take one register for all of A (CovarianceAvx512).
 // With AVX (asked of the CPU once; the portable build's baseline is SSE2) the batch runs as an
 // AVX build of the same body (FitBatchAvx): NewtonBatch's lanes of four doubles are then one
-// register each, not two. No FMA: every product and sum is rounded as in the SSE build, so the
-// rotations are the same bits (the glass plate's 40 frames: the same surface, bit for bit).
+// register each, not two. With AVX-512 as well, the covariances too take one register for all
+// of A (FitBatchAvx512, CovarianceAvx512). No FMA: every product and sum is rounded as in the
+// SSE build, so the rotations are the same bits (the glass plate's 40 frames: the same surface,
+// bit for bit).
 #endif
 
 #ifdef SHARDMESH_FIT_AVX
@@ -156,8 +157,8 @@ struct BondLists {
 /// r): per bond p = X_j - X_i repeated in each row, a permute spreading d = x_j - x_i over the
 /// rows (d_r in row r's lanes), one multiply, one add. Every lane does what the row form
 /// does to its entry (d_r * p_c, added in bond order to the same signed zero; no FMA, the
-/// library is built with -ffp-contract=off), so the sums are the same bits, in 8 vector
-/// instructions a bond instead of 14.
+/// library is built with -ffp-contract=off), so the sums are the same bits, in 9 vector
+/// instructions a bond (one a register move) instead of 13.
 __attribute__((target("avx512f"))) inline bool CovarianceAvx512(int32_t i, int32_t begin, int32_t end,
                                                                 const int32_t* nbr, const float* Xr,
                                                                 const float* x4, double A_out[9]) {
@@ -170,7 +171,7 @@ __attribute__((target("avx512f"))) inline bool CovarianceAvx512(int32_t i, int32
   for (int32_t k = begin; k < end; ++k) {
     const int32_t j = nbr[k];
     const __m512 p = _mm512_maskz_broadcast_f32x4(kAll, _mm_sub_ps(_mm_loadu_ps(Xr + 4 * size_t(j)), Xi));
-    const __m512 d = _mm512_maskz_broadcast_f32x4(kAll, _mm_sub_ps(_mm_loadu_ps(x4 + 4 * size_t(j)), xi));
+    const __m512 d = _mm512_zextps128_ps512(_mm_sub_ps(_mm_loadu_ps(x4 + 4 * size_t(j)), xi));
     A = _mm512_add_ps(A, _mm512_mul_ps(_mm512_maskz_permutexvar_ps(kAll, spread, d), p));
   }
   alignas(64) float a[16];
