@@ -1,7 +1,9 @@
 // shardmesh: CPU time of the whole process (every thread), for benchmarks that run on a
-// loaded machine, where wall clock also counts the time other processes held the cores.
+// loaded machine, where wall clock also counts the time other processes held the cores; and
+// the heap policy under which a benchmark process times its steps.
 #pragma once
 
+#include <malloc.h>
 #include <sys/resource.h>
 
 #include <cstdint>
@@ -22,6 +24,20 @@ inline int64_t ProcessMinorFaults() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
   return int64_t(u.ru_minflt);
+}
+
+/// Keeps the memory this process frees mapped, for reuse (glibc: the heap is never trimmed,
+/// and blocks below 32 MiB come from the heap, not from an mmap of their own that free()
+/// unmaps). A process that times several libraries in turn, with metrics between them (the
+/// `eval` runs, core/metrics/Evaluate.h), would otherwise time each step right after the
+/// kernel unmapped what the step before freed; on the VM of docs/performance.md that made the
+/// next few milliseconds of memory accesses slower by ~40% (the short per-particle frame paid
+/// it, OpenVDB's 40 ms one hardly). The process's footprint stays at its high-water mark.
+inline void KeepFreedMemoryMapped() {
+#ifdef __GLIBC__
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, -1);
+#endif
 }
 
 }  // namespace shardmesh

@@ -101,6 +101,7 @@ struct Runner {
 StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std::vector<EvalMethod>& methods,
                                          const EvalOptions& opt, const RowCallback& on_row) {
   if (!scene.mesh || !scene.frame) return InvalidArgument("evaluate: scene '{}' has no mesh or frames", scene.name);
+  KeepFreedMemoryMapped();  // no step is timed right after the kernel unmapped another's memory
   const RestMesh& m = *scene.mesh;
   const int32_t N = m.num_particles();
   const double h = m.MeanEdgeLength();

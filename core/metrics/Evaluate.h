@@ -102,7 +102,8 @@ using RowCallback = std::function<void(const FrameRow&)>;
 /// where piece >= 0; a scene without (a cache, a simulation) gets NaN for the vertex errors
 /// and no Truth rows, and its distances and cracks are taken against the per-particle surface
 /// (EvalOptions::reference_without_truth; the to_truth / from_truth fields then hold those).
-/// Errors name the method and frame.
+/// Errors name the method and frame. Sets the process's heap to keep freed memory mapped
+/// (KeepFreedMemoryMapped, core/common/CpuTime.h) before it times anything.
 StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std::vector<EvalMethod>& methods,
                                          const EvalOptions& options, const RowCallback& on_row = {});
 
