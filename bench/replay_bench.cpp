@@ -12,7 +12,7 @@
 // runs the self-intersection metric (CGAL, core/metrics/Metrics.h) on the surface after each
 // frame, as the eval runs do. --keep-heap keeps freed memory mapped (KeepFreedMemoryMapped,
 // core/common/CpuTime.h), as the eval runs do. Prints a CSV row per (rep, extractor, frame),
-// then per extractor the means over the frames after the first, and over the break-up frames
+// (with a hash of its surface), then per extractor the means over the frames after the first, and over the break-up frames
 // (over 1000 tets re-derived) and the rest. SHARDMESH_BENCH_THREADS sets the OpenMP threads
 // (default 1).
 #include "core/common/CpuTime.h"
@@ -33,6 +33,20 @@
 using namespace shardmesh;
 
 namespace {
+
+// FNV-1a over the bytes of a frame's surface (positions, normals, indices), so that two builds
+// or two extractors can be checked for the same output, bit for bit.
+uint64_t SurfaceHash(const Surface& s) {
+  uint64_t h = 1469598103934665603ull;
+  auto add = [&h](const void* p, size_t n) {
+    const unsigned char* b = static_cast<const unsigned char*>(p);
+    for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
+  };
+  add(s.positions.data(), s.positions.size() * sizeof(float));
+  add(s.normals.data(), s.normals.size() * sizeof(float));
+  add(s.indices.data(), s.indices.size() * sizeof(uint32_t));
+  return h;
+}
 
 template <class T>
 T OrDie(StatusOr<T> v, const char* what) {
@@ -117,7 +131,8 @@ int main(int argc, char** argv) {
   std::vector<char> junk(evict_mb << 20, 1);
   unsigned char salt = 0;
   std::vector<Sums> all(static_cast<size_t>(K)), breakup(all), steady(all);
-  fmt::print("rep,extractor,frame,ms,cpu_ms,topology_ms,rotations_ms,positions_ms,tets_rederived,triangles,page_faults\n");
+  fmt::print("rep,extractor,frame,ms,cpu_ms,topology_ms,rotations_ms,positions_ms,tets_rederived,triangles,page_faults,"
+             "surface_hash\n");
   for (int rep = 0; rep < reps; ++rep) {
     std::vector<std::unique_ptr<Extractor>> ex;
     for (int k = 0; k < K; ++k) ex.push_back(OrDie(Extractor::Create(mesh, opt), "extractor"));
@@ -138,8 +153,9 @@ int main(int argc, char** argv) {
         }
         const int64_t faults = ProcessMinorFaults() - pf0;
         const FeedStats& s = ex[size_t(k)]->last_stats();
-        fmt::print("{},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{},{},{}\n", rep, k, f, ms, cpu, s.topology_ms,
-                   s.rotations_ms, s.positions_ms, s.tets_rederived, ex[size_t(k)]->surface().num_triangles(), faults);
+        fmt::print("{},{},{},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{},{},{},{:016x}\n", rep, k, f, ms, cpu, s.topology_ms,
+                   s.rotations_ms, s.positions_ms, s.tets_rederived, ex[size_t(k)]->surface().num_triangles(), faults,
+                   SurfaceHash(ex[size_t(k)]->surface()));
         if (between_selfx) {
           const auto si = SelfIntersections(ex[size_t(k)]->surface().positions, ex[size_t(k)]->surface().indices);
           if (!si.ok()) {

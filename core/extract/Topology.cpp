@@ -106,10 +106,7 @@ void Topology::PrefetchKeyPoint(int64_t key, int stage) const {
 void Topology::PrefetchNormalSums(const uint32_t* tris, int64_t count) const {
   for (int64_t c = 0; c < 3 * count; ++c) {
     const uint32_t v = tris[c];
-    __builtin_prefetch(&vrest_d_[v]);
-    __builtin_prefetch(&vnacc_[v], 1);
-    __builtin_prefetch(&vnarea_[v], 1);
-    __builtin_prefetch(&vntri_[v], 1);
+    __builtin_prefetch(&vsum_[v], 1);
     __builtin_prefetch(&scratch_.touched_mark[v], 1);
   }
 }
@@ -392,10 +389,7 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
   voffset_.resize(3 * (v0 + fresh.size()));
   vrest_.resize(3 * (v0 + fresh.size()));
   vnormal_.resize(3 * (v0 + fresh.size()));
-  vrest_d_.resize(v0 + fresh.size());
-  vnacc_.resize(v0 + fresh.size(), Vec3d{0, 0, 0});
-  vntri_.resize(v0 + fresh.size(), 0);
-  vnarea_.resize(v0 + fresh.size(), 0.0);
+  vsum_.resize(v0 + fresh.size());
   const int64_t nf = int64_t(fresh.size());
 #pragma omp parallel for schedule(static)
   for (int64_t i = 0; i < nf; ++i) {
@@ -408,7 +402,7 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
     const int32_t o = KeyOwner(k);
     vowner_[v] = o;
     const Vec3d p = KeyRestPoint(k);
-    vrest_d_[v] = p;
+    vsum_[v].p = p;
     const Vec3d d = p - mesh_.X[o];
     for (int c = 0; c < 3; ++c) {
       voffset_[3 * v + c] = float(d[c]);
@@ -428,16 +422,16 @@ void Topology::RecomputeRestNormals() {
 #ifdef _OPENMP
   nthreads = omp_get_max_threads();
 #endif
-  // Thread 0 sums straight into vnacc_, vnarea_ and vntri_ (no scratch, no reduction pass when alone); any other
+  // Thread 0 sums straight into vsum_ (no scratch, no reduction pass when alone); any other
   // thread into its own rows, added after it in thread order: the same sums, in the same
   // order, as one row a thread added from zero.
   std::vector<std::vector<double>>& acc = scratch_.normal_acc;
   acc.resize(static_cast<size_t>(nthreads));
 #pragma omp parallel for schedule(static)
   for (int64_t v = 0; v < nv; ++v) {
-    vnacc_[v] = Vec3d{0, 0, 0};
-    vnarea_[v] = 0;
-    vntri_[v] = 0;
+    vsum_[v].acc = Vec3d{0, 0, 0};
+    vsum_[v].area = 0;
+    vsum_[v].tris = 0;
   }
 #pragma omp parallel num_threads(nthreads)
   {
@@ -449,19 +443,20 @@ void Topology::RecomputeRestNormals() {
     auto sum = [&](auto add) {
       for (int64_t t = t0; t < t1; ++t) {
         const uint32_t va = tri_[3 * t], vb = tri_[3 * t + 1], vc = tri_[3 * t + 2];
-        const Vec3d pa = vrest_d_[va];
-        const Vec3d n = Cross(vrest_d_[vb] - pa, vrest_d_[vc] - pa);
+        const Vec3d pa = vsum_[va].p;
+        const Vec3d n = Cross(vsum_[vb].p - pa, vsum_[vc].p - pa);
         const double area = Norm(n);
         for (uint32_t v : {va, vb, vc}) add(v, n, area);
       }
     };
     if (tid == 0) {
       sum([&](uint32_t v, const Vec3d& n, double area) {
-        vnacc_[v].x += n.x;
-        vnacc_[v].y += n.y;
-        vnacc_[v].z += n.z;
-        vnarea_[v] += area;
-        ++vntri_[v];
+        VertexSums& s = vsum_[v];
+        s.acc.x += n.x;
+        s.acc.y += n.y;
+        s.acc.z += n.z;
+        s.area += area;
+        ++s.tris;
       });
     } else {
       std::vector<double>& a = acc[size_t(tid)];
@@ -477,22 +472,22 @@ void Topology::RecomputeRestNormals() {
   if (nthreads > 1) {
 #pragma omp parallel for schedule(static)
     for (int64_t v = 0; v < nv; ++v) {
-      Vec3d n = Vec3d{0, 0, 0} + vnacc_[v];
-      double area = 0.0 + vnarea_[v];
+      Vec3d n = Vec3d{0, 0, 0} + vsum_[v].acc;
+      double area = 0.0 + vsum_[v].area;
       for (int t = 1; t < nthreads; ++t) {
         n = n + Vec3d{acc[t][4 * v], acc[t][4 * v + 1], acc[t][4 * v + 2]};
         area += acc[t][4 * v + 3];
       }
-      vnacc_[v] = n;
-      vnarea_[v] = area;
+      vsum_[v].acc = n;
+      vsum_[v].area = area;
     }
-    for (int64_t t = 3 * (nt / nthreads); t < 3 * nt; ++t) ++vntri_[tri_[t]];  // thread 0 counted its own
+    for (int64_t t = 3 * (nt / nthreads); t < 3 * nt; ++t) ++vsum_[tri_[t]].tris;  // thread 0 counted its own
   }
 #pragma omp parallel for schedule(static)
   for (int64_t v = 0; v < nv; ++v) {
     if (nthreads == 1) {  // the sum from zero, as above (0 + -0 is +0)
-      vnacc_[v] = Vec3d{0, 0, 0} + vnacc_[v];
-      vnarea_[v] = 0.0 + vnarea_[v];
+      vsum_[v].acc = Vec3d{0, 0, 0} + vsum_[v].acc;
+      vsum_[v].area = 0.0 + vsum_[v].area;
     }
     NormalizeRestNormal(uint32_t(v));
   }
@@ -501,13 +496,14 @@ void Topology::RecomputeRestNormals() {
 void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched) {
   for (int64_t t = 0; t < count; ++t) {
     const uint32_t va = tris[3 * t], vb = tris[3 * t + 1], vc = tris[3 * t + 2];
-    const Vec3d pa = vrest_d_[va];
-    const Vec3d n = sign * Cross(vrest_d_[vb] - pa, vrest_d_[vc] - pa);
+    const Vec3d pa = vsum_[va].p;
+    const Vec3d n = sign * Cross(vsum_[vb].p - pa, vsum_[vc].p - pa);
     const double area = sign * Norm(n);
     for (uint32_t v : {va, vb, vc}) {
-      vnacc_[v] = vnacc_[v] + n;
-      vnarea_[v] += area;
-      vntri_[v] += sign > 0 ? 1 : -1;
+      VertexSums& s = vsum_[v];
+      s.acc = s.acc + n;
+      s.area += area;
+      s.tris += sign > 0 ? 1 : -1;
       if (!scratch_.touched_mark[v]) {
         scratch_.touched_mark[v] = 1;
         touched.push_back(v);
@@ -517,8 +513,9 @@ void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sig
 }
 
 void Topology::NormalizeRestNormal(uint32_t v) {
-  const double acc[3] = {vnacc_[v].x, vnacc_[v].y, vnacc_[v].z};
-  FinishRestNormal(acc, vnarea_[v], vntri_[v], &vnormal_[3 * size_t(v)]);
+  const VertexSums& s = vsum_[v];
+  const double acc[3] = {s.acc.x, s.acc.y, s.acc.z};
+  FinishRestNormal(acc, s.area, s.tris, &vnormal_[3 * size_t(v)]);
 }
 
 }  // namespace shardmesh

@@ -105,10 +105,16 @@ class Topology {
   std::vector<int32_t> vowner_;
   std::vector<uint8_t> owns_;                          // N
   std::vector<float> voffset_, vrest_, vnormal_;
-  std::vector<Vec3d> vrest_d_;
-  std::vector<Vec3d> vnacc_;    // area-weighted rest normal sums (double), V
-  std::vector<int32_t> vntri_;  // triangles using each vertex, V
-  std::vector<double> vnarea_;  // sum of their doubled areas, V
+  // Per vertex, in one cache line: the rest point in double and the running sums of its rest
+  // normal, which each corner of a triangle reads and updates together (the normals' sums go
+  // to scattered vertices, so one line a corner instead of four).
+  struct alignas(64) VertexSums {
+    Vec3d p;                // rest point
+    Vec3d acc{0, 0, 0};     // area-weighted rest normal sum
+    double area = 0;        // sum of the triangles' doubled areas
+    int32_t tris = 0;       // triangles using the vertex
+  };
+  std::vector<VertexSums> vsum_;  // V
   std::vector<int64_t> emit_off_;                       // emitters + 1
   std::vector<uint32_t> tri_;
   std::vector<uint8_t> tri_interior_;
