@@ -2,8 +2,11 @@
 #include "core/metrics/Evaluate.h"
 
 #include <gtest/gtest.h>
+#include <malloc.h>
 
 #include <algorithm>
+#include <cstdlib>
+#include <cstring>
 
 namespace shardmesh {
 namespace {
@@ -121,6 +124,31 @@ TEST(Evaluate, WithoutTruthThePerParticleSurfaceIsTheReference) {
     EXPECT_TRUE(std::isnan(r.to_truth_mean));
     EXPECT_EQ(r.cracks, -1);
   }
+}
+
+// Evaluate times its methods with the heap keeping what is freed (KeepFreedMemoryMapped): a
+// block under 32 MiB comes from the heap, not from an mmap of its own, and stays there once
+// freed (glibc's defaults map such a block on its own and unmap it on free).
+TEST(Evaluate, KeepsFreedMemoryMapped) {
+  mallopt(M_MMAP_THRESHOLD, 128 * 1024);  // glibc's defaults, whatever ran before in this process
+  mallopt(M_TRIM_THRESHOLD, 128 * 1024);
+  auto scene = FragmentedBlock(3, 2, 3, 2);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  EvalOptions o;
+  o.self_intersections = false;
+  ASSERT_TRUE(Evaluate(*scene, {*ParseEvalMethod("particle")}, o).ok());
+
+  const size_t n = size_t(24) << 20;
+  const struct mallinfo2 before = mallinfo2();
+  char* volatile p = static_cast<char*>(std::malloc(n));
+  ASSERT_NE(p, nullptr);
+  std::memset(p, 1, n);
+  const struct mallinfo2 during = mallinfo2();
+  EXPECT_EQ(during.hblks, before.hblks) << "a 24 MiB block was mapped on its own";
+  EXPECT_EQ(p[n - 1], 1);
+  std::free(p);
+  const struct mallinfo2 after = mallinfo2();
+  EXPECT_GE(after.fordblks, n) << "the freed 24 MiB went back to the kernel";
 }
 
 }  // namespace
