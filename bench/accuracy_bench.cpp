@@ -17,7 +17,9 @@
 //
 // Timings are wall clock on whatever machine runs it (see docs/results.md for which), with
 // SHARDMESH_BENCH_THREADS threads (default 1) for both OpenMP (shardmesh) and TBB (OpenVDB):
-// on a shared 2-core machine a second thread mostly measures the neighbours' load.
+// on a shared 2-core machine a second thread mostly measures the neighbours' load. Each run's
+// totals also go to stderr as issue 7's target: every OpenVDB setting's CPU time a frame over
+// per particle's, and whether that is 25x or more with every crack site open.
 #include "core/extract/Extractor.h"
 #include "core/metrics/Evaluate.h"
 #include "core/metrics/Metrics.h"
@@ -30,6 +32,7 @@
 #include <omp.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -55,8 +58,27 @@ std::vector<EvalMethod> Methods(std::initializer_list<const char*> names) {
   return v;
 }
 
+// Issue 7's target on stderr, one line for each OpenVDB setting of a run: its CPU time a frame
+// over per particle's (at least 25), with every crack site open in per particle's surface.
+void PrintPeerRatios(const std::string& prefix, const std::vector<FrameRow>& totals) {
+  const auto p = std::find_if(totals.begin(), totals.end(), [](const FrameRow& t) { return t.method == "particle"; });
+  if (p == totals.end() || !(p->cpu_ms > 0)) return;
+  const bool all_open = p->cracks < 0 || p->cracks_open == p->cracks;
+  const std::string cracks = p->cracks < 0 ? std::string("no crack test")
+                                           : fmt::format("per particle opens {} of {} crack sites", p->cracks_open, p->cracks);
+  for (const FrameRow& t : totals) {
+    if (t.method.rfind("vdb:", 0) != 0) continue;
+    const double x = t.cpu_ms / p->cpu_ms;
+    fmt::print(stderr, "{} {}: {} {:.2f} ms / per particle {:.3f} ms a frame (CPU) = {:.1f}x, {}: {}\n",
+               t.scene, prefix, t.method, t.cpu_ms, p->cpu_ms, x, cracks,
+               x >= 25 && all_open ? "25x met" : "25x NOT met");
+  }
+}
+
 void PrintTotals(const std::string& prefix, const std::vector<FrameRow>& rows) {
-  for (const FrameRow& t : Totals(rows)) fmt::print("{},{}\n", prefix, CsvLine(t));
+  const std::vector<FrameRow> totals = Totals(rows);
+  for (const FrameRow& t : totals) fmt::print("{},{}\n", prefix, CsvLine(t));
+  PrintPeerRatios(prefix, totals);
 }
 
 int Threads() {
