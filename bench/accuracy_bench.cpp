@@ -20,6 +20,7 @@
 // on a shared 2-core machine a second thread mostly measures the neighbours' load. Each run's
 // totals also go to stderr as issue 7's target: every OpenVDB setting's CPU time a frame over
 // per particle's, and whether that is 25x or more with every crack site open.
+#include "bench/BenchCommon.h"
 #include "core/extract/Extractor.h"
 #include "core/metrics/Evaluate.h"
 #include "core/metrics/Metrics.h"
@@ -45,11 +46,7 @@ namespace {
 
 template <class T>
 T OrDie(StatusOr<T> v) {
-  if (!v.ok()) {
-    fmt::print(stderr, "accuracy_bench: {}\n", std::string(v.status().message()));
-    std::exit(1);
-  }
-  return std::move(v).value();
+  return bench::OrDie(std::move(v), "accuracy_bench");
 }
 
 std::vector<EvalMethod> Methods(std::initializer_list<const char*> names) {
@@ -81,10 +78,6 @@ void PrintTotals(const std::string& prefix, const std::vector<FrameRow>& rows) {
   PrintPeerRatios(prefix, totals);
 }
 
-int Threads() {
-  const char* th = std::getenv("SHARDMESH_BENCH_THREADS");
-  return th ? std::max(1, std::atoi(th)) : 1;
-}
 
 void Speed() {
   fmt::print("n,particles,{}\n", CsvHeader());
@@ -116,7 +109,7 @@ void Scale(const std::vector<int>& sizes) {
     EvalOptions o;
     o.first_frame = 2;
     o.self_intersections = false;
-    PrintTotals(fmt::format("{},{},{}", Threads(), n, s.mesh->num_particles()),
+    PrintTotals(fmt::format("{},{},{}", bench::BenchThreads(), n, s.mesh->num_particles()),
                 OrDie(Evaluate(s, Methods({"particle", "component", "translation", "vdb:0.5:1.0", "vdb:0.25:0.6"}), o)));
     std::fflush(stdout);
   }
@@ -321,7 +314,7 @@ void F3() {
 
 int main(int argc, char** argv) {
   const std::string mode = argc > 1 ? argv[1] : "speed";
-  const int threads = Threads();
+  const int threads = bench::BenchThreads();
   omp_set_num_threads(threads);
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
   if (mode == "speed") {

@@ -12,9 +12,10 @@
 // runs the self-intersection metric (CGAL, core/metrics/Metrics.h) on the surface after each
 // frame, as the eval runs do. --keep-heap keeps freed memory mapped (KeepFreedMemoryMapped,
 // core/common/CpuTime.h), as the eval runs do. Prints a CSV row per (rep, extractor, frame),
-// (with a hash of its surface), then per extractor the means over the frames after the first, and over the break-up frames
-// (over 1000 tets re-derived) and the rest. SHARDMESH_BENCH_THREADS sets the OpenMP threads
-// (default 1).
+// with a hash of its surface, then per extractor the means over the frames after the first,
+// over the break-up frames (over 1000 tets re-derived) and over the rest.
+// SHARDMESH_BENCH_THREADS sets the OpenMP threads (default 1).
+#include "bench/BenchCommon.h"
 #include "core/common/CpuTime.h"
 #include "core/extract/Extractor.h"
 #include "core/io/Cache.h"
@@ -50,11 +51,7 @@ uint64_t SurfaceHash(const Surface& s) {
 
 template <class T>
 T OrDie(StatusOr<T> v, const char* what) {
-  if (!v.ok()) {
-    fmt::print(stderr, "replay_bench: {}: {}\n", what, std::string(v.status().message()));
-    std::exit(1);
-  }
-  return std::move(*v);
+  return bench::OrDie(std::move(v), fmt::format("replay_bench: {}", what).c_str());
 }
 
 struct Sums {
@@ -105,8 +102,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (keep_heap) KeepFreedMemoryMapped();
-  const char* th = std::getenv("SHARDMESH_BENCH_THREADS");
-  omp_set_num_threads(th ? std::atoi(th) : 1);
+  omp_set_num_threads(bench::BenchThreads());
 
   auto reader = OrDie(CacheReader::Open(path), "cache");
   auto mesh = std::make_shared<const RestMesh>(OrDie(BuildRestMesh(reader->rest()), "rest mesh"));
