@@ -141,13 +141,10 @@ SHARDMESH_HD int EmitEmitter(const EmitMesh& m, int32_t emitter, int64_t* keys, 
 /// Owner particle of a key.
 SHARDMESH_HD int32_t KeyOwnerOf(const KeySpace& ks, int64_t key, const int32_t* tets, const int32_t* edges,
                                 const int32_t* faces) {
-  if (key < ks.N) return int32_t(key);
-  key -= ks.N;
-  if (key < 2 * ks.E) return edges[2 * (key / 2) + key % 2];
-  key -= 2 * ks.E;
-  if (key < 3 * ks.F) return faces[3 * (key / 3) + key % 3];
-  key -= 3 * ks.F;
-  return tets[4 * (key / 4) + key % 4];
+  const KeyRef r = DecodeKey(ks, key);
+  int n;
+  const int32_t* row = KeyRow(r, tets, edges, faces, &n);
+  return row ? row[r.slot] : int32_t(r.elem);
 }
 
 /// Rest point of a key (double). interior_bary: barycentric weights of the tet-interior point
@@ -156,24 +153,23 @@ SHARDMESH_HD Vec3d KeyRestPointOf(const KeySpace& ks, int64_t key, const double*
                                   const int32_t* edges, const int32_t* faces, const float* cut_t,
                                   const double interior_bary[4]) {
   auto P = [X](int32_t i) { return Vec3d{X[3 * i], X[3 * i + 1], X[3 * i + 2]}; };
-  if (key < ks.N) return P(int32_t(key));
-  key -= ks.N;
-  if (key < 2 * ks.E) {
-    const int64_t e = key / 2;
-    const double t = cut_t ? double(cut_t[e]) : 0.5;
-    const Vec3d a = P(edges[2 * e]), b = P(edges[2 * e + 1]);
-    return a + t * (b - a);
+  const KeyRef r = DecodeKey(ks, key);
+  int n;
+  const int32_t* row = KeyRow(r, tets, edges, faces, &n);
+  switch (r.kind) {
+    case PointKind::Vertex: return P(int32_t(r.elem));
+    case PointKind::EdgeCut: {
+      const double t = cut_t ? double(cut_t[r.elem]) : 0.5;
+      const Vec3d a = P(row[0]), b = P(row[1]);
+      return a + t * (b - a);
+    }
+    case PointKind::FaceCut: return (1.0 / 3.0) * (P(row[0]) + P(row[1]) + P(row[2]));
+    default: {
+      Vec3d p{0, 0, 0};
+      for (int k = 0; k < 4; ++k) p = p + interior_bary[k] * P(row[k]);
+      return p;
+    }
   }
-  key -= 2 * ks.E;
-  if (key < 3 * ks.F) {
-    const int64_t f = key / 3;
-    return (1.0 / 3.0) * (P(faces[3 * f]) + P(faces[3 * f + 1]) + P(faces[3 * f + 2]));
-  }
-  key -= 3 * ks.F;
-  const int64_t t = key / 4;
-  Vec3d p{0, 0, 0};
-  for (int k = 0; k < 4; ++k) p = p + interior_bary[k] * P(tets[4 * t + k]);
-  return p;
 }
 
 }  // namespace shardmesh

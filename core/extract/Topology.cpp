@@ -85,19 +85,13 @@ void Topology::PrefetchEmitter(int32_t emitter, int stage) const {
 }
 
 void Topology::PrefetchKeyPoint(int64_t key, int stage) const {
-  if (key < ks_.N) {
-    if (stage == 1) __builtin_prefetch(&mesh_.X[size_t(key)]);
-    return;
-  }
-  key -= ks_.N;
-  const int32_t* row;
+  const KeyRef r = DecodeKey(ks_, key);
   int n;
-  if (key < 2 * ks_.E) {
-    row = mesh_.edges[size_t(key / 2)].data(), n = 2;
-  } else if ((key -= 2 * ks_.E) < 3 * ks_.F) {
-    row = mesh_.faces[size_t(key / 3)].data(), n = 3;
-  } else {
-    row = mesh_.tets[size_t((key - 3 * ks_.F) / 4)].data(), n = 4;
+  const int32_t* row = KeyRow(r, &mesh_.tets[0][0], &mesh_.edges[0][0],
+                              mesh_.faces.empty() ? nullptr : &mesh_.faces[0][0], &n);
+  if (!row) {
+    if (stage == 1) __builtin_prefetch(&mesh_.X[size_t(r.elem)]);
+    return;
   }
   if (stage == 0) return __builtin_prefetch(row);
   for (int k = 0; k < n; ++k) __builtin_prefetch(&mesh_.X[size_t(row[k])]);

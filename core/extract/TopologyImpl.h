@@ -27,6 +27,36 @@ struct KeySpace {
   SHARDMESH_HD int64_t interior(int64_t t, int local_owner) const { return N + 2 * E + 3 * F + 4 * t + local_owner; }
 };
 
+/// A key decoded: the kind of point, its element (particle i, edge e, face f or tet t) and its
+/// slot in that element's row (edges[e][side], faces[f][k], tets[t][local owner]; a particle
+/// 0), which is also the owner's place in the row. The one inverse of KeySpace's layout.
+struct KeyRef {
+  PointKind kind;
+  int64_t elem;
+  int slot;
+};
+SHARDMESH_HD KeyRef DecodeKey(const KeySpace& ks, int64_t key) {
+  if (key < ks.N) return {PointKind::Vertex, key, 0};
+  key -= ks.N;
+  if (key < 2 * ks.E) return {PointKind::EdgeCut, key / 2, int(key % 2)};
+  key -= 2 * ks.E;
+  if (key < 3 * ks.F) return {PointKind::FaceCut, key / 3, int(key % 3)};
+  key -= 3 * ks.F;
+  return {PointKind::TetInterior, key / 4, int(key % 4)};
+}
+/// The row of particles a decoded key's point is made from (its element's: edges E x 2,
+/// faces F x 3, tets T x 4, flattened) and, in *n, its length; null for a particle (the point
+/// is particle r.elem itself).
+SHARDMESH_HD const int32_t* KeyRow(const KeyRef& r, const int32_t* tets, const int32_t* edges, const int32_t* faces,
+                                   int* n) {
+  switch (r.kind) {
+    case PointKind::EdgeCut: return *n = 2, edges + 2 * r.elem;
+    case PointKind::FaceCut: return *n = 3, faces + 3 * r.elem;
+    case PointKind::TetInterior: return *n = 4, tets + 4 * r.elem;
+    default: return *n = 1, nullptr;
+  }
+}
+
 /// Key of a tet-local point of tet t. tets: T x 4, tet_edges: T x 6, tet_faces: T x 4,
 /// edges: E x 2, faces: F x 3 (flattened).
 SHARDMESH_HD int64_t LocalPointKey(const KeySpace& ks, int32_t t, LocalPoint p, const int32_t* tets,
