@@ -142,8 +142,7 @@ SHARDMESH_HD int EmitEmitter(const EmitMesh& m, int32_t emitter, int64_t* keys, 
 SHARDMESH_HD int32_t KeyOwnerOf(const KeySpace& ks, int64_t key, const int32_t* tets, const int32_t* edges,
                                 const int32_t* faces) {
   const KeyRef r = DecodeKey(ks, key);
-  int n;
-  const int32_t* row = KeyRow(r, tets, edges, faces, &n);
+  const int32_t* row = KeyRow(r, tets, edges, faces);
   return row ? row[r.slot] : int32_t(r.elem);
 }
 
@@ -154,8 +153,7 @@ SHARDMESH_HD Vec3d KeyRestPointOf(const KeySpace& ks, int64_t key, const double*
                                   const double interior_bary[4]) {
   auto P = [X](int32_t i) { return Vec3d{X[3 * i], X[3 * i + 1], X[3 * i + 2]}; };
   const KeyRef r = DecodeKey(ks, key);
-  int n;
-  const int32_t* row = KeyRow(r, tets, edges, faces, &n);
+  const int32_t* row = KeyRow(r, tets, edges, faces);
   switch (r.kind) {
     case PointKind::Vertex: return P(int32_t(r.elem));
     case PointKind::EdgeCut: {

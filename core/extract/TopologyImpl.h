@@ -45,16 +45,20 @@ SHARDMESH_HD KeyRef DecodeKey(const KeySpace& ks, int64_t key) {
   return {PointKind::TetInterior, key / 4, int(key % 4)};
 }
 /// The row of particles a decoded key's point is made from (its element's: edges E x 2,
-/// faces F x 3, tets T x 4, flattened) and, in *n, its length; null for a particle (the point
-/// is particle r.elem itself).
+/// faces F x 3, tets T x 4, flattened) and, in *n where n is given, its length; null for a
+/// particle (the point is particle r.elem itself).
 SHARDMESH_HD const int32_t* KeyRow(const KeyRef& r, const int32_t* tets, const int32_t* edges, const int32_t* faces,
-                                   int* n) {
+                                   int* n = nullptr) {
+  const int32_t* row = nullptr;
+  int len = 1;
   switch (r.kind) {
-    case PointKind::EdgeCut: return *n = 2, edges + 2 * r.elem;
-    case PointKind::FaceCut: return *n = 3, faces + 3 * r.elem;
-    case PointKind::TetInterior: return *n = 4, tets + 4 * r.elem;
-    default: return *n = 1, nullptr;
+    case PointKind::EdgeCut: row = edges + 2 * r.elem, len = 2; break;
+    case PointKind::FaceCut: row = faces + 3 * r.elem, len = 3; break;
+    case PointKind::TetInterior: row = tets + 4 * r.elem, len = 4; break;
+    default: break;
   }
+  if (n) *n = len;
+  return row;
 }
 
 /// Key of a tet-local point of tet t. tets: T x 4, tet_edges: T x 6, tet_faces: T x 4,
