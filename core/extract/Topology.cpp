@@ -25,6 +25,9 @@ void BuildCsr(int64_t n, const std::vector<std::pair<int32_t, int32_t>>& kv, std
   for (auto& p : kv) val[pos[p.first]++] = p.second;
 }
 
+// The faces flattened (F x 3), or null for a mesh without faces.
+const int32_t* FlatFaces(const RestMesh& m) { return m.faces.empty() ? nullptr : &m.faces[0][0]; }
+
 // Raw views of the topology state for the shared emission body (EmitImpl.h).
 EmitMesh MakeEmitMesh(const RestMesh& m, const KeySpace& ks, const std::vector<int32_t>& boundary_faces,
                       const std::vector<uint8_t>& edge_broken, const std::vector<uint8_t>& tet_pattern,
@@ -38,7 +41,7 @@ EmitMesh MakeEmitMesh(const RestMesh& m, const KeySpace& ks, const std::vector<i
   e.tet_edges = &m.tet_edges[0][0];
   e.tet_faces = &m.tet_faces[0][0];
   e.edges = &m.edges[0][0];
-  e.faces = m.faces.empty() ? nullptr : &m.faces[0][0];
+  e.faces = FlatFaces(m);
   e.edge_broken = edge_broken.data();
   e.tet_pattern = tet_pattern.data();
   e.set = set;
@@ -87,8 +90,7 @@ void Topology::PrefetchEmitter(int32_t emitter, int stage) const {
 void Topology::PrefetchKeyPoint(int64_t key, int stage) const {
   const KeyRef r = DecodeKey(ks_, key);
   int n;
-  const int32_t* row = KeyRow(r, &mesh_.tets[0][0], &mesh_.edges[0][0],
-                              mesh_.faces.empty() ? nullptr : &mesh_.faces[0][0], &n);
+  const int32_t* row = KeyRow(r, &mesh_.tets[0][0], &mesh_.edges[0][0], FlatFaces(mesh_), &n);
   if (!row) {
     if (stage == 1) __builtin_prefetch(&mesh_.X[size_t(r.elem)]);
     return;
@@ -144,14 +146,12 @@ int64_t Topology::num_active_tets() const {
 Vec3d Topology::KeyRestPoint(int64_t key) const {
   double bary[4];
   InteriorPointBary(0, bary);
-  return KeyRestPointOf(ks_, key, &mesh_.X[0].x, &mesh_.tets[0][0], &mesh_.edges[0][0],
-                        mesh_.faces.empty() ? nullptr : &mesh_.faces[0][0],
+  return KeyRestPointOf(ks_, key, &mesh_.X[0].x, &mesh_.tets[0][0], &mesh_.edges[0][0], FlatFaces(mesh_),
                         cut_t_.empty() ? nullptr : cut_t_.data(), bary);
 }
 
 int32_t Topology::KeyOwner(int64_t key) const {
-  return KeyOwnerOf(ks_, key, &mesh_.tets[0][0], &mesh_.edges[0][0],
-                    mesh_.faces.empty() ? nullptr : &mesh_.faces[0][0]);
+  return KeyOwnerOf(ks_, key, &mesh_.tets[0][0], &mesh_.edges[0][0], FlatFaces(mesh_));
 }
 
 void Topology::EmitInto(int32_t emitter, Emitted& out) const {
