@@ -403,7 +403,18 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
       vrest_[3 * v + c] = float(p[c]);
     }
   }
-  for (size_t v = v0; v < vkey_.size(); ++v) owns_[size_t(vowner_[v])] = 1;
+  for (size_t v = v0, v1 = vkey_.size(); v < v1; ++v) owns_[size_t(vowner_[v])] = 1;
+}
+
+inline double Topology::TriangleNormal(uint32_t va, uint32_t vb, uint32_t vc, Vec3d& n) const {
+  // Cross(pb - pa, pc - pa) and its norm, component by component from the rows (copying the
+  // points as Vec3d values made GCC spill them and reload across two stores, a stalled
+  // store-to-load forward each triangle); the same operations, the same bits.
+  const Vec3d &pa = vsum_[va].p, &pb = vsum_[vb].p, &pc = vsum_[vc].p;
+  const double ux = pb.x - pa.x, uy = pb.y - pa.y, uz = pb.z - pa.z;
+  const double wx = pc.x - pa.x, wy = pc.y - pa.y, wz = pc.z - pa.z;
+  n = Vec3d{uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx};
+  return std::sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
 }
 
 void Topology::RecomputeRestNormals() {
@@ -437,9 +448,8 @@ void Topology::RecomputeRestNormals() {
     auto sum = [&](auto add) {
       for (int64_t t = t0; t < t1; ++t) {
         const uint32_t va = tri_[3 * t], vb = tri_[3 * t + 1], vc = tri_[3 * t + 2];
-        const Vec3d pa = vsum_[va].p;
-        const Vec3d n = Cross(vsum_[vb].p - pa, vsum_[vc].p - pa);
-        const double area = Norm(n);
+        Vec3d n;
+        const double area = TriangleNormal(va, vb, vc, n);
         for (uint32_t v : {va, vb, vc}) add(v, n, area);
       }
     };
@@ -490,12 +500,14 @@ void Topology::RecomputeRestNormals() {
 void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched) {
   for (int64_t t = 0; t < count; ++t) {
     const uint32_t va = tris[3 * t], vb = tris[3 * t + 1], vc = tris[3 * t + 2];
-    const Vec3d pa = vsum_[va].p;
-    const Vec3d n = sign * Cross(vsum_[vb].p - pa, vsum_[vc].p - pa);
-    const double area = sign * Norm(n);
+    Vec3d n;
+    const double area = sign * TriangleNormal(va, vb, vc, n);
+    n = sign * n;
     for (uint32_t v : {va, vb, vc}) {
       VertexSums& s = vsum_[v];
-      s.acc = s.acc + n;
+      s.acc.x += n.x;
+      s.acc.y += n.y;
+      s.acc.z += n.z;
       s.area += area;
       s.tris += sign > 0 ? 1 : -1;
       if (!scratch_.touched_mark[v]) {

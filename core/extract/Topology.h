@@ -91,6 +91,9 @@ class Topology {
   void RecomputeRestNormals();
   void AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched);
   void NormalizeRestNormal(uint32_t v);
+  /// Rest triangle (va, vb, vc): n = Cross(pb - pa, pc - pa), its normal times its doubled area;
+  /// returns that doubled area, |n|.
+  double TriangleNormal(uint32_t va, uint32_t vb, uint32_t vc, Vec3d& n) const;
 
   const RestMesh& mesh_;
   F3Set set_;
@@ -108,11 +111,13 @@ class Topology {
   // Per vertex, in one cache line: the rest point in double and the running sums of its rest
   // normal, which each corner of a triangle reads and updates together (the normals' sums go
   // to scattered vertices, so one line a corner instead of four).
+  // Trivial, so that growing vsum_ zero-fills new rows in bulk (value-initialised: the sums
+  // start at zero) rather than constructing each.
   struct alignas(64) VertexSums {
-    Vec3d p;                // rest point
-    Vec3d acc{0, 0, 0};     // area-weighted rest normal sum
-    double area = 0;        // sum of the triangles' doubled areas
-    int32_t tris = 0;       // triangles using the vertex
+    Vec3d p;       // rest point
+    Vec3d acc;     // area-weighted rest normal sum
+    double area;   // sum of the triangles' doubled areas
+    int32_t tris;  // triangles using the vertex
   };
   std::vector<VertexSums> vsum_;  // V
   std::vector<int64_t> emit_off_;                       // emitters + 1
