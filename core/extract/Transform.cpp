@@ -191,19 +191,22 @@ inline void FitBatchBody(const int32_t* ids, int n, const BondLists& bl, const f
   double A[kNewtonBatch][9];
   bool valid[kNewtonBatch] = {};
   Quatf r[kNewtonBatch];
+  Mat3d M[kNewtonBatch];
+  bool any[kNewtonBatch];
   for (int l = 0; l < n; ++l) {
-    Mat3d M;
     const int32_t i = ids[l];
-    bool any;
 #ifdef SHARDMESH_FIT_AVX
     if constexpr (kAvx512)
-      any = CovarianceAvx512(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, Xr, x4, M.m);
+      any[l] = CovarianceAvx512(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, Xr, x4, M[l].m);
     else
 #endif
-      any = ParticleCovarianceOf<CovarianceRow>(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, nullptr, nullptr, Xr,
-                                                PositionRows{x4}, M.m);
-    valid[l] = any && NormalizedCovariance(M, A[l]);
+      any[l] = ParticleCovarianceOf<CovarianceRow>(i, bl.off[i], bl.off[i] + bl.cnt[i], bl.nbr, nullptr, nullptr, Xr,
+                                                   PositionRows{x4}, M[l].m);
   }
+  // Normalised after all the batch's sums, in a loop of their own: each is a chain of nine
+  // dependent adds, a root and a division, which the next particle's bond loop would otherwise
+  // have to wait behind; here the batch's chains overlap one another.
+  for (int l = 0; l < n; ++l) valid[l] = any[l] && NormalizedCovariance(M[l], A[l]);
   for (int l = 0; l < n; ++l) r[l] = rot[ids[l]];
   NewtonBatch(n, A, valid, r);
   for (int l = 0; l < n; ++l) rot[ids[l]] = r[l];
