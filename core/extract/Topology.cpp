@@ -310,29 +310,24 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
   emit_off_.swap(new_off);
 
   // 6. new vertex identities, appended in ascending key order (backend-independent ids):
-  // each key once (key_to_vid_ -2 marks one already taken; AppendVertices overwrites it),
-  // so only the distinct keys are ordered
+  // the pending keys marked in a bitmap of the key space (a key seen twice is marked once),
+  // read back in key order (a pass over the words of their range, no sort)
+  // and the bitmap left all 0 again
   std::vector<int64_t>& fresh = scratch_.fresh;
+  std::vector<uint64_t>& bits = scratch_.fresh_bits;
+  bits.resize(size_t((ks_.size() + 63) / 64), 0);
   fresh.clear();
   int64_t key_lo = ks_.size(), key_hi = -1;
   for (const auto& mine : pending_of)
-    for (const auto& pk : mine)
-      if (key_to_vid_[pk.second] == -1) {
-        key_to_vid_[pk.second] = -2;
-        fresh.push_back(pk.second);
-        key_lo = std::min(key_lo, pk.second);
-        key_hi = std::max(key_hi, pk.second);
-      }
-  if (!fresh.empty()) {
-    // Ascending: many for their key range are read back from the -2 marks in key order
-    // (a pass over the range, no sort), few are sorted.
-    if (int64_t(fresh.size()) * 64 > key_hi - key_lo) {
-      fresh.clear();
-      for (int64_t k = key_lo; k <= key_hi; ++k)
-        if (key_to_vid_[size_t(k)] == -2) fresh.push_back(k);
-    } else {
-      std::sort(fresh.begin(), fresh.end());
+    for (const auto& pk : mine) {  // (each without a vertex: pending)
+      bits[size_t(pk.second >> 6)] |= uint64_t(1) << (pk.second & 63);
+      key_lo = std::min(key_lo, pk.second);
+      key_hi = std::max(key_hi, pk.second);
     }
+  if (key_hi >= 0) {
+    for (int64_t w = key_lo >> 6; w <= key_hi >> 6; ++w)
+      for (uint64_t b = bits[size_t(w)]; b; b &= b - 1) fresh.push_back(64 * w + __builtin_ctzll(b));
+    std::fill(bits.begin() + (key_lo >> 6), bits.begin() + (key_hi >> 6) + 1, uint64_t(0));
     AppendVertices(fresh);
     for (const auto& mine : pending_of)
       for (const auto& pk : mine) tri_[size_t(pk.first)] = uint32_t(key_to_vid_[pk.second]);

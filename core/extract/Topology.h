@@ -135,7 +135,8 @@ class Topology {
     std::vector<int32_t> emitters;      // BreakEdges: the emitters to re-derive
     std::vector<uint8_t> emitter_mark;  // BreakEdges, many emitters: per emitter, all 0 between updates
     std::vector<std::vector<std::pair<int64_t, int64_t>>> pending;  // per thread: (slot, key) without a vertex yet
-    std::vector<int64_t> fresh;         // the distinct keys of `pending`
+    std::vector<int64_t> fresh;         // the distinct keys of `pending`, ascending
+    std::vector<uint64_t> fresh_bits;   // ks_.size() bits: the keys of `fresh`, all 0 between updates
   } scratch_;
 };
 
