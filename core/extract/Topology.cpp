@@ -402,14 +402,11 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
 }
 
 inline double Topology::TriangleNormal(uint32_t va, uint32_t vb, uint32_t vc, Vec3d& n) const {
-  // Cross(pb - pa, pc - pa) and its norm, component by component from the rows (copying the
-  // points as Vec3d values made GCC spill them and reload across two stores, a stalled
-  // store-to-load forward each triangle); the same operations, the same bits.
-  const Vec3d &pa = vsum_[va].p, &pb = vsum_[vb].p, &pc = vsum_[vc].p;
-  const double ux = pb.x - pa.x, uy = pb.y - pa.y, uz = pb.z - pa.z;
-  const double wx = pc.x - pa.x, wy = pc.y - pa.y, wz = pc.z - pa.z;
-  n = Vec3d{uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx};
-  return std::sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
+  // pa by reference: copied as a Vec3d value, GCC spilled it to the stack as a 16-byte and an
+  // 8-byte store and read it back across the two, a stalled store-to-load forward each triangle.
+  const Vec3d& pa = vsum_[va].p;
+  n = Cross(vsum_[vb].p - pa, vsum_[vc].p - pa);
+  return Norm(n);
 }
 
 void Topology::RecomputeRestNormals() {
