@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <tuple>
 #include <unordered_map>
 
 namespace shardmesh {
@@ -49,16 +50,36 @@ template <class Tr>
 StatusOr<std::vector<Tet>> InsertAndExtract(Tr& tr, const std::vector<std::pair<Point, int32_t>>& pts,
                                             const BuildControl& control);
 
+// The particles that go into the triangulation, as (point, id): of coincident particles only
+// the one with the smallest id (CGAL would keep whichever it met first, which depends on the
+// insertion order and, in parallel, on the threads).
+std::vector<std::pair<Point, int32_t>> DistinctPoints(const std::vector<Vec3d>& X) {
+  std::vector<int32_t> order(X.size());
+  std::iota(order.begin(), order.end(), 0);
+  auto less = [&](int32_t a, int32_t b) {
+    const Vec3d &p = X[size_t(a)], &q = X[size_t(b)];
+    return std::tie(p.x, p.y, p.z, a) < std::tie(q.x, q.y, q.z, b);
+  };
+  std::sort(order.begin(), order.end(), less);
+  std::vector<std::pair<Point, int32_t>> pts;
+  pts.reserve(X.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    const Vec3d& p = X[size_t(order[k])];
+    if (k > 0) {
+      const Vec3d& q = X[size_t(order[k - 1])];
+      if (p.x == q.x && p.y == q.y && p.z == q.z) continue;
+    }
+    pts.push_back({Point(p.x, p.y, p.z), order[k]});
+  }
+  return pts;
+}
+
 template <class Concurrency>
 StatusOr<std::vector<Tet>> DelaunayImpl(const std::vector<Vec3d>& X, const BuildControl& control) {
   using Tr = DT<Concurrency>;
-  const int64_t N = int64_t(X.size());
-  std::vector<std::pair<Point, int32_t>> pts(static_cast<size_t>(N));
+  std::vector<std::pair<Point, int32_t>> pts = DistinctPoints(X);
   CGAL::Bbox_3 box;
-  for (int64_t i = 0; i < N; ++i) {
-    pts[size_t(i)] = {Point(X[size_t(i)].x, X[size_t(i)].y, X[size_t(i)].z), int32_t(i)};
-    box += pts[size_t(i)].first.bbox();
-  }
+  for (const auto& p : pts) box += p.first.bbox();
   // One spatial sort up front, then batches (so that should_stop is polled between them).
   using Traits = CGAL::Spatial_sort_traits_adapter_3<K, CGAL::First_of_pair_property_map<std::pair<Point, int32_t>>>;
   CGAL::spatial_sort(pts.begin(), pts.end(), Traits());
@@ -89,6 +110,7 @@ StatusOr<std::vector<Tet>> InsertAndExtract(Tr& tr, const std::vector<std::pair<
   tets.reserve(tr.number_of_finite_cells());
   for (auto c = tr.finite_cells_begin(); c != tr.finite_cells_end(); ++c)
     tets.push_back({c->vertex(0)->info(), c->vertex(1)->info(), c->vertex(2)->info(), c->vertex(3)->info()});
+  CanonicalizeTets(tets);
   return tets;
 }
 
@@ -315,6 +337,20 @@ double Jitter(uint64_t seed, uint64_t index) {
 }
 
 }  // namespace
+
+void CanonicalizeTets(std::vector<Tet>& tets) {
+  for (Tet& t : tets) {
+    // the smallest id to the front by a double transposition (an even permutation) ...
+    const int k = int(std::min_element(t.begin(), t.end()) - t.begin());
+    if (k == 1) t = {t[1], t[0], t[3], t[2]};
+    else if (k == 2) t = {t[2], t[3], t[0], t[1]};
+    else if (k == 3) t = {t[3], t[2], t[1], t[0]};
+    // ... then the smallest of the other three second, by a 3-cycle of them
+    if (t[2] < t[1] && t[2] < t[3]) t = {t[0], t[2], t[3], t[1]};
+    else if (t[3] < t[1] && t[3] < t[2]) t = {t[0], t[3], t[1], t[2]};
+  }
+  std::sort(tets.begin(), tets.end());
+}
 
 StatusOr<std::vector<Tet>> DelaunayTets(const std::vector<Vec3d>& X, bool parallel, const BuildControl& control) {
   for (size_t i = 0; i < X.size(); ++i)

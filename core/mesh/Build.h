@@ -58,9 +58,17 @@ Status ValidateClosedSurface(const ClosedSurface& s);
 double SurfaceVolume(const ClosedSurface& s);
 double SurfaceArea(const ClosedSurface& s);
 
-/// Raw Delaunay tets of the points (finite cells only), positively oriented.
-/// `#tets x 4` particle ids. Points must be finite; duplicates are ignored by CGAL (they end
-/// up in no tet). `parallel` uses CGAL's Parallel_tag (TBB).
+/// Puts tets in their canonical order: within each tet the smallest id first and the next
+/// smallest second, by an even permutation (so the orientation is kept); then the list in
+/// ascending lexicographic order. A pure function of the set of tets.
+void CanonicalizeTets(std::vector<Tet>& tets);
+
+/// Raw Delaunay tets of the points (finite cells only), positively oriented, in canonical
+/// order (CanonicalizeTets). `#tets x 4` particle ids. Points must be finite; of coincident
+/// points only the smallest id is triangulated (the others end up in no tet). CGAL resolves
+/// degenerate (cospherical) configurations by a symbolic perturbation that depends on the
+/// points alone, so the result is the same for any insertion order, sequential or parallel,
+/// and any thread count. `parallel` uses CGAL's Parallel_tag (TBB).
 StatusOr<std::vector<Tet>> DelaunayTets(const std::vector<Vec3d>& X, bool parallel = true,
                                         const BuildControl& control = {});
 

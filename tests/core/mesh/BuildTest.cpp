@@ -91,6 +91,76 @@ TEST(Delaunay, BallConvexHullIsClosed) {
   EXPECT_EQ(canon(*seq), canon(*par));
 }
 
+// The Delaunay tets as a pure function of the point set: the same list for sequential and
+// parallel insertion and for the points given in another order (ids mapped back), on a
+// jittered point set and on a perfect lattice, whose eight cospherical points a cube make the
+// Delaunay triangulation degenerate (CGAL's symbolic perturbation decides there).
+std::vector<Tet> DelaunayOfPermuted(const std::vector<Vec3d>& X, bool parallel, uint64_t seed) {
+  std::vector<int32_t> perm(X.size());  // perm[new id] = old id
+  for (size_t i = 0; i < perm.size(); ++i) perm[i] = int32_t(i);
+  std::mt19937_64 rng(seed);
+  std::shuffle(perm.begin(), perm.end(), rng);
+  std::vector<Vec3d> Y(X.size());
+  for (size_t i = 0; i < perm.size(); ++i) Y[i] = X[size_t(perm[i])];
+  auto tets = DelaunayTets(Y, parallel);
+  EXPECT_TRUE(tets.ok()) << tets.status();
+  std::vector<Tet> back = *tets;
+  for (Tet& t : back)
+    for (int32_t& v : t) v = perm[size_t(v)];
+  CanonicalizeTets(back);
+  return back;
+}
+
+void ExpectCanonical(const std::vector<Vec3d>& X, const std::vector<Tet>& tets) {
+  ASSERT_FALSE(tets.empty());
+  EXPECT_TRUE(std::is_sorted(tets.begin(), tets.end()));
+  EXPECT_TRUE(std::adjacent_find(tets.begin(), tets.end()) == tets.end()) << "a tet twice";
+  for (const Tet& t : tets) {
+    EXPECT_LT(t[0], t[1]);
+    EXPECT_LT(t[1], t[2]);
+    EXPECT_LT(t[1], t[3]);
+    EXPECT_GT(Det(X[size_t(t[0])], X[size_t(t[1])], X[size_t(t[2])], X[size_t(t[3])]), 0) << "orientation kept";
+  }
+}
+
+TEST(Delaunay, CanonicalWhateverTheInsertionOrder) {
+  std::vector<Vec3d> jittered = RandomBall(6000, 3), lattice;
+  for (int k = 0; k < 14; ++k)
+    for (int j = 0; j < 14; ++j)
+      for (int i = 0; i < 14; ++i) lattice.push_back({double(i), double(j), double(k)});
+  for (const auto* X : {&jittered, &lattice}) {
+    auto seq = DelaunayTets(*X, false);
+    ASSERT_TRUE(seq.ok()) << seq.status();
+    ExpectCanonical(*X, *seq);
+    auto par = DelaunayTets(*X, true);
+    ASSERT_TRUE(par.ok()) << par.status();
+    EXPECT_TRUE(*par == *seq) << "parallel differs from sequential";
+    for (uint64_t seed : {1, 2})
+      for (bool parallel : {false, true})
+        EXPECT_TRUE(DelaunayOfPermuted(*X, parallel, seed) == *seq)
+            << "points reordered (seed " << seed << (parallel ? ", parallel)" : ", sequential)");
+  }
+}
+
+TEST(Delaunay, CoincidentPointsKeepTheSmallestId) {
+  std::vector<Vec3d> X = RandomBall(500, 9);
+  const std::vector<Vec3d> unique = X;
+  // copies of particles 10..59 appended (ids 500..549) and inserted in front (the copies are
+  // then the smaller ids; the originals must drop out)
+  for (int i = 10; i < 60; ++i) X.push_back(X[size_t(i)]);
+  auto tets = DelaunayTets(X, true);
+  ASSERT_TRUE(tets.ok()) << tets.status();
+  auto ref = DelaunayTets(unique, true);
+  ASSERT_TRUE(ref.ok());
+  EXPECT_TRUE(*tets == *ref) << "the appended copies (larger ids) must be in no tet";
+  std::vector<Vec3d> Y(X.begin() + 500, X.end());
+  Y.insert(Y.end(), unique.begin(), unique.end());  // Y[k] for k < 50 copies X[10 + k]
+  auto front = DelaunayTets(Y, true);
+  ASSERT_TRUE(front.ok());
+  for (const Tet& t : *front)
+    for (int32_t v : t) EXPECT_FALSE(v >= 60 && v < 110) << "particle " << v << " has a copy with a smaller id";
+}
+
 TEST(Delaunay, CarveByLength) {
   auto X = RandomBall(3000, 3);
   CarveOptions c;
