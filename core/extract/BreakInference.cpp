@@ -1,14 +1,24 @@
 #include "core/extract/BreakInference.h"
 
+#include "core/extract/BreakInferenceImpl.h"
+
+#include <algorithm>
 #include <cmath>
 
 namespace shardmesh {
 
-Status InferBreaks(const RestMesh& mesh, const float* positions, size_t num_floats,
-                   double threshold, std::vector<uint8_t>& broken,
-                   std::vector<int32_t>* newly_broken) {
-  if (!std::isfinite(threshold) || threshold <= 0)
-    return InvalidArgument("break stretch threshold {} must be finite and > 0", threshold);
+Status CheckBreakThreshold(double threshold, std::string_view option) {
+  if (!(threshold >= 0 && threshold <= kMaxBreakThreshold))
+    return InvalidArgument("{}: {} must be a number in [0, {}] (a strain, relative to the rest length; 0 = off)",
+                           option, threshold, kMaxBreakThreshold);
+  return absl::OkStatus();
+}
+
+Status InferBreaks(const RestMesh& mesh, const float* positions, size_t num_floats, double threshold,
+                   std::vector<uint8_t>& broken, std::vector<int32_t>* newly_broken,
+                   BreakInferenceScratch* scratch) {
+  if (!(threshold > 0 && threshold <= kMaxBreakThreshold))
+    return InvalidArgument("break threshold {} must be in (0, {}]", threshold, kMaxBreakThreshold);
   const size_t n = mesh.X.size();
   if (num_floats != 3 * n)
     return InvalidArgument("positions hold {} floats, expected 3 x {} particles = {}", num_floats, n,
@@ -19,19 +29,33 @@ Status InferBreaks(const RestMesh& mesh, const float* positions, size_t num_floa
   for (size_t i = 0; i < num_floats; ++i)
     if (!std::isfinite(positions[i]))
       return InvalidArgument("particle {}: coordinate {} is not finite", i / 3, "xyz"[i % 3]);
-  for (size_t b = 0; b < mesh.bonds.size(); ++b) {
-    if (broken[b]) continue;
-    const int32_t i = mesh.bonds[b][0], j = mesh.bonds[b][1];
-    const Vec3d d0 = mesh.X[size_t(i)] - mesh.X[size_t(j)];
-    const double rest = Norm(d0);
-    if (!(rest > 0)) continue;
-    const Vec3d xi{positions[3 * size_t(i)], positions[3 * size_t(i) + 1], positions[3 * size_t(i) + 2]};
-    const Vec3d xj{positions[3 * size_t(j)], positions[3 * size_t(j) + 1], positions[3 * size_t(j) + 2]};
-    if (Norm(xi - xj) / rest - 1.0 > threshold) {
-      broken[b] = 1;
-      if (newly_broken) newly_broken->push_back(int32_t(b));
-    }
+  BreakInferenceScratch own;
+  BreakInferenceScratch& s = scratch ? *scratch : own;
+  s.flags.resize(mesh.bond_adj.size());
+  const BreakBounds bounds = MakeBreakBounds(threshold);
+  const int32_t* off = mesh.bond_adj_offsets.data();
+  const int32_t* nbr = mesh.bond_adj.data();
+  const int32_t* id = mesh.bond_adj_id.data();
+  const uint8_t* br = broken.data();
+  const Vec3d* X = mesh.X.data();
+  uint8_t* flags = s.flags.data();
+  const int64_t np = int64_t(n);
+  int64_t any = 0;
+#pragma omp parallel for schedule(static, 256) reduction(+ : any)
+  for (int64_t i = 0; i < np; ++i)
+    any += InferParticleBreaks(int32_t(i), off, nbr, id, br, X, positions, bounds, flags);
+  if (any == 0) return absl::OkStatus();
+  // One serial pass in list order; a bond flagged from both ends is taken once.
+  s.found.clear();
+  for (size_t k = 0; k < s.flags.size(); ++k) {
+    if (!(s.flags[k] & kBreakFlag)) continue;
+    const int32_t b = id[k];
+    if (broken[size_t(b)]) continue;
+    broken[size_t(b)] = 1;
+    s.found.push_back(b);
   }
+  std::sort(s.found.begin(), s.found.end());
+  if (newly_broken) newly_broken->insert(newly_broken->end(), s.found.begin(), s.found.end());
   return absl::OkStatus();
 }
 
