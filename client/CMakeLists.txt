@@ -14,7 +14,7 @@ add_executable(shardmesh ${CLISRC})
 # cpp-httplib (Debian libcpp-httplib-dev, a compiled library there) serves `shardmesh view`.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-target_link_libraries(shardmesh PRIVATE ${CLI_LIBS} PkgConfig::CPPHTTPLIB shardmesh_warnings)
+target_link_libraries(shardmesh PRIVATE ${CLI_LIBS} PkgConfig::CPPHTTPLIB TBB::tbb OpenMP::OpenMP_CXX shardmesh_warnings)
 target_compile_definitions(shardmesh PRIVATE SHARDMESH_HAVE_HTTPLIB=1)
 
 # Python client stubs (client/python/stream_frames.py imports them from build/python).

@@ -40,7 +40,7 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& o) {
   std::unique_ptr<StateStore> store;
   if (!o.state_dir.empty()) store = std::make_unique<StateStore>(o.state_dir);
   const int threads = o.worker_threads > 0 ? o.worker_threads : int(std::max(1u, std::thread::hardware_concurrency()));
-  s->service_ = std::make_unique<Service>(o.limits, threads, std::move(store));
+  s->service_ = std::make_unique<Service>(o.limits, threads, std::move(store), o.backend);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();

@@ -17,6 +17,7 @@ struct ServerOptions {
   std::string listen = "127.0.0.1:50051";  ///< HOST:PORT; port 0 = pick a free one; empty = in-process only
   Limits limits;
   int worker_threads = 0;       ///< 0 = hardware threads
+  BackendChoice backend = BackendChoice::Auto;  ///< where sessions extract (auto: the GPU when present)
   std::string state_dir;        ///< empty = no persistence
   // TLS: PEM file paths. With cert and key set the server speaks TLS only; with client_ca
   // set it also requires client certificates signed by that CA.

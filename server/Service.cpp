@@ -153,6 +153,7 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
     spec.notes = report.notes;
     if (used_max_edge > 0) spec.notes.push_back(fmt::format("Delaunay carved with max edge {}", used_max_edge));
     spec.mesh = std::make_shared<const RestMesh>(std::move(mesh));
+    spec.backend = svc_->backend();
     SHARDMESH_ASSIGN_OR_RETURN(std::shared_ptr<Session> s, Session::Create(std::move(spec), svc_->pool()));
     if (svc_->store()) SHARDMESH_RETURN_IF_ERROR(svc_->store()->SaveSpec(*s));
     SHARDMESH_RETURN_IF_ERROR(svc_->Register(s));
@@ -459,12 +460,12 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
 
 // ------------------------------------------------------------------------------------------
 
-Service::Service(Limits limits, int worker_threads, std::unique_ptr<StateStore> store)
-    : limits_(limits), pool_(std::make_unique<WorkerPool>(worker_threads)), store_(std::move(store)),
+Service::Service(Limits limits, int worker_threads, std::unique_ptr<StateStore> store, BackendChoice backend)
+    : limits_(limits), backend_(backend), pool_(std::make_unique<WorkerPool>(worker_threads)), store_(std::move(store)),
       started_(Clock::now()) {
   if (store_) {
     std::vector<std::string> errors;
-    for (auto& s : store_->LoadAll(pool_.get(), &errors)) {
+    for (auto& s : store_->LoadAll(pool_.get(), backend_, &errors)) {
       spdlog::info("session {} restored from {} at frame {}", s->id(), store_->dir(), s->next_frame());
       sessions_[s->id()] = s;
     }

@@ -29,7 +29,9 @@ struct GlobalStats {
 class Service final : public v1::Shardmesh::CallbackService {
  public:
   /// `store` may be null (no persistence). Loads persisted sessions from it.
-  Service(Limits limits, int worker_threads, std::unique_ptr<StateStore> store);
+  /// `backend` runs every session's extraction (auto: the GPU where there is one).
+  Service(Limits limits, int worker_threads, std::unique_ptr<StateStore> store,
+          BackendChoice backend = BackendChoice::Auto);
   ~Service() override;
 
   grpc::ServerReadReactor<v1::CreateMessage>* CreateSession(grpc::CallbackServerContext* ctx,
@@ -52,6 +54,7 @@ class Service final : public v1::Shardmesh::CallbackService {
 
   // Used by the reactors.
   const Limits& limits() const { return limits_; }
+  BackendChoice backend() const { return backend_; }
   WorkerPool* pool() { return pool_.get(); }
   GlobalStats& stats() { return stats_; }
   const StateStore* store() const { return store_.get(); }
@@ -72,6 +75,7 @@ class Service final : public v1::Shardmesh::CallbackService {
  private:
   void ReaperLoop();
   Limits limits_;
+  BackendChoice backend_ = BackendChoice::Auto;
   std::unique_ptr<WorkerPool> pool_;
   std::unique_ptr<StateStore> store_;
   std::mutex mu_;

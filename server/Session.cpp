@@ -42,8 +42,7 @@ StatusOr<ExtractOptions> ToExtractOptions(const v1::SessionOptions& o, std::vect
     return InvalidArgument("options.output: unknown output form {}", int(o.output()));
   if (o.selection() != v1::SELECT_BOTH && o.selection() != v1::SELECT_BOUNDARY && o.selection() != v1::SELECT_INTERIOR)
     return InvalidArgument("options.selection: unknown selection {}", int(o.selection()));
-  if (!std::isfinite(o.break_stretch()) || o.break_stretch() < 0)
-    return InvalidArgument("options.break_stretch: {} must be finite and >= 0 (0 = off)", o.break_stretch());
+  SHARDMESH_RETURN_IF_ERROR(CheckBreakThreshold(o.break_stretch(), "options.break_stretch"));
   if (o.label().size() > 256) return InvalidArgument("options.label: {} bytes, at most 256", o.label().size());
   for (size_t k = 0; k < cut_t.size(); ++k)
     if (!(cut_t[k] > 0.f && cut_t[k] < 1.f))
@@ -113,6 +112,7 @@ StatusOr<std::shared_ptr<Session>> Session::Create(Spec spec, WorkerPool* pool) 
   if (!eo.cut_t.empty() && int64_t(eo.cut_t.size()) != spec.mesh->num_edges())
     return InvalidArgument("ARRAY_CUT_T holds {} values, the rest mesh has {} edges", eo.cut_t.size(),
                            spec.mesh->num_edges());
+  eo.backend = spec.backend;
   std::shared_ptr<Session> s(new Session(std::move(spec), pool));
   SHARDMESH_ASSIGN_OR_RETURN(s->ex_, Extractor::Create(s->spec_.mesh, std::move(eo)));
   s->broken_.assign(size_t(s->spec_.mesh->num_bonds()), 0);
@@ -189,27 +189,21 @@ Status Session::RunFrame(const FrameJob& job, EncodeState* enc, int64_t out_chun
       return InvalidArgument("frame {}: ARRAY_BROKEN_BONDS entry {}: bond {} out of range [0, {})", job.frame, k,
                              job.broken[k], nb);
 
-  // Break bookkeeping, undone if the extractor refuses the frame.
-  const auto t_infer = Clock::now();
-  std::vector<int32_t> newly;
+  // Break bookkeeping, undone if the extractor refuses the frame: the listed breaks, then
+  // those the extractor infers on its own device (FeedInference).
+  std::vector<int32_t> newly, inferred;
   for (int32_t b : job.broken)
     if (!broken_[size_t(b)]) {
       broken_[size_t(b)] = 1;
       newly.push_back(b);
     }
-  if (spec_.options.break_stretch() > 0) {
-    Status s = InferBreaks(mesh, pos, size_t(3 * n), spec_.options.break_stretch(), broken_, &newly);
-    if (!s.ok()) {
-      for (int32_t b : newly) broken_[size_t(b)] = 0;
-      return s;
-    }
-  }
-  const double infer_ms = MsSince(t_infer);
-  Status fed = ex_->Feed(pos, size_t(3 * n), newly);
+  Status fed = ex_->Feed(pos, size_t(3 * n), newly, {spec_.options.break_stretch(), &inferred});
   if (!fed.ok()) {
     for (int32_t b : newly) broken_[size_t(b)] = 0;
     return Status(fed.code(), fmt::format("frame {}: {}", job.frame, std::string(fed.message())));
   }
+  for (int32_t b : inferred) broken_[size_t(b)] = 1;
+  newly.insert(newly.end(), inferred.begin(), inferred.end());
   broken_count_ += int64_t(newly.size());
   if (job.moved_only)
     last_positions_.swap(scratch_);
@@ -225,7 +219,7 @@ Status Session::RunFrame(const FrameJob& job, EncodeState* enc, int64_t out_chun
   v1::StageTimes* t = h.mutable_times();
   t->set_assemble_ms(job.assemble_ms);
   t->set_queue_ms(std::chrono::duration<double, std::milli>(t0 - job.enqueued).count());
-  t->set_infer_ms(infer_ms);
+  t->set_infer_ms(fs.infer_ms);
   t->set_topology_ms(fs.topology_ms);
   t->set_rotations_ms(fs.rotations_ms + fs.upload_ms);
   t->set_positions_ms(fs.positions_ms + fs.download_ms);

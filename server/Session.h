@@ -5,6 +5,7 @@
 // time, in frame order.
 #pragma once
 
+#include "core/extract/BreakInference.h"
 #include "core/extract/Extractor.h"
 #include "proto/shardmesh.pb.h"
 #include "server/Workers.h"
@@ -65,6 +66,7 @@ class Session {
     v1::SessionOptions options;
     std::vector<float> cut_t;
     std::vector<std::string> notes;
+    BackendChoice backend = BackendChoice::Auto;  ///< the server's choice (ServerOptions::backend)
   };
   /// Creates the Extractor. Errors from Extractor::Create pass through.
   static StatusOr<std::shared_ptr<Session>> Create(Spec spec, WorkerPool* pool);

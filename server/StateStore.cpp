@@ -1,5 +1,6 @@
 #include "server/StateStore.h"
 
+#include "core/extract/FrameChecks.h"
 #include "core/io/H5.h"
 #include "core/io/SurfaceWriter.h"
 
@@ -45,7 +46,7 @@ Status StateStore::SaveState(const Session& s) const {
   const int64_t n = s.spec().mesh->num_particles();
   if (!p.extractor.rotations.empty())
     SHARDMESH_RETURN_IF_ERROR(f.Write<float>("/rotations", p.extractor.rotations,
-                                             {int64_t(p.extractor.rotations.size() / 9), 9}, raw));
+                                             {int64_t(p.extractor.rotations.size() / 4), 4}, raw));
   if (!p.extractor.bond_broken.empty())
     SHARDMESH_RETURN_IF_ERROR(
         f.Write<uint8_t>("/bond_broken", p.extractor.bond_broken, {int64_t(p.extractor.bond_broken.size())}, raw));
@@ -67,7 +68,7 @@ void StateStore::Remove(const std::string& id) const {
   fs::remove_all(fs::path(dir_) / id, ec);
 }
 
-StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, WorkerPool* pool) const {
+StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, WorkerPool* pool, BackendChoice backend) const {
   const fs::path folder = fs::path(dir_) / id;
   SHARDMESH_ASSIGN_OR_RETURN(h5::File f, h5::File::Open((folder / "spec.h5").string()));
   SHARDMESH_ASSIGN_OR_RETURN(std::vector<double> X, f.Read<double>("/X", nullptr, 2, {3}));
@@ -99,12 +100,17 @@ StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, Worke
   SHARDMESH_ASSIGN_OR_RETURN(RestMesh mesh, FinalizeRestMesh(std::move(Xv), std::move(tets), std::move(bonds)));
   spec.mesh = std::make_shared<const RestMesh>(std::move(mesh));
   spec.notes.push_back("restored from " + folder.string());
+  spec.backend = backend;
   SHARDMESH_ASSIGN_OR_RETURN(std::shared_ptr<Session> s, Session::Create(std::move(spec), pool));
   if (fs::exists(folder / "state.h5")) {
     SHARDMESH_ASSIGN_OR_RETURN(h5::File st, h5::File::Open((folder / "state.h5").string()));
     Session::Persisted p;
     if (st.Has("/rotations")) {
       SHARDMESH_ASSIGN_OR_RETURN(p.extractor.rotations, st.Read<float>("/rotations"));
+      // N x 9 matrices in state dirs written before the state held the quaternions themselves
+      if (p.extractor.rotations.size() == 9 * size_t(s->spec().mesh->num_particles())) {
+        SHARDMESH_ASSIGN_OR_RETURN(p.extractor.rotations, QuatFloatsFromMatrices(p.extractor.rotations));
+      }
     }
     if (st.Has("/bond_broken")) {
       SHARDMESH_ASSIGN_OR_RETURN(p.extractor.bond_broken, st.Read<uint8_t>("/bond_broken"));
@@ -125,7 +131,8 @@ StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, Worke
   return s;
 }
 
-std::vector<std::shared_ptr<Session>> StateStore::LoadAll(WorkerPool* pool, std::vector<std::string>* errors) const {
+std::vector<std::shared_ptr<Session>> StateStore::LoadAll(WorkerPool* pool, BackendChoice backend,
+                                                          std::vector<std::string>* errors) const {
   std::vector<std::shared_ptr<Session>> out;
   std::error_code ec;
   if (!fs::is_directory(dir_, ec)) return out;
@@ -133,7 +140,7 @@ std::vector<std::shared_ptr<Session>> StateStore::LoadAll(WorkerPool* pool, std:
     if (!e.is_directory()) continue;
     const std::string id = e.path().filename().string();
     if (!fs::exists(e.path() / "spec.h5")) continue;
-    auto s = Load(id, pool);
+    auto s = Load(id, pool, backend);
     if (s.ok())
       out.push_back(*std::move(s));
     else if (errors)

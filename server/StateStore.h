@@ -35,10 +35,11 @@ class StateStore {
   void Remove(const std::string& id) const;
   /// Loads every session folder; a folder that fails to load is reported in `errors` (with
   /// the folder's name) and skipped.
-  std::vector<std::shared_ptr<Session>> LoadAll(WorkerPool* pool, std::vector<std::string>* errors) const;
+  std::vector<std::shared_ptr<Session>> LoadAll(WorkerPool* pool, BackendChoice backend,
+                                                std::vector<std::string>* errors) const;
 
  private:
-  StatusOr<std::shared_ptr<Session>> Load(const std::string& id, WorkerPool* pool) const;
+  StatusOr<std::shared_ptr<Session>> Load(const std::string& id, WorkerPool* pool, BackendChoice backend) const;
   std::string dir_;
 };
 

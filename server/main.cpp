@@ -2,6 +2,7 @@
 //   shardmesh-server [--listen 127.0.0.1:50051] [--state-dir DIR] [--tls-cert F --tls-key F
 //                    [--tls-client-ca F]] [--threads N] [--max-sessions N] ...
 // SIGINT/SIGTERM shut down gracefully: in-flight frames finish, streams end with UNAVAILABLE.
+#include "core/extract/Backend.h"
 #include "server/Server.h"
 
 #include <CLI/CLI.hpp>
@@ -26,6 +27,9 @@ int main(int argc, char** argv) {
   app.add_option("--tls-key", o.tls_key, "PEM server private key");
   app.add_option("--tls-client-ca", o.tls_client_ca, "PEM CA; clients must present a certificate it signed");
   app.add_option("--threads", o.worker_threads, "Worker threads (0 = hardware threads)")->capture_default_str();
+  std::string backend = "auto";
+  app.add_option("--backend", backend, "Extraction backend: auto | cpu | cuda (auto: the GPU when present)")
+      ->capture_default_str();
   app.add_option("--max-sessions", o.limits.max_sessions)->capture_default_str();
   app.add_option("--max-particles", o.limits.max_particles, "Per session")->capture_default_str();
   app.add_option("--max-tets", o.limits.max_tets, "Per session")->capture_default_str();
@@ -41,6 +45,12 @@ int main(int argc, char** argv) {
   bool json_logs = false;
   app.add_flag("--json-logs", json_logs, "One JSON object per log line");
   CLI11_PARSE(app, argc, argv);
+  if (auto b = shardmesh::ParseBackend(backend); b.ok()) {
+    o.backend = *b;
+  } else {
+    std::fprintf(stderr, "shardmesh-server: --backend: %s\n", std::string(b.status().message()).c_str());
+    return 2;
+  }
   spdlog::set_level(spdlog::level::from_str(log_level));
   if (json_logs)
     spdlog::set_pattern(R"({"time":"%Y-%m-%dT%H:%M:%S.%e%z","level":"%l","thread":%t,"msg":"%v"})");

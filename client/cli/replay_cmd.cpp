@@ -10,6 +10,7 @@
 // kDefaultMaxEdgeFactor x the median nearest-neighbour spacing).
 #include "client/cli/Command.h"
 #include "client/lib/Client.h"
+#include "core/extract/Backend.h"
 #include "core/io/FrameSource.h"
 #include "core/io/SurfaceWriter.h"
 #include "client/lib/Connection.h"
@@ -27,7 +28,7 @@ namespace {
 
 struct ReplayArgs {
   std::vector<std::string> inputs;
-  std::string server, out, format = "ply", method = "particle", f3 = "six", select = "both";
+  std::string server, out, format = "ply", method = "particle", f3 = "six", select = "both", backend = "auto";
   bool in_process = false, tls = false, soup = false, quiet = false;
   std::string ca, cert, key;
   double break_stretch = -1, max_edge = 0;
@@ -75,6 +76,9 @@ void Run(const ReplayArgs& a) {
   else if (a.select != "both") throw CliError("--select must be both, boundary or interior, got " + a.select);
 
   client::Endpoint endpoint(a.in_process ? std::string() : a.server, a.tls, a.ca);
+  endpoint.backend = OrDie(ParseBackend(a.backend));
+  if (!a.server.empty() && a.backend != "auto")
+    throw CliError("--backend chooses the in-process server's backend; a remote server has its own --backend");
   endpoint.client_cert = a.cert;
   endpoint.client_key = a.key;
   auto conn = client::Open(endpoint);
@@ -164,6 +168,8 @@ void Setup(CLI::App& app) {
   cmd->add_option("--f3", a->f3, "six|three")->capture_default_str();
   cmd->add_option("--select", a->select, "both|boundary|interior")->capture_default_str();
   cmd->add_flag("--soup", a->soup, "Ask for triangle soup instead of indexed output");
+  cmd->add_option("--backend", a->backend, "In-process server's extraction backend: auto|cpu|cuda")
+      ->capture_default_str();
   AddRestOptions(cmd, &a->break_stretch, &a->max_edge);
   cmd->add_flag("--tls", a->tls, "TLS to the server");
   cmd->add_option("--ca", a->ca, "PEM CA of the server certificate (implies --tls)");

@@ -54,6 +54,7 @@ void Run(const SimArgs& a) {
   ExtractOptions eo;
   eo.method = OrDie(ParseTransformMethod(a.method));
   eo.f3 = OrDie(ParseF3Set(a.f3));
+  eo.backend = backend;
   double write_ms = 0;
   auto write = [&](const Surface& s) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -72,7 +73,9 @@ void Run(const SimArgs& a) {
   } else if (a.direct) {
     sinks.push_back(&extractor);
   } else {
-    conn = OrDie(client::Open({a.server, false, ""}));
+    client::Endpoint endpoint(a.server, false, "");
+    endpoint.backend = backend;  // an in-process server's; a remote server has its own --backend
+    conn = OrDie(client::Open(endpoint));
     service = std::make_unique<client::ServiceSink>(conn.client.get(), client::ToWireOptions(eo), write);
     sinks.push_back(service.get());
     std::fprintf(stderr, "  meshing through the %s\n", conn.where.c_str());
@@ -121,7 +124,9 @@ void Setup(CLI::App& app) {
   c->add_option("--f3", args->f3, "F3 face topology set: six | three (paper Sect. 5, Fig. 7)")->capture_default_str();
   c->add_flag("--no-mesh", args->no_mesh, "Simulate only (no meshing; with --cache, a cache to replay later)")
       ->excludes(srv);
-  c->add_option("--backend", args->backend, "Simulator backend: auto | cpu | cuda (auto: the GPU when present)")
+  c->add_option("--backend", args->backend,
+                "Backend of the simulator and of the meshing (--direct or the in-process server): auto | cpu | cuda "
+                "(auto: the GPU when present)")
       ->capture_default_str();
   c->add_flag("-q,--quiet", args->quiet, "No progress line");
   c->callback([args] { Run(*args); });

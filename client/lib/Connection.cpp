@@ -7,6 +7,7 @@ StatusOr<Connection> Open(const Endpoint& e) {
   if (e.server.empty()) {
     server::ServerOptions so;
     so.listen = "";  // in-process only
+    so.backend = e.backend;
     SHARDMESH_ASSIGN_OR_RETURN(c.local, server::Server::Start(so));
     c.client = std::make_unique<Client>(c.local->InProcessChannel());
     c.where = "in-process server";

@@ -21,6 +21,8 @@ struct Endpoint {
   /// PEM files of a client certificate and its key, for servers started with
   /// --tls-client-ca (imply TLS; both or neither).
   std::string client_cert, client_key;
+  /// The in-process server's extraction backend (a remote server has its own --backend).
+  BackendChoice backend = BackendChoice::Auto;
 };
 
 struct Connection {

@@ -9,6 +9,8 @@
 // topology download overlaps it and the frame download.
 #include "core/extract/CudaSession.h"
 
+#include "core/extract/BreakInferenceCUDA.h"
+
 #include "core/cases/TableImpl.h"
 #include "core/extract/EmitImpl.h"
 #include "core/extract/TransformImpl.h"
@@ -292,7 +294,7 @@ struct VertexArrays {
   int32_t* owner;
   float *offset, *rest, *normal, *pos, *nrm;
   double* rest_d;
-  double* nacc;  ///< running rest-normal sums: nx, ny, nz, doubled area, triangle count (5 a vertex)
+  int64_t* nacc;  ///< running rest-normal sums, fixed point: nx, ny, nz, doubled area, triangle count (5 a vertex)
 };
 struct AppendArgs {
   KeySpace ks;
@@ -323,7 +325,7 @@ __device__ void AppendVertex(int64_t k, int64_t v, const AppendArgs& a) {
     va.rest[3 * v + c] = float(p[c]);
     va.rest_d[3 * v + c] = p[c];
   }
-  for (int c = 0; c < 5; ++c) va.nacc[5 * v + c] = 0.0;
+  for (int c = 0; c < 5; ++c) va.nacc[5 * v + c] = 0;
 }
 // Keys in a given order (a restored session's): ids v0 + i.
 __global__ void KAppend(const int64_t* keys, int64_t n, int64_t v0, AppendArgs a) {
@@ -353,22 +355,31 @@ __global__ void KClearBits(const int64_t* fresh, int64_t n, uint32_t* bits, uint
   cnt[fresh[i] >> kRankChunkLog2] = 0u;
 }
 
-// Adds sign x (area-weighted normal, area, 1) of triangle (a, b, c) to its vertices' sums.
-__device__ void AccumulateTri(uint32_t a, uint32_t b, uint32_t c, const double* rest, double* acc, double sign) {
+// The fixed-point terms (RestNormalTerm, TopologyImpl.h) of triangle (a, b, c) over the rest
+// points: n (3) and |n|.
+__device__ inline void TriTerm(uint32_t a, uint32_t b, uint32_t c, const double* rest, int normal_exp, int64_t out[4]) {
   const Vec3d pa{rest[3 * size_t(a)], rest[3 * size_t(a) + 1], rest[3 * size_t(a) + 2]};
   const Vec3d pb{rest[3 * size_t(b)], rest[3 * size_t(b) + 1], rest[3 * size_t(b) + 2]};
   const Vec3d pc{rest[3 * size_t(c)], rest[3 * size_t(c) + 1], rest[3 * size_t(c) + 2]};
-  const Vec3d n = Cross(pb - pa, pc - pa);
-  const double area = Norm(n);
+  RestNormalTerm(pa, pb, pc, normal_exp, out);
+}
+// Adds 64-bit integers (two's complement: negative ones too) to a vertex's sums; integer
+// atomics add exactly, so the order in which threads arrive does not matter.
+__device__ inline void AtomicAddSum(int64_t* at, int64_t v) {
+  atomicAdd(reinterpret_cast<unsigned long long*>(at), static_cast<unsigned long long>(v));
+}
+// Adds triangle (a, b, c)'s terms and a count of 1 to its vertices' sums.
+__device__ void AccumulateTri(uint32_t a, uint32_t b, uint32_t c, const double* rest, int normal_exp, int64_t* acc) {
+  int64_t t[4];
+  TriTerm(a, b, c, rest, normal_exp, t);
   const uint32_t vs[3] = {a, b, c};
   for (int i = 0; i < 3; ++i) {
-    for (int k = 0; k < 3; ++k) atomicAdd(&acc[5 * size_t(vs[i]) + k], sign * n[k]);
-    atomicAdd(&acc[5 * size_t(vs[i]) + 3], sign * area);
-    atomicAdd(&acc[5 * size_t(vs[i]) + 4], sign);
+    for (int k = 0; k < 4; ++k) AtomicAddSum(&acc[5 * size_t(vs[i]) + k], t[k]);
+    AtomicAddSum(&acc[5 * size_t(vs[i]) + 4], 1);
   }
 }
-__device__ void FinishVertex(const double* acc, uint32_t v, float* normal) {
-  FinishRestNormal(&acc[5 * size_t(v)], acc[5 * size_t(v) + 3], int64_t(acc[5 * size_t(v) + 4]), &normal[3 * size_t(v)]);
+__device__ void FinishVertex(const int64_t* acc, uint32_t v, float* normal) {
+  FinishRestNormal(&acc[5 * size_t(v)], acc[5 * size_t(v) + 3], acc[5 * size_t(v) + 4], &normal[3 * size_t(v)]);
 }
 
 // The changed emitters' new runs as vertex ids (a full re-derive's; an incremental step's are
@@ -386,22 +397,11 @@ __global__ void KWrite(int64_t nch, const uint32_t* ch_new, const uint32_t* ch_c
     for (int j = 0; j < 3; ++j) pool_tri[3 * t + j] = uint32_t(key_to_vid[keys[3 * at + j]]);
   }
 }
-// The area-weighted normal (doubled area) of triangle (a, b, c) over the rest points.
-__device__ inline void TriNormal(uint32_t a, uint32_t b, uint32_t c, const double* rest, double out[4]) {
-  const Vec3d pa{rest[3 * size_t(a)], rest[3 * size_t(a) + 1], rest[3 * size_t(a) + 2]};
-  const Vec3d pb{rest[3 * size_t(b)], rest[3 * size_t(b) + 1], rest[3 * size_t(b) + 2]};
-  const Vec3d pc{rest[3 * size_t(c)], rest[3 * size_t(c) + 1], rest[3 * size_t(c) + 2]};
-  const Vec3d n = Cross(pb - pa, pc - pa);
-  out[0] = n.x;
-  out[1] = n.y;
-  out[2] = n.z;
-  out[3] = Norm(n);
-}
 // The five sums s of vertex v added over the lanes of the warp that hold the same v (`on`):
 // the lowest such lane adds their total to acc (five atomics for the group instead of five a
 // lane), unless the total is zero (an old triangle and its unchanged new copy cancel). Every
 // lane of the warp calls it.
-__device__ void AddToVertex(bool on, uint32_t v, double s[5], double* acc) {
+__device__ void AddToVertex(bool on, uint32_t v, int64_t s[5], int64_t* acc) {
   const unsigned act = __ballot_sync(kFull, on);
   if (!act) return;
   unsigned peers = 0;
@@ -414,15 +414,15 @@ __device__ void AddToVertex(bool on, uint32_t v, double s[5], double* acc) {
   while (__any_sync(kFull, above != 0)) {  // a tree over the peers (lowest lane ends with the total)
     const int next = __ffs(above);
     for (int q = 0; q < 5; ++q) {
-      const double t = __shfl_sync(kFull, s[q], next > 0 ? next - 1 : lane);
+      const int64_t t = __shfl_sync(kFull, s[q], next > 0 ? next - 1 : lane);
       if (next) s[q] += t;
     }
     above &= __ballot_sync(kFull, !(rel & 1));
     rel >>= 1;
   }
-  const bool add = lead && (s[0] != 0.0 || s[1] != 0.0 || s[2] != 0.0 || s[3] != 0.0 || s[4] != 0.0);
+  const bool add = lead && (s[0] != 0 || s[1] != 0 || s[2] != 0 || s[3] != 0 || s[4] != 0);
   if (add)
-    for (int q = 0; q < 5; ++q) atomicAdd(&acc[5 * size_t(v) + q], s[q]);
+    for (int q = 0; q < 5; ++q) AtomicAddSum(&acc[5 * size_t(v) + q], s[q]);
 }
 // An incremental step's write with the running normal sums: a warp per changed emitter. Lane
 // k writes new triangle k as vertex ids and takes the normals of new triangle k and old
@@ -433,9 +433,9 @@ constexpr int kWriteWarps = kBlock / 32;
 __global__ void __launch_bounds__(kBlock) KWriteSums(int64_t nch, const uint32_t* ch_old, const uint32_t* ch_new,
                                                      const uint32_t* ch_cnt, uint32_t top0, const int64_t* keys,
                                                      const int32_t* key_to_vid, uint32_t* pool_tri, const double* rest,
-                                                     double* acc) {
+                                                     int normal_exp, int64_t* acc) {
   __shared__ uint32_t sv[kWriteWarps][2 * kMaxRun][3];
-  __shared__ double sn[kWriteWarps][2 * kMaxRun][4];
+  __shared__ int64_t sn[kWriteWarps][2 * kMaxRun][4];
   const int w = int(threadIdx.x >> 5), lane = Lane();
   const int64_t c = blockIdx.x * int64_t(kWriteWarps) + w;
   if (c >= nch) return;  // the whole warp
@@ -449,7 +449,7 @@ __global__ void __launch_bounds__(kBlock) KWriteSums(int64_t nch, const uint32_t
       pool_tri[3 * t + j] = v[j];
       sv[w][lane][j] = v[j];
     }
-    TriNormal(v[0], v[1], v[2], rest, sn[w][lane]);
+    TriTerm(v[0], v[1], v[2], rest, normal_exp, sn[w][lane]);
   }
   if (lane < old) {
     const size_t t = size_t(o) + size_t(lane);
@@ -458,7 +458,7 @@ __global__ void __launch_bounds__(kBlock) KWriteSums(int64_t nch, const uint32_t
       v[j] = pool_tri[3 * t + j];
       sv[w][cnt + lane][j] = v[j];
     }
-    TriNormal(v[0], v[1], v[2], rest, sn[w][cnt + lane]);
+    TriTerm(v[0], v[1], v[2], rest, normal_exp, sn[w][cnt + lane]);
   }
   __syncwarp();
   const int slots = 3 * (cnt + old);
@@ -466,8 +466,8 @@ __global__ void __launch_bounds__(kBlock) KWriteSums(int64_t nch, const uint32_t
     const int k = b + lane;
     const bool on = k < slots;
     const int tri = on ? k / 3 : 0;
-    const double sign = tri < cnt ? 1.0 : -1.0;
-    double sum[5] = {0, 0, 0, 0, 0};
+    const int64_t sign = tri < cnt ? 1 : -1;
+    int64_t sum[5] = {0, 0, 0, 0, 0};
     uint32_t v = 0;
     if (on) {
       v = sv[w][tri][k - 3 * tri];
@@ -479,7 +479,7 @@ __global__ void __launch_bounds__(kBlock) KWriteSums(int64_t nch, const uint32_t
 }
 // The normals of every vertex the changed emitters touched (old or new triangles).
 __global__ void KNormalTouched(int64_t nch, const uint32_t* ch_old, const uint32_t* ch_new, const uint32_t* ch_cnt,
-                               const uint32_t* pool_tri, const double* acc, float* normal, int log2g) {
+                               const uint32_t* pool_tri, const int64_t* acc, float* normal, int log2g) {
   int64_t c;
   int k0;
   GroupLane(log2g, &c, &k0);
@@ -549,11 +549,11 @@ __global__ void KGather(const uint8_t* em_cnt, uint32_t* em_start, int64_t nem, 
 }
 
 // Every rest normal from scratch (over a compact pool).
-__global__ void KNormalAcc(const uint32_t* tri, int64_t nt, const double* rest, double* acc) {
+__global__ void KNormalAcc(const uint32_t* tri, int64_t nt, const double* rest, int normal_exp, int64_t* acc) {
   const int64_t t = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
-  if (t < nt) AccumulateTri(tri[3 * t], tri[3 * t + 1], tri[3 * t + 2], rest, acc, 1.0);
+  if (t < nt) AccumulateTri(tri[3 * t], tri[3 * t + 1], tri[3 * t + 2], rest, normal_exp, acc);
 }
-__global__ void KNormalFinish(const double* acc, int64_t nv, float* normal) {
+__global__ void KNormalFinish(const int64_t* acc, int64_t nv, float* normal) {
   const int64_t v = blockIdx.x * int64_t(blockDim.x) + threadIdx.x;
   if (v < nv) FinishVertex(acc, uint32_t(v), normal);
 }
@@ -888,6 +888,13 @@ struct Session::Impl : ErrorState {
   int64_t elist_cap = 0, blist_cap = 0;
   float* h_x = nullptr;
   int64_t* h_scalar = nullptr;  // pinned, kNumCounters values
+  // break inference (allocated by the first InferBreaks): per list entry and per bond flags,
+  // the bonds found and their count (device; the count also pinned on the host), CUB scratch
+  int64_t nlist = 0;  // bond list entries, bond_off[N]
+  uint8_t *inf_entry = nullptr, *inf_bond = nullptr;
+  int32_t *inf_found = nullptr, *inf_count = nullptr, *h_inf_count = nullptr;
+  uint8_t* inf_scratch = nullptr;
+  size_t inf_scratch_bytes = 0;
   // temporaries (grown on demand, with headroom)
   struct Tmp {
     void* p = nullptr;
@@ -1126,7 +1133,7 @@ struct Session::Impl : ErrorState {
     va.pos = static_cast<float*>(vbuf[5].p);
     va.nrm = static_cast<float*>(vbuf[6].p);
     va.rest_d = static_cast<double*>(vbuf[7].p);
-    va.nacc = static_cast<double*>(vbuf[8].p);
+    va.nacc = static_cast<int64_t*>(vbuf[8].p);
     vcap = got;
     return true;
   }
@@ -1342,7 +1349,7 @@ struct Session::Impl : ErrorState {
     const int lw = EmitGroupLog2(incremental), gw = 1 << lw;
     if (sums) {
       KWriteSums<<<unsigned((nch + kWriteWarps - 1) / kWriteWarps), kBlock, 0, topo>>>(
-          nch, ch_old, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid, Tri(dst), va.rest_d, va.nacc);
+          nch, ch_old, ch_new, ch_cnt, uint32_t(top0), keys, key_to_vid, Tri(dst), va.rest_d, m.normal_exp, va.nacc);
       KNormalTouched<<<GroupGrid(nch, gw), kBlock, 0, topo>>>(nch, ch_old, ch_new, ch_cnt, Tri(dst), va.nacc,
                                                               va.normal, lw);
     } else
@@ -1380,8 +1387,8 @@ struct Session::Impl : ErrorState {
   bool RestNormals() {
     if (!ordered && !Compact()) return false;
     if (V == 0) return true;
-    cudaMemsetAsync(va.nacc, 0, size_t(5 * V) * sizeof(double), topo);
-    if (live) KNormalAcc<<<Grid(live), kBlock, 0, topo>>>(Tri(cur), live, va.rest_d, va.nacc);
+    cudaMemsetAsync(va.nacc, 0, size_t(5 * V) * sizeof(int64_t), topo);
+    if (live) KNormalAcc<<<Grid(live), kBlock, 0, topo>>>(Tri(cur), live, va.rest_d, m.normal_exp, va.nacc);
     KNormalFinish<<<Grid(V), kBlock, 0, topo>>>(va.nacc, V, va.normal);
     return Check("rest normals");
   }
@@ -1472,9 +1479,10 @@ struct Session::Impl : ErrorState {
                     (void*)key_to_vid, (void*)rot, (void*)fit_deferred, (void*)fit_ndeferred, (void*)x, (void*)x4, (void*)bond_flagged, (void*)bond_slots,
                     (void*)anchor, (void*)d_elist, (void*)d_blist,
                     (void*)c_parent, (void*)c_label, (void*)c_ids, (void*)c_lab_sorted, (void*)c_perm, (void*)c_segid,
-                    (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot})
+                    (void*)c_seg_of, (void*)c_seg_root, (void*)c_rot, (void*)inf_entry, (void*)inf_bond,
+                    (void*)inf_found, (void*)inf_count, (void*)inf_scratch})
       if (p) cudaFree(p);
-    for (void* p : {(void*)h_elist, (void*)h_blist, (void*)h_x, (void*)h_scalar})
+    for (void* p : {(void*)h_elist, (void*)h_blist, (void*)h_x, (void*)h_scalar, (void*)h_inf_count})
       if (p) cudaFreeHost(p);
     for (cudaEvent_t e : ev)
       if (e) cudaEventDestroy(e);
@@ -1519,6 +1527,7 @@ Session* Session::Create(const MeshArrays& m, size_t max_bytes, int* code, std::
   }
   const size_t N = size_t(m.N), T = size_t(m.T), E = size_t(m.E), F = size_t(m.F), A = size_t(m.bond_off[m.N]);
   const size_t nem = size_t(d->nem);
+  d->nlist = int64_t(A);
   d->nwords = (d->ks.size() + 32) / 32;
   d->nchunks = (d->ks.size() >> kRankChunkLog2) + 1;
   std::vector<int32_t> slots(2 * size_t(m.B), -1);  // each bond's two entries in the lists
@@ -1687,15 +1696,66 @@ int Session::Upload(const float* x, const int32_t* bonds, int64_t nb) {
     cudaMemcpyAsync(reinterpret_cast<char*>(d.x) + o, reinterpret_cast<const char*>(d.h_x) + o, b,
                     cudaMemcpyHostToDevice, d.xfer);
   }
-  if (nb > 0) {
-    if (!d.GrowList(d.d_blist, d.h_blist, d.blist_cap, nb, "break deltas (bonds)")) return d.code;
-    std::memcpy(d.h_blist, bonds, size_t(nb) * sizeof(int32_t));
-    cudaMemcpyAsync(d.d_blist, d.h_blist, size_t(nb) * sizeof(int32_t), cudaMemcpyHostToDevice, d.xfer);
-    KBreakBonds<<<Grid(nb), kBlock, 0, d.xfer>>>(d.bond_broken, d.bond_slots, d.bond_flagged, d.d_blist, nb);
-  }
+  if (BreakBonds(bonds, nb) != kOk) return d.code;
   d.Record(1);
   cudaEventRecord(d.staged, d.xfer);
   return d.Check("upload") ? kOk : d.code;
+}
+
+int Session::BreakBonds(const int32_t* bonds, int64_t nb) {
+  Impl& d = *d_;
+  if (nb <= 0) return kOk;
+  // The staging list is free: Upload waited for the last frame's copies, InferBreaks for xfer.
+  if (!d.GrowList(d.d_blist, d.h_blist, d.blist_cap, nb, "break deltas (bonds)")) return d.code;
+  std::memcpy(d.h_blist, bonds, size_t(nb) * sizeof(int32_t));
+  cudaMemcpyAsync(d.d_blist, d.h_blist, size_t(nb) * sizeof(int32_t), cudaMemcpyHostToDevice, d.xfer);
+  KBreakBonds<<<Grid(nb), kBlock, 0, d.xfer>>>(d.bond_broken, d.bond_slots, d.bond_flagged, d.d_blist, nb);
+  return d.Check("break deltas (bonds)") ? kOk : d.code;
+}
+
+int Session::InferBreaks(double threshold, int32_t* out, int64_t* count) {
+  Impl& d = *d_;
+  *count = 0;
+  const int32_t N = d.m.N, B = d.m.B;
+  if (!d.inf_entry) {
+    d.inf_scratch_bytes = InferScratchBytes(B);
+    if (!d.Alloc(d.inf_entry, size_t(d.nlist), "inference list flags") ||
+        !d.Alloc(d.inf_bond, size_t(B), "inference bond flags") || !d.Alloc(d.inf_found, size_t(B), "inferred bonds") ||
+        !d.Alloc(d.inf_count, 1, "inferred bond count") ||
+        !d.Alloc(d.inf_scratch, d.inf_scratch_bytes, "inference selection scratch"))
+      return d.code;
+    if (cudaMallocHost(&d.h_inf_count, sizeof(int32_t)) != cudaSuccess) {
+      d.Fail(cudaErrorMemoryAllocation, "pinned inference count");
+      return d.code;
+    }
+  }
+  InferArgs a;
+  a.N = N;
+  a.B = B;
+  a.X = d.X;
+  a.x = d.x;
+  a.bond_off = d.bond_off;
+  a.bond_nbr = d.bond_nbr;
+  a.bond_id = d.bond_id;
+  a.bond_broken = d.bond_broken;
+  a.entry_flags = d.inf_entry;
+  a.bond_found = d.inf_bond;
+  a.found = d.inf_found;
+  a.found_count = d.inf_count;
+  a.scratch = d.inf_scratch;
+  a.scratch_bytes = d.inf_scratch_bytes;
+  if (LaunchInferBreaks(a, threshold, d.xfer) != cudaSuccess) {
+    d.Fail(cudaGetLastError(), "break inference");
+    return d.code;
+  }
+  cudaMemcpyAsync(d.h_inf_count, d.inf_count, sizeof(int32_t), cudaMemcpyDeviceToHost, d.xfer);
+  if (!d.SyncCheck(d.xfer, "break inference")) return d.code;
+  *count = *d.h_inf_count;
+  if (*count > 0) {
+    cudaMemcpyAsync(out, d.inf_found, size_t(*count) * sizeof(int32_t), cudaMemcpyDeviceToHost, d.xfer);
+    if (!d.SyncCheck(d.xfer, "inferred bonds")) return d.code;
+  }
+  return kOk;
 }
 
 int Session::FitRotations(int method) {

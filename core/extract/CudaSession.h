@@ -28,9 +28,9 @@
 //      counters (the host round trip)
 //   -> new keys numbered in ascending key order by their rank in the bitmap (a CUB scan of
 //      the words' bit counts) -> the new runs as ids
-//   -> rest normals: running double sums (the old runs' triangles out, the new ones in; a full
-//      recompute when many emitters change, as on the CPU). Atomics make the sum order
-//      differ from the CPU's serial loop, so normals agree to rounding, not bit for bit.
+//   -> rest normals: running fixed-point sums (the old runs' triangles out, the new ones in; a
+//      full recompute when many emitters change, as on the CPU). Integer atomics add exactly,
+//      so the sums, and the rest normals, are the CPU's bit for bit (TopologyImpl.h).
 // Work follows the changed emitters. The runs are in the documented order only after a
 // compaction (a gather of every run in emitter order into the other pool: O(emitters +
 // triangles)), which DownloadTopology and Order() do first when a step has left them out of
@@ -71,6 +71,7 @@ struct MeshArrays {
   const float* cut_t = nullptr;         ///< E, or null for 1/2
   double interior_bary[4] = {0.25, 0.25, 0.25, 0.25};  ///< InteriorPointBary(0)
   int f3set = 1;                        ///< F3Set value
+  int normal_exp = 40;                  ///< MeshNormalExponent: the rest-normal sums' fixed point
   const PackedTable* table = nullptr;
 };
 
@@ -105,6 +106,15 @@ class Session {
   /// Positions (N x 3 float, host) and newly broken bonds (host ids, not yet broken, no
   /// repeats) go up on `xfer`, through pinned staging (the caller's buffers are free on return).
   int Upload(const float* x, const int32_t* bonds, int64_t nb);
+  /// Break inference (core/extract/BreakInferenceCUDA.h, the CPU's criterion and body) at
+  /// `threshold` over the uploaded positions and the bonds broken on the device (this frame's
+  /// uploaded ones included), on `xfer`; waits for it, then writes the ids of the bonds it finds,
+  /// ascending, to `out` (room for B) and their number to `count`. Marks nothing (BreakBonds).
+  int InferBreaks(double threshold, int32_t* out, int64_t* count);
+  /// Marks `nb` bonds broken on the device (their flags and the fit's lists), on `xfer`, as
+  /// Upload does for its bonds. Called by Upload, or after InferBreaks (both leave the
+  /// bonds' pinned staging free).
+  int BreakBonds(const int32_t* bonds, int64_t nb);
   /// Rotations and anchors on the device: method 0 per particle (FitParticleRotation),
   /// 2 translation only. Anchors are the uploaded positions.
   int FitRotations(int method);

@@ -1,6 +1,7 @@
 #include "core/extract/Extractor.h"
 
 #include "core/extract/Backend.h"
+#include "core/extract/BreakInference.h"
 #include "core/extract/FrameChecks.h"
 #include "core/extract/ExtractorCUDA.h"
 #include "core/extract/Topology.h"
@@ -51,10 +52,11 @@ class CpuExtractor final : public Extractor {
     surface_.topology_version = topo_.version();
   }
 
-  Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken) override {
+  Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken, const FeedInference& infer) override {
     const auto t0 = Clock::now();
     SHARDMESH_RETURN_IF_ERROR(ValidatePositions(x, n, mesh_->num_particles()));
     SHARDMESH_RETURN_IF_ERROR(ValidateBrokenBonds(broken, mesh_->num_bonds()));
+    SHARDMESH_RETURN_IF_ERROR(CheckInference(infer));
     // Validated: from here on nothing fails.
     stats_ = FeedStats{};
     std::vector<int32_t> new_edges, new_bonds;
@@ -62,8 +64,17 @@ class CpuExtractor final : public Extractor {
       if (bond_broken_[b]) continue;
       bond_broken_[b] = 1;
       new_bonds.push_back(b);
-      if (mesh_->bond_edge[b] >= 0) new_edges.push_back(mesh_->bond_edge[b]);
     }
+    if (infer.threshold > 0) {
+      const auto ti = Clock::now();
+      const size_t first = new_bonds.size();
+      SHARDMESH_RETURN_IF_ERROR(
+          InferBreaks(*mesh_, x, n, infer.threshold, bond_broken_, &new_bonds, &infer_scratch_));
+      if (infer.found) infer.found->assign(new_bonds.begin() + int64_t(first), new_bonds.end());
+      stats_.infer_ms = Ms(ti, Clock::now());
+    }
+    for (int32_t b : new_bonds)
+      if (mesh_->bond_edge[b] >= 0) new_edges.push_back(mesh_->bond_edge[b]);
     const auto t1 = Clock::now();
     stats_.tets_rederived = new_edges.empty() ? 0 : BreakEdges(new_edges);
     const auto t2 = Clock::now();
@@ -104,11 +115,7 @@ class CpuExtractor final : public Extractor {
     s.frames = frames_;
     s.vertex_keys = topo_.vertex_key();
     s.last_positions = xf_.last_positions();
-    s.rotations.resize(9 * size_t(mesh_->num_particles()));
-    for (int32_t i = 0; i < mesh_->num_particles(); ++i) {
-      const Mat3f R = QuatToMat(xf_.rotations()[i]);
-      std::copy(R.m, R.m + 9, s.rotations.begin() + 9 * size_t(i));
-    }
+    s.rotations = QuatsToFloats(xf_.rotations());
     return s;
   }
 
@@ -151,6 +158,7 @@ class CpuExtractor final : public Extractor {
   std::vector<uint8_t> bond_broken_;
   Surface surface_;
   std::vector<OwnerFrame> owner_frames_;  // TransformVertices' per-particle scratch
+  BreakInferenceScratch infer_scratch_;
   FeedStats stats_;
   int64_t frames_ = 0;
 };

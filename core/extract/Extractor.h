@@ -45,8 +45,18 @@ struct ExtractOptions {
 /// Per-stage timings of the last Feed, milliseconds.
 struct FeedStats {
   double upload_ms = 0, topology_ms = 0, rotations_ms = 0, positions_ms = 0, download_ms = 0;
+  double infer_ms = 0;  ///< break inference (FeedInference), on the backend's own device
   int64_t tets_rederived = 0;
   bool topology_changed = false;
+};
+
+/// Break inference inside a Feed (core/extract/BreakInference.h's criterion, run by the
+/// backend on its own device): the bonds the criterion finds at `threshold` over the frame's
+/// positions and the bonds intact after the frame's listed breaks are broken in this frame
+/// too, and their ids (ascending) go to `found` (may be null). threshold 0: no inference.
+struct FeedInference {
+  double threshold = 0;
+  std::vector<int32_t>* found = nullptr;
 };
 
 class Extractor {
@@ -58,9 +68,11 @@ class Extractor {
 
   /// Feeds one frame: `positions` N x 3 float32 (all particles), `broken_bonds` the ids of the
   /// bonds newly broken in this frame (already broken ones are accepted and ignored). The
-  /// first frame may break bonds too. On error nothing changes.
-  virtual Status Feed(const float* positions, size_t num_floats,
-                      const std::vector<int32_t>& broken_bonds) = 0;
+  /// first frame may break bonds too. `infer`: break inference as well (FeedInference). On
+  /// error nothing changes, except on a device fault (CUDA), after which the session refuses
+  /// every further frame.
+  virtual Status Feed(const float* positions, size_t num_floats, const std::vector<int32_t>& broken_bonds,
+                      const FeedInference& infer = {}) = 0;
 
   virtual const Surface& surface() const = 0;
   virtual const FeedStats& last_stats() const = 0;
@@ -69,7 +81,8 @@ class Extractor {
   virtual const ExtractOptions& options() const = 0;
 
   /// Session state, for persistence and resume: a flag per bond (1 = broken), per-particle
-  /// rotations (row-major 3x3, N x 9), the vertex identities in id order (so a restored
+  /// rotations as the unit quaternions the backend holds (w, x, y, z; N x 4, exact: a
+  /// restored session warm-starts its fits from the same bits), the vertex identities in id order (so a restored
   /// session numbers vertices exactly as before), the number of frames fed and (CPU) the
   /// last frame's positions.
   struct State {

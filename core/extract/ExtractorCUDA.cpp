@@ -4,10 +4,12 @@
 #ifdef SHARDMESH_HAVE_CUDA
 #include "core/cases/TableImpl.h"
 #include "core/extract/CudaSession.h"
+#include "core/extract/Topology.h"
 #include "core/extract/TopologyImpl.h"
 #include "core/extract/Transform.h"
 
 #include <algorithm>
+#include <chrono>
 
 #include <cmath>
 #endif
@@ -90,6 +92,7 @@ class CudaExtractor final : public Extractor {
     a.cut_t = opt_.cut_t.empty() ? nullptr : opt_.cut_t.data();
     InteriorPointBary(0, a.interior_bary);
     a.f3set = int(opt_.f3);
+    a.normal_exp = MeshNormalExponent(m);
     a.table = &GetPackedTable();
     int code = 0;
     std::string err;
@@ -98,23 +101,19 @@ class CudaExtractor final : public Extractor {
     return CopyTopology();
   }
 
-  Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken) override {
+  Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken, const FeedInference& infer) override {
     SHARDMESH_RETURN_IF_ERROR(sticky_);
     SHARDMESH_RETURN_IF_ERROR(ValidatePositions(x, n, mesh_->num_particles()));
     SHARDMESH_RETURN_IF_ERROR(ValidateBrokenBonds(broken, mesh_->num_bonds()));
+    SHARDMESH_RETURN_IF_ERROR(CheckInference(infer));
     stats_ = FeedStats{};
     std::vector<int32_t> new_bonds, new_edges;
     for (int32_t b : broken) {
       if (bond_broken_[b]) continue;
       bond_broken_[b] = 1;
       new_bonds.push_back(b);
-      const int32_t e = mesh_->bond_edge[b];
-      if (e >= 0 && !edge_broken_[e]) {
-        edge_broken_[e] = 1;
-        new_edges.push_back(e);
-      }
     }
-    Status s = Step(x, new_bonds, new_edges);
+    Status s = Step(x, new_bonds, infer);
     if (!s.ok()) sticky_ = s;
     return s;
   }
@@ -135,11 +134,7 @@ class CudaExtractor final : public Extractor {
     std::vector<Quatf> q(size_t(mesh_->num_particles()));
     sess_->DownloadTopology(nullptr, nullptr, nullptr, nullptr, s.vertex_keys.data());
     sess_->DownloadRotations(q.data());
-    s.rotations.resize(9 * q.size());
-    for (size_t i = 0; i < q.size(); ++i) {
-      const Mat3f R = QuatToMat(q[i]);
-      std::copy(R.m, R.m + 9, s.rotations.begin() + 9 * i);
-    }
+    s.rotations = QuatsToFloats(q);
     return s;
   }
 
@@ -196,9 +191,32 @@ class CudaExtractor final : public Extractor {
   // One frame. The upload and the rotations (stream `xfer`) run while the host drives the
   // topology step (stream `topo`); the vertex transform waits for the topology on the device;
   // the topology download (when it changed) overlaps the transform and the frame download.
-  Status Step(const float* x, const std::vector<int32_t>& new_bonds, const std::vector<int32_t>& new_edges) {
+  // With inference, the frame's positions and listed bonds go up first, the device finds the
+  // bonds that break (one host round trip for the list), and those are broken on the device too.
+  Status Step(const float* x, std::vector<int32_t>& new_bonds, const FeedInference& infer) {
     auto cu = [&](int code) { return FromCuda(code, sess_->error()); };
     SHARDMESH_RETURN_IF_ERROR(cu(sess_->Upload(x, new_bonds.data(), int64_t(new_bonds.size()))));
+    if (infer.threshold > 0) {
+      const auto ti = std::chrono::steady_clock::now();
+      inferred_.resize(size_t(mesh_->num_bonds()));
+      int64_t nf = 0;
+      SHARDMESH_RETURN_IF_ERROR(cu(sess_->InferBreaks(infer.threshold, inferred_.data(), &nf)));
+      SHARDMESH_RETURN_IF_ERROR(cu(sess_->BreakBonds(inferred_.data(), nf)));
+      if (infer.found) infer.found->assign(inferred_.begin(), inferred_.begin() + nf);
+      for (int64_t k = 0; k < nf; ++k) {
+        bond_broken_[inferred_[size_t(k)]] = 1;
+        new_bonds.push_back(inferred_[size_t(k)]);
+      }
+      stats_.infer_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - ti).count();
+    }
+    std::vector<int32_t> new_edges;
+    for (int32_t b : new_bonds) {
+      const int32_t e = mesh_->bond_edge[b];
+      if (e >= 0 && !edge_broken_[e]) {
+        edge_broken_[e] = 1;
+        new_edges.push_back(e);
+      }
+    }
     if (opt_.method == TransformMethod::PerComponent) {
       SHARDMESH_RETURN_IF_ERROR(cu(sess_->FitComponents(relabel_ || !new_bonds.empty())));
       relabel_ = false;
@@ -274,6 +292,7 @@ class CudaExtractor final : public Extractor {
   std::shared_ptr<const RestMesh> mesh_;
   ExtractOptions opt_;
   std::vector<uint8_t> bond_broken_, edge_broken_;
+  std::vector<int32_t> inferred_;  // InferBreaks' list (B entries of room)
   std::vector<int32_t> bfaces_, edge_em_off_, edge_em_;
   std::unique_ptr<cuda::Session> sess_;
   bool relabel_ = true;  // per-component: recompute the components at the next frame

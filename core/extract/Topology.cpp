@@ -110,6 +110,7 @@ void Topology::PrefetchNormalSums(const uint32_t* tris, int64_t count) const {
 Topology::Topology(const RestMesh& mesh, F3Set set, std::vector<float> cut_t)
     : mesh_(mesh), set_(set), cut_t_(std::move(cut_t)) {
   ks_ = {mesh.num_particles(), mesh.num_edges(), mesh.num_faces(), mesh.num_tets()};
+  normal_exp_ = MeshNormalExponent(mesh);
   for (int32_t f = 0; f < mesh.num_faces(); ++f)
     if (mesh.face_boundary[f]) boundary_faces_.push_back(f);
   std::vector<int32_t> face_emitter(mesh.num_faces(), -1);
@@ -347,8 +348,8 @@ void Topology::Rederive(const std::vector<int32_t>& changed) {
         PrefetchNormalSums(old_tri.data() + 3 * old_off[a], old_off[a + 1] - old_off[a]);
         PrefetchNormalSums(tri_.data() + 3 * emit_off_[ea], emit_off_[ea + 1] - emit_off_[ea]);
       }
-      AccumulateNormals(old_tri.data() + 3 * old_off[c], old_off[c + 1] - old_off[c], -1.0, touched);
-      AccumulateNormals(tri_.data() + 3 * emit_off_[em], emit_off_[em + 1] - emit_off_[em], 1.0, touched);
+      AccumulateNormals(old_tri.data() + 3 * old_off[c], old_off[c + 1] - old_off[c], -1, touched);
+      AccumulateNormals(tri_.data() + 3 * emit_off_[em], emit_off_[em + 1] - emit_off_[em], 1, touched);
     }
     for (uint32_t v : touched) {  // each once (marked in AccumulateNormals); order is immaterial
       NormalizeRestNormal(v);
@@ -401,18 +402,13 @@ void Topology::AppendVertices(const std::vector<int64_t>& fresh) {
   for (size_t v = v0, v1 = vkey_.size(); v < v1; ++v) owns_[size_t(vowner_[v])] = 1;
 }
 
-inline double Topology::TriangleNormal(uint32_t va, uint32_t vb, uint32_t vc, Vec3d& n) const {
-  // pa by reference: copied as a Vec3d value, GCC spilled it to the stack as a 16-byte and an
-  // 8-byte store and read it back across the two, a stalled store-to-load forward each triangle.
-  const Vec3d& pa = vsum_[va].p;
-  n = Cross(vsum_[vb].p - pa, vsum_[vc].p - pa);
-  return Norm(n);
+inline void Topology::TriangleTerm(uint32_t va, uint32_t vb, uint32_t vc, int64_t t[4]) const {
+  RestNormalTerm(vsum_[va].p, vsum_[vb].p, vsum_[vc].p, normal_exp_, t);
 }
 
 void Topology::RecomputeRestNormals() {
-  // Area-weighted sums in double, one buffer a thread over a static split of the triangles,
-  // added in thread order: deterministic for a given thread count, and the double sums make
-  // the float normals independent of it in practice.
+  // Fixed-point sums (TopologyImpl.h), one buffer a thread over a static split of the
+  // triangles, then added: integer sums, so the same for any split and thread count.
   const int64_t nt = num_triangles();
   const int64_t nv = int64_t(vkey_.size());
   int nthreads = 1;
@@ -420,15 +416,15 @@ void Topology::RecomputeRestNormals() {
   nthreads = omp_get_max_threads();
 #endif
   // Thread 0 sums straight into vsum_ (no scratch, no reduction pass when alone); any other
-  // thread into its own rows, added after it in thread order: the same sums, in the same
-  // order, as one row a thread added from zero.
-  std::vector<std::vector<double>>& acc = scratch_.normal_acc;
+  // thread into its own rows, added afterwards.
+  std::vector<std::vector<int64_t>>& acc = scratch_.normal_acc;
   acc.resize(static_cast<size_t>(nthreads));
 #pragma omp parallel for schedule(static)
   for (int64_t v = 0; v < nv; ++v) {
-    vsum_[v].acc = Vec3d{0, 0, 0};
-    vsum_[v].area = 0;
-    vsum_[v].tris = 0;
+    VertexSums& s = vsum_[v];
+    s.acc[0] = s.acc[1] = s.acc[2] = 0;
+    s.area = 0;
+    s.tris = 0;
   }
 #pragma omp parallel num_threads(nthreads)
   {
@@ -440,68 +436,50 @@ void Topology::RecomputeRestNormals() {
     auto sum = [&](auto add) {
       for (int64_t t = t0; t < t1; ++t) {
         const uint32_t va = tri_[3 * t], vb = tri_[3 * t + 1], vc = tri_[3 * t + 2];
-        Vec3d n;
-        const double area = TriangleNormal(va, vb, vc, n);
-        for (uint32_t v : {va, vb, vc}) add(v, n, area);
+        int64_t term[4];
+        TriangleTerm(va, vb, vc, term);
+        for (uint32_t v : {va, vb, vc}) add(v, term);
       }
     };
     if (tid == 0) {
-      sum([&](uint32_t v, const Vec3d& n, double area) {
+      sum([&](uint32_t v, const int64_t* term) {
         VertexSums& s = vsum_[v];
-        s.acc.x += n.x;
-        s.acc.y += n.y;
-        s.acc.z += n.z;
-        s.area += area;
+        for (int k = 0; k < 3; ++k) s.acc[k] += term[k];
+        s.area += term[3];
         ++s.tris;
       });
     } else {
-      std::vector<double>& a = acc[size_t(tid)];
-      a.assign(4 * size_t(nv), 0.0);
-      sum([&](uint32_t v, const Vec3d& n, double area) {
-        a[4 * v] += n.x;
-        a[4 * v + 1] += n.y;
-        a[4 * v + 2] += n.z;
-        a[4 * v + 3] += area;
+      std::vector<int64_t>& a = acc[size_t(tid)];
+      a.assign(5 * size_t(nv), 0);
+      sum([&](uint32_t v, const int64_t* term) {
+        for (int k = 0; k < 4; ++k) a[5 * v + k] += term[k];
+        ++a[5 * v + 4];
       });
     }
   }
-  if (nthreads > 1) {
-#pragma omp parallel for schedule(static)
-    for (int64_t v = 0; v < nv; ++v) {
-      Vec3d n = Vec3d{0, 0, 0} + vsum_[v].acc;
-      double area = 0.0 + vsum_[v].area;
-      for (int t = 1; t < nthreads; ++t) {
-        n = n + Vec3d{acc[t][4 * v], acc[t][4 * v + 1], acc[t][4 * v + 2]};
-        area += acc[t][4 * v + 3];
-      }
-      vsum_[v].acc = n;
-      vsum_[v].area = area;
-    }
-    for (int64_t t = 3 * (nt / nthreads); t < 3 * nt; ++t) ++vsum_[tri_[t]].tris;  // thread 0 counted its own
-  }
 #pragma omp parallel for schedule(static)
   for (int64_t v = 0; v < nv; ++v) {
-    if (nthreads == 1) {  // the sum from zero, as above (0 + -0 is +0)
-      vsum_[v].acc = Vec3d{0, 0, 0} + vsum_[v].acc;
-      vsum_[v].area = 0.0 + vsum_[v].area;
+    VertexSums& s = vsum_[v];
+    for (int t = 1; t < nthreads; ++t) {
+      const int64_t* a = &acc[size_t(t)][5 * size_t(v)];
+      for (int k = 0; k < 3; ++k) s.acc[k] += a[k];
+      s.area += a[3];
+      s.tris += int32_t(a[4]);
     }
     NormalizeRestNormal(uint32_t(v));
   }
 }
 
-void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched) {
+void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, int sign, std::vector<uint32_t>& touched) {
   for (int64_t t = 0; t < count; ++t) {
     const uint32_t va = tris[3 * t], vb = tris[3 * t + 1], vc = tris[3 * t + 2];
-    Vec3d n;
-    const double area = sign * TriangleNormal(va, vb, vc, n);
-    n = sign * n;
+    int64_t term[4];
+    TriangleTerm(va, vb, vc, term);
     for (uint32_t v : {va, vb, vc}) {
       VertexSums& s = vsum_[v];
-      s.acc.x += n.x;
-      s.acc.y += n.y;
-      s.acc.z += n.z;
-      s.area += area;
-      s.tris += sign > 0 ? 1 : -1;
+      for (int k = 0; k < 3; ++k) s.acc[k] += sign * term[k];
+      s.area += sign * term[3];
+      s.tris += sign;
       if (!scratch_.touched_mark[v]) {
         scratch_.touched_mark[v] = 1;
         touched.push_back(v);
@@ -512,8 +490,16 @@ void Topology::AccumulateNormals(const uint32_t* tris, int64_t count, double sig
 
 void Topology::NormalizeRestNormal(uint32_t v) {
   const VertexSums& s = vsum_[v];
-  const double acc[3] = {s.acc.x, s.acc.y, s.acc.z};
-  FinishRestNormal(acc, s.area, s.tris, &vnormal_[3 * size_t(v)]);
+  FinishRestNormal(s.acc, s.area, s.tris, &vnormal_[3 * size_t(v)]);
+}
+
+int MeshNormalExponent(const RestMesh& mesh) {
+  double l2 = 0;
+  for (const Edge& e : mesh.edges) {
+    const Vec3d d = mesh.X[size_t(e[1])] - mesh.X[size_t(e[0])];
+    l2 = std::max(l2, Dot(d, d));
+  }
+  return RestNormalExponent(std::sqrt(l2));
 }
 
 }  // namespace shardmesh

@@ -2,7 +2,7 @@
 //
 // From the broken-edge bits, the rest-space surface: the interior (fracture) triangles of
 // every tet with a broken edge and the face triangles of every boundary face, as indexed
-// triangles over vertex identities (TopologyImpl.h). Incremental: Update() re-derives only the
+// triangles over vertex identities (TopologyImpl.h). Incremental: BreakEdges() re-derives only the
 // tets whose pattern changed and the boundary faces whose broken edges changed; intact
 // interior tets cost nothing; the triangle buffer is edited in place (only the runs after a
 // change in count move). Vertex ids are append-only (new cracks append vertices).
@@ -89,16 +89,17 @@ class Topology {
   void PrefetchKeyPoint(int64_t key, int stage) const;
   void PrefetchNormalSums(const uint32_t* tris, int64_t count) const;
   void RecomputeRestNormals();
-  void AccumulateNormals(const uint32_t* tris, int64_t count, double sign, std::vector<uint32_t>& touched);
+  void AccumulateNormals(const uint32_t* tris, int64_t count, int sign, std::vector<uint32_t>& touched);
   void NormalizeRestNormal(uint32_t v);
-  /// Rest triangle (va, vb, vc): n = Cross(pb - pa, pc - pa), its normal times its doubled area;
-  /// returns that doubled area, |n|.
-  double TriangleNormal(uint32_t va, uint32_t vb, uint32_t vc, Vec3d& n) const;
+  /// Rest triangle (va, vb, vc)'s fixed-point terms of its corners' normal sums
+  /// (RestNormalTerm, TopologyImpl.h): n = Cross(pb - pa, pc - pa) and |n|.
+  void TriangleTerm(uint32_t va, uint32_t vb, uint32_t vc, int64_t t[4]) const;
 
   const RestMesh& mesh_;
   F3Set set_;
   std::vector<float> cut_t_;
   KeySpace ks_;
+  int normal_exp_ = 40;  // fixed-point exponent of the rest-normal sums (MeshNormalExponent)
   std::vector<int32_t> boundary_faces_;                 // ascending
   std::vector<int32_t> edge_tet_off_, edge_tet_;        // edge -> tets (CSR)
   std::vector<int32_t> edge_bf_off_, edge_bf_;          // edge -> boundary-face emitters (CSR)
@@ -114,10 +115,10 @@ class Topology {
   // Trivial, so that growing vsum_ zero-fills new rows in bulk (value-initialised: the sums
   // start at zero) rather than constructing each.
   struct alignas(64) VertexSums {
-    Vec3d p;       // rest point
-    Vec3d acc;     // area-weighted rest normal sum
-    double area;   // sum of the triangles' doubled areas
-    int32_t tris;  // triangles using the vertex
+    Vec3d p;         // rest point
+    int64_t acc[3];  // area-weighted rest normal sum, fixed point (TopologyImpl.h)
+    int64_t area;    // sum of the triangles' doubled areas, fixed point
+    int32_t tris;    // triangles using the vertex
   };
   std::vector<VertexSums> vsum_;  // V
   std::vector<int64_t> emit_off_;                       // emitters + 1
@@ -129,7 +130,7 @@ class Topology {
     std::vector<int32_t> cnt, all;  // new counts of the changed emitters; every emitter
     std::vector<uint32_t> old_tri;  // the changed emitters' triangles before the change
     std::vector<int64_t> old_off;   // changed emitter c's in old_tri: [old_off[c], old_off[c + 1])
-    std::vector<std::vector<double>> normal_acc;
+    std::vector<std::vector<int64_t>> normal_acc;
     std::vector<uint32_t> touched;     // vertices whose rest normal sums changed, each once
     std::vector<uint8_t> touched_mark;  // V, all 0 between updates
     std::vector<int32_t> emitters;      // BreakEdges: the emitters to re-derive
@@ -139,5 +140,9 @@ class Topology {
     std::vector<uint64_t> fresh_bits;   // ks_.size() bits: the keys of `fresh`, all 0 between updates
   } scratch_;
 };
+
+/// The fixed-point exponent of `mesh`'s rest-normal sums (RestNormalExponent of its longest
+/// edge, TopologyImpl.h); every backend sums with this one.
+int MeshNormalExponent(const RestMesh& mesh);
 
 }  // namespace shardmesh

@@ -12,6 +12,7 @@
 
 #include "core/cases/CaseTable.h"
 #include "core/common/Device.h"
+#include "core/common/Vec.h"
 
 #include <cmath>
 #include <cstdint>
@@ -88,14 +89,42 @@ SHARDMESH_HD int64_t LocalPointKey(const KeySpace& ks, int32_t t, LocalPoint p, 
 
 namespace shardmesh {
 
-/// A vertex's rest normal from its area-weighted sum `acc` (3 doubles), the sum of the
-/// incident triangles' doubled areas `area` and their count `count`. Where the sum cancels
-/// (the two sides of a crack sheet through the vertex, or no triangle left) the normal is not
-/// defined and is zero, on every backend alike, rather than a direction made of rounding noise.
-SHARDMESH_HD void FinishRestNormal(const double acc[3], double area, int64_t count, float out[3]) {
-  const double l = std::sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]);
-  const bool ok = count > 0 && l > 1e-9 * area && l > 0;
-  for (int k = 0; k < 3; ++k) out[k] = ok ? float(acc[k] / l) : 0.f;
+// Rest normals. A vertex's rest normal is the normalised sum, over its triangles, of each
+// triangle's area-weighted normal n = Cross(pb - pa, pc - pa) (|n| is the doubled area). The
+// sums are kept in 64-bit fixed point: every term is scaled by 2^exp (exact: a power of two)
+// and rounded to the nearest integer, and integers add exactly. So a vertex's sums do not
+// depend on the order of their terms: the same for any thread count, on the CPU and the GPU
+// (whose atomics add in any order), after an incremental update or a full recompute, and in a
+// restored session. `exp` (RestNormalExponent) maps the longest possible term to about 2^40,
+// far from overflow (2^63) for any number of triangles a vertex can have, and about 12 digits
+// finer than the float normal.
+
+/// The fixed-point exponent for a mesh whose longest edge is `max_edge`: every rest triangle
+/// lies inside a tet, so its |n| is at most max_edge^2, which 2^exp scales to at most 2^40.
+SHARDMESH_HD int RestNormalExponent(double max_edge) {
+  if (!(max_edge > 0)) return 40;
+  return 40 - 2 * int(std::ceil(std::log2(max_edge)));
+}
+
+/// Triangle (pa, pb, pc)'s terms of its corners' sums: n (3) and |n|, each times 2^exp,
+/// rounded to the nearest integer (ties to even).
+SHARDMESH_HD void RestNormalTerm(const Vec3d& pa, const Vec3d& pb, const Vec3d& pc, int exp, int64_t out[4]) {
+  const Vec3d n = Cross(pb - pa, pc - pa);
+  out[0] = int64_t(llrint(ldexp(n.x, exp)));
+  out[1] = int64_t(llrint(ldexp(n.y, exp)));
+  out[2] = int64_t(llrint(ldexp(n.z, exp)));
+  out[3] = int64_t(llrint(ldexp(Norm(n), exp)));
+}
+
+/// A vertex's rest normal from its fixed-point sums: `acc` (3), the doubled areas `area` and
+/// the triangle count `count`. Where the sum cancels (the two sides of a crack sheet through
+/// the vertex, or no triangle left) the normal is not defined and is zero, on every backend
+/// alike, rather than a direction made of rounding noise.
+SHARDMESH_HD void FinishRestNormal(const int64_t acc[3], int64_t area, int64_t count, float out[3]) {
+  const double a[3] = {double(acc[0]), double(acc[1]), double(acc[2])};
+  const double l = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+  const bool ok = count > 0 && l > 1e-9 * double(area) && l > 0;
+  for (int k = 0; k < 3; ++k) out[k] = ok ? float(a[k] / l) : 0.f;
 }
 
 }  // namespace shardmesh

@@ -3,6 +3,7 @@
 #include "core/common/DisjointSets.h"
 
 #include "core/extract/BreakInference.h"
+#include "core/extract/TransformImpl.h"
 #include "core/io/Cache.h"
 #include "core/io/FrameSource.h"
 #include "core/metrics/Closure.h"
@@ -338,7 +339,7 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
 
           if (r.ex) {
             const Extractor::State st = r.ex->SaveState();
-            if (st.rotations.size() == size_t(9) * N) {
+            if (st.rotations.size() == size_t(4) * N) {
               // over the particles some vertex follows: the only rotations that are used (the
               // CPU backend fits no others, Transformer::Fit)
               std::vector<uint8_t> used(size_t(N), 0);
@@ -347,7 +348,9 @@ StatusOr<std::vector<FrameRow>> Evaluate(const SyntheticScene& scene, const std:
               int64_t cnt = 0;
               for (int32_t i = 0; i < N; ++i) {
                 if (scene.piece[i] < 0 || !used[size_t(i)]) continue;
-                sum += AngleDeg(&st.rotations[9 * size_t(i)], scene.motion(k, scene.piece[i]).R);
+                const float* r = &st.rotations[4 * size_t(i)];
+                const Mat3f R = QuatToMat(Quatf{r[0], r[1], r[2], r[3]});
+                sum += AngleDeg(R.m, scene.motion(k, scene.piece[i]).R);
                 ++cnt;
               }
               if (cnt) row.rotation_error_deg = sum / double(cnt);
@@ -455,6 +458,7 @@ StatusOr<SyntheticScene> SceneFromFrames(const std::vector<std::string>& inputs,
   struct State {
     std::unique_ptr<FrameSource> source;
     std::vector<uint8_t> broken;
+    BreakInferenceScratch scratch;
     double break_stretch = 0;
   };
   auto st = std::make_shared<State>();
@@ -470,7 +474,7 @@ StatusOr<SyntheticScene> SceneFromFrames(const std::vector<std::string>& inputs,
     }
     if (st->break_stretch > 0) {
       std::vector<int32_t> inferred;
-      if (InferBreaks(*mp, x.data(), x.size(), st->break_stretch, st->broken, &inferred).ok())
+      if (InferBreaks(*mp, x.data(), x.size(), st->break_stretch, st->broken, &inferred, &st->scratch).ok())
         broken.insert(broken.end(), inferred.begin(), inferred.end());
     }
   };

@@ -11,3 +11,8 @@ if(TARGET shardmesh_python)
     $<TARGET_FILE:shardmesh-server> $<TARGET_FILE:shardmesh> ${CMAKE_BINARY_DIR}/python ${PROJECT_SOURCE_DIR})
   set_tests_properties(python_clients PROPERTIES TIMEOUT 120)
 endif()
+# Same input, same bytes: thread counts, CPU against CUDA, a restored session (SHA-256 from OpenSSL).
+shardmesh_test(server_determinism_test SOURCES determinism_test.cpp
+  LIBS shardmesh_client shardmesh_server shardmesh_io OpenSSL::Crypto TIMEOUT 300)
+target_compile_definitions(server_determinism_test PRIVATE SHARDMESH_CLI_BIN="$<TARGET_FILE:shardmesh>")
+add_dependencies(server_determinism_test shardmesh)

@@ -126,6 +126,41 @@ TEST_P(DeviceTest, FragmentedBlockMatchesCpu) {
   RunScene(*sc, GetParam(), 4);
 }
 
+// Break inference on the device (FeedInference) finds the CPU's bonds in every frame, and
+// per particle the surfaces are the CPU's bit for bit (the same criterion, the same body, no
+// FMA contraction; docs/design.md, "Determinism"). The fragments' bonds are never listed:
+// the inference alone must find them.
+TEST_P(DeviceTest, BreakInferenceMatchesCpu) {
+  auto sc = FragmentedBlock(8, 6, 6, 5);
+  ASSERT_TRUE(sc.ok()) << sc.status();
+  auto ref = Make(sc->mesh, TransformMethod::PerParticle, F3Set::Six, Device::Cpu);
+  auto dev = Make(sc->mesh, TransformMethod::PerParticle, F3Set::Six, GetParam());
+  ASSERT_TRUE(ref && dev);
+  std::vector<float> x;
+  std::vector<int32_t> listed;
+  int64_t found_total = 0;
+  for (int k = 0; k < sc->num_frames; ++k) {
+    sc->frame(k, x, listed);
+    std::vector<int32_t> a, b;
+    ASSERT_TRUE(ref->Feed(x.data(), x.size(), {}, {0.05, &a}).ok());
+    ASSERT_TRUE(dev->Feed(x.data(), x.size(), {}, {0.05, &b}).ok());
+    EXPECT_EQ(a, b) << "frame " << k << ": inferred bonds";
+    EXPECT_TRUE(std::is_sorted(b.begin(), b.end()));
+    found_total += int64_t(b.size());
+    const Surface &r = ref->surface(), &g = dev->surface();
+    const std::string what = "frame " + std::to_string(k);
+    EXPECT_EQ(r.indices, g.indices) << what;
+    EXPECT_EQ(r.owner, g.owner) << what;
+    EXPECT_EQ(r.rest, g.rest) << what;
+    EXPECT_EQ(r.normals, g.normals) << what;
+    EXPECT_EQ(r.positions, g.positions) << what;
+  }
+  EXPECT_GT(found_total, 100) << "the fragments part: the inference has bonds to find";
+  std::vector<int32_t> none;
+  EXPECT_EQ(dev->Feed(x.data(), x.size(), {}, {-1, &none}).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(dev->Feed(x.data(), x.size(), {}, {NAN, &none}).code(), absl::StatusCode::kInvalidArgument);
+}
+
 TEST_P(DeviceTest, HingedSceneMatchesCpu) {
   auto sc = HingedScene(4, 4, 1.0);
   ASSERT_TRUE(sc.ok()) << sc.status();
