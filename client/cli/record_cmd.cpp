@@ -51,6 +51,7 @@ void Run(const RecordArgs& a) {
   auto w = OrDie(CacheWriter::Create(a.out, rest, wo));
   std::vector<float> x;
   std::vector<int32_t> broken, newly;
+  BreakInferenceScratch scratch;
   int64_t total_broken = 0;
   for (int64_t f = 0; f < src->num_frames(); ++f) {
     double t = 0;
@@ -63,7 +64,7 @@ void Run(const RecordArgs& a) {
         if (!broken_bits[size_t(b)]) newly.push_back(b);
         broken_bits[size_t(b)] = 1;
       }
-      if (stretch > 0) OrDie(InferBreaks(*mesh, x.data(), x.size(), stretch, broken_bits, &newly));
+      if (stretch > 0) OrDie(InferBreaks(*mesh, x.data(), x.size(), stretch, broken_bits, &newly, &scratch));
       std::sort(newly.begin(), newly.end());
       broken.swap(newly);
     }

@@ -2,7 +2,7 @@ shardmesh_test(server_test SOURCES service_test.cpp bad_input_test.cpp process_t
   LIBS shardmesh_client shardmesh_server shardmesh_scenes TIMEOUT 120)
 target_compile_definitions(server_test PRIVATE SHARDMESH_SERVER_BIN="$<TARGET_FILE:shardmesh-server>")
 add_dependencies(server_test shardmesh-server)
-shardmesh_test(server_lammps_test SOURCES lammps_replay_test.cpp
+shardmesh_test(server_lammps_test SOURCES lammps_replay_test.cpp rigid_pieces_replay_test.cpp
   LIBS shardmesh_client shardmesh_server shardmesh_io shardmesh_metrics TIMEOUT 120)
 target_compile_definitions(server_lammps_test PRIVATE SHARDMESH_CLI_BIN="$<TARGET_FILE:shardmesh>")
 add_dependencies(server_lammps_test shardmesh)

@@ -154,6 +154,11 @@ TEST(BadInput, MalformedMeshes) {
     spec.options.set_break_stretch(-1);
     ExpectStatus(c.CreateSession(spec).status(), absl::StatusCode::kInvalidArgument, "break_stretch");
   }
+  for (double bad : {std::numeric_limits<double>::quiet_NaN(), 10.5, std::numeric_limits<double>::infinity()}) {
+    client::SessionSpec spec = SpecOf(m);
+    spec.options.set_break_stretch(bad);
+    ExpectStatus(c.CreateSession(spec).status(), absl::StatusCode::kInvalidArgument, "options.break_stretch");
+  }
   EXPECT_EQ(c.ListSessions()->sessions_size(), 0);
 }
 

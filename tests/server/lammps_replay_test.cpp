@@ -4,6 +4,7 @@
 // does the same from the command line; `shardmesh record` then replay gives the same
 // surfaces as replaying the dump directly (with and without --bake).
 #include "tests/common/TempDir.h"
+#include "ReplayTestUtil.h"
 #include "ServiceTestUtil.h"
 #include "core/common/DisjointSets.h"
 #include "core/io/FrameSource.h"
@@ -80,36 +81,6 @@ std::string WriteBlockDump(const TempDir& t, const Block& b) {
   const std::string p = t / "block.lammpstrj";
   WriteText(p, DumpText(b.frames, b.ids, {"type", "z", "vx", "id", "y", "x"}, 5));
   return p;
-}
-
-/// Streams every frame of `src` through an in-process server the way `shardmesh replay`
-/// does (positions only when the source lists no breaks) and returns the surfaces.
-std::vector<Surface> ReplayThroughService(const FrameSource& src, double break_stretch) {
-  auto srv = InProcessServer();
-  client::Client c(srv->InProcessChannel());
-  client::SessionSpec spec;
-  spec.X = src.rest().X;
-  spec.tets = src.rest().tets;
-  spec.bonds = src.rest().bonds;
-  spec.max_edge = src.rest().max_edge;
-  spec.options.set_break_stretch(break_stretch);
-  auto s = c.CreateSession(spec);
-  EXPECT_TRUE(s.ok()) << s.status();
-  if (!s.ok()) return {};
-  EXPECT_TRUE((*s)->OpenStream().ok());
-  std::vector<Surface> out;
-  std::vector<float> x;
-  std::vector<int32_t> broken;
-  for (int64_t f = 0; f < src.num_frames(); ++f) {
-    EXPECT_TRUE(src.ReadFrame(f, &x, &broken).ok());
-    EXPECT_TRUE((*s)->SendFrame(f, x.data(), x.size(), broken).ok());
-    Surface got;
-    Status st = (*s)->ReceiveSurface(&got);
-    EXPECT_TRUE(st.ok()) << st;
-    out.push_back(std::move(got));
-  }
-  EXPECT_TRUE((*s)->CloseStream().ok());
-  return out;
 }
 
 /// Components of a triangle set over its vertex ids (vertices in no triangle ignored).
@@ -219,6 +190,14 @@ TEST(LammpsReplay, CommandLineReplaysTheDumpAndAsksForTheThreshold) {
   std::string out;
   ASSERT_EQ(RunCli("replay " + dump + " --in-process --out " + t / "noth" + " --format obj -q", &out), 1) << out;
   EXPECT_THAT(out, ::testing::HasSubstr("is a LAMMPS dump without bond breaks: pass --break-stretch S"));
+  // A threshold typed but out of range is an error naming the option (-1 too, though the
+  // option's "not given" default is -1).
+  for (const char* bad : {"-1", "nan", "11", "-0.01"}) {
+    ASSERT_EQ(RunCli("replay " + dump + " --in-process --out " + t / "bad_s" + " --format obj -q --break-stretch " + bad, &out),
+              105 /* CLI11 ValidationError */)
+        << bad << ": " << out;
+    EXPECT_THAT(out, ::testing::HasSubstr("--break-stretch: " + std::string(bad) + " must be a number in [0, 10]")) << bad;
+  }
   ASSERT_EQ(RunCli("replay " + dump + " --in-process --out " + t / "obj" + " --format obj -q --break-stretch 0.05", &out),
             0)
       << out;
