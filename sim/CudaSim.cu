@@ -169,12 +169,11 @@ __device__ __forceinline__ void WarpForce(const ForceArgs& a, int32_t i, int32_t
 // candidates; the others (count > cap, listed by KBuildLists) are KForcesOverflow's. So this
 // kernel leaves out the re-enumeration past the capacity (ForceLane<false>), which would raise
 // its registers.
-// kMinBlocks: 1 lets ptxas use the registers it wants (78 on sm_90 before the candidate lists,
-// 82 with them; 3 blocks of 256 per SM); 4 caps them at 64 (some spills) for more warps in
-// flight, and is the default: 10-16% faster at every size on an H200 before the candidate
-// lists (docs/benchmarks/sim.md). SHARDMESH_SIM_FORCE_MIN_BLOCKS=1 in the environment picks
-// the first (a benchmark knob; register allocation does not change the arithmetic, so both
-// give the same bits).
+// kMinBlocks: 1 lets ptxas use the registers it wants (3 blocks of 256 per SM); 4 caps them at
+// 64 (some spills) for more warps in flight, and is the default: the faster of the two at
+// every size measured (docs/benchmarks/sim.md). SHARDMESH_SIM_FORCE_MIN_BLOCKS=1 in the
+// environment picks the first (a benchmark knob; register allocation does not change the
+// arithmetic, so both give the same bits).
 template <int kMinBlocks>
 __global__ void __launch_bounds__(kBlock, kMinBlocks) KForces(ForceArgs a, int32_t N, Vec3d* f, int64_t* list, int32_t* list_count,
                                                   int64_t step) {

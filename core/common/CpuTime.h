@@ -19,7 +19,7 @@ inline double ProcessCpuMs() {
 }
 
 /// Minor page faults taken so far by this process (getrusage): first touches of fresh pages,
-/// which on some virtual machines cost microseconds each (docs/performance.md).
+/// which on some virtual machines cost microseconds each (docs/results.md).
 inline int64_t ProcessMinorFaults() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
@@ -30,9 +30,9 @@ inline int64_t ProcessMinorFaults() {
 /// and blocks below 32 MiB come from the heap, not from an mmap of their own that free()
 /// unmaps). A process that times several libraries in turn, with metrics between them (the
 /// `eval` runs, core/metrics/Evaluate.h), would otherwise time each step right after the
-/// kernel unmapped what the step before freed; on the VM of docs/performance.md that made the
-/// next few milliseconds of memory accesses slower by ~40% (the short per-particle frame paid
-/// it, OpenVDB's 40 ms one hardly). The process's footprint stays at its high-water mark.
+/// kernel unmapped what the step before freed; on some virtual machines that makes the next
+/// few milliseconds of memory accesses markedly slower, which a short frame pays in full and a
+/// long one hardly (docs/results.md). The process's footprint stays at its high-water mark.
 inline void KeepFreedMemoryMapped() {
 #ifdef __GLIBC__
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
