@@ -204,9 +204,8 @@ BENCHMARK_CAPTURE(BM_IncrTopology, CUDA, kCuda)->Arg(55)->Arg(110)->Iterations(5
 // (4) + rotation read and written (32); per bond slot (each bond is in two particles' lists)
 // neighbour + bond id (8); per bond its broken flag (1); per vertex owner (4) + offset (12) +
 // rest normal (12) + position and normal written (24). Not counted, so the rate is a lower
-// bound: the gathers of neighbours' positions and rest rows, the owners' rotations and
-// anchors read by the vertex transform, and the covariances the split fit passes between its
-// two kernels.
+// bound: the gathers of neighbours' positions and rest rows, and the owners' rotations and
+// anchors read by the vertex transform.
 void BM_Transform(benchmark::State& st, Dev d) {
   if (!NeedGpu(st, d)) return;
   auto m = Lattice(int(st.range(0)));

@@ -2,9 +2,11 @@
 //
 // The simulator is a client like any other: it hands its rest configuration to a FrameSink
 // once, then every frame as it is produced. The sink is in-process (ExtractorSink: the
-// Extractor of core/extract), a cache file (CacheSink: core/io/Cache.h), several at once
-// (TeeSink), or, later, the gRPC client library. RunStream simulates frame k + 1 on the
-// calling thread while a worker thread feeds frame k to the sink (a queue of 2 frames).
+// Extractor of core/extract), a cache file (CacheSink: core/io/Cache.h), the particle files the
+// viewer draws (ParticleFileSink), several at once (TeeSink), or the service through the gRPC
+// client library (client::ServiceSink, client/lib/ServiceSink.h). RunStream simulates frame
+// k + 1 on the calling thread while a worker thread feeds frame k to the sink (a queue of 2
+// frames).
 //
 //   SHARDMESH_ASSIGN_OR_RETURN(auto mesh, MakeRestMesh(sim->model()));
 //   ExtractorSink sink(options, [&](const Surface& s) { return writer->Write(s); });

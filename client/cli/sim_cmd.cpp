@@ -1,5 +1,6 @@
 // shardmesh sim SCENE: run the built-in peridynamic simulator on a scene file and stream every
-// frame to the mesher (in-process for now), writing surfaces and optionally a cache.
+// frame to the mesher (through the service: a server in this process unless --server names
+// one; or, with --direct, the extraction library), writing surfaces and optionally a cache.
 #include "client/cli/Command.h"
 #include "client/lib/Connection.h"
 #include "client/lib/ServiceSink.h"

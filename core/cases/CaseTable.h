@@ -1,5 +1,5 @@
 // shardmesh: the case table of the paper's marching-tets step (Sect. 3.2, 3.3) and
-// docs/fracture-surface-spec.md sections 2-5.
+// ../shared/docs/fracture-surface-spec.md sections 2-5.
 //
 // A tet's *pattern* is the 6-bit mask of its broken edges, bit k = local edge k in the order
 // e01, e02, e03, e12, e13, e23 (kTetEdgeVerts). The table holds the 11 canonical cases once;

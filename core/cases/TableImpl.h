@@ -1,5 +1,6 @@
 // shardmesh: the case table in the form kernels read it, host and device alike, and the one
-// body of the face topologies (paper Sect. 3.2 and 5; docs/fracture-surface-spec.md section 3).
+// body of the face topologies (paper Sect. 3.2 and 5; ../shared/docs/fracture-surface-spec.md
+// section 3).
 //
 // Plain data and SHARDMESH_HD functions only (no STL, no host-only headers), so nvcc compiles
 // this file as it is. GetPackedTable() (CaseTable.cpp) derives the table once from the 11

@@ -24,10 +24,11 @@
 //   -> per changed emitter: pattern, count, its old run kept aside, a new run allocated at the
 //      pool's top (one atomic allocation a block; unchanged runs never move)
 //   -> emit keys (EmitImpl.h, the CPU's body); keys not yet mapped claimed once each (atomic
-//      CAS on the key map) and marked in a bitmap over the key space -> one read of the step's
-//      counters (the host round trip)
-//   -> new keys numbered in ascending key order by their rank in the bitmap (a CUB scan of
-//      the words' bit counts) -> the new runs as ids
+//      CAS on the key map), marked in a bitmap over the key space and counted in their chunk
+//      of 1024 keys -> one read of the step's counters (the host round trip)
+//   -> new keys numbered in ascending key order by their rank: a CUB exclusive scan of the
+//      chunk counts, plus the bitmap's bits before the key's in its own chunk (KAppendRanked)
+//      -> the new runs as ids
 //   -> rest normals: running fixed-point sums (the old runs' triangles out, the new ones in; a
 //      full recompute when many emitters change, as on the CPU). Integer atomics add exactly,
 //      so the sums, and the rest normals, are the CPU's bit for bit (TopologyImpl.h).

@@ -4,10 +4,14 @@
 // to float rounding.
 //
 // Where each step runs:
-//   topology step       device (EmitImpl.h bodies, CUB scans / radix sort / unique)
+//   break inference     device, when the session infers breaks (Session::InferBreaks)
+//   topology step       device (EmitImpl.h bodies, CUB scans)
 //   per-particle fit    device (FitParticleRotation, TransformImpl.h)
-//   per-component fit   host: the CPU Transformer (union-find components on break frames and
-//                       the serial Kabsch sums), its rotations and anchors uploaded (28 B a particle)
+//   per-component fit   device (Session::FitComponents): union-find labels when bonds broke, the
+//                       particles sorted by component (CUB radix sort), the centroid and
+//                       covariance sums per component (CUB ReduceByKey), one rotation and the
+//                       anchors per component (AddCovariance, ComponentRotation, ComponentAnchor:
+//                       TransformImpl.h, the CPU's bodies)
 //   translation only    device
 //   vertex positions    device (TransformVertexOf)
 // A CUDA error in the middle of a Feed (e.g. the device running out of memory) leaves the

@@ -1,5 +1,5 @@
 // shardmesh: accuracy and quality metrics of one frame's triangle surface (issue 7, "Speed
-// against accuracy"; docs/fracture-surface-spec.md sections 5-7). Closure lives in
+// against accuracy"; ../shared/docs/fracture-surface-spec.md sections 5-7). Closure lives in
 // Closure.h; everything else a frame is judged by lives here.
 //
 // Shapes (V vertices, T triangles, N particles):

@@ -1,7 +1,7 @@
 // Known behaviour of the peridynamic simulator (sim/Simulator.h): free flight, the critical
 // stretch, resting contact, determinism. The physics cases run once per backend (TEST_P over
 // cpu and cuda); the cuda instantiation skips, saying why, where the build has no CUDA or the
-// machine no GPU. BackendsAgree compares the two backends on one scene.
+// machine no GPU. SimBackends.CpuAndCudaAgree compares the two backends on one scene.
 #include "sim/Analysis.h"
 #include "sim/Bodies.h"
 #include "sim/PeridynamicsImpl.h"
