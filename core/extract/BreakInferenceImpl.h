@@ -9,12 +9,13 @@
 //   strain   s_k = |d_k| / L_k - 1
 //   residual r_k = |d_k - R_i p_k| / L_k, where R_i is the rotation of i's fit: the rotational
 //            part (ExtractRotation of TransformImpl.h, from the identity, so the inference is
-//            stateless) of F_i = A_i M_i^-1, A_i = sum_k d_k p_k^T, M_i = sum_k p_k p_k^T (the
-//            least-squares affine fit of the neighbourhood), or of A_i itself where M_i is
-//            nearly singular (RotationOf). The rotational part of A_i alone (the transform
-//            step's fit) leans towards where the bonds are: under a uniform shear with
-//            |F - R| = 0.8 S, particles on the block's faces and edges saw residuals up to
-//            1.17 S; F_i's rotation is the deformation's own, so the residual is at most |F - R|.
+//            stateless) of F_i = A_i M_i^-1, A_i = sum_k w_k d_k p_k^T, M_i = sum_k w_k p_k p_k^T,
+//            w_k = 1 / L_k^2 (the least-squares affine fit of the neighbourhood, of the
+//            offsets relative to L), or of A_i itself where M_i is nearly singular
+//            (FitRotation). The rotational part of sum d p^T alone (the transform step's fit)
+//            leans towards where the bonds are: under a uniform shear with |F - R| = 0.8 S,
+//            particles on a block's faces and edges saw residuals up to 1.17 S; F_i's rotation
+//            is the deformation's own, so the residual is at most |F - R|.
 // A list entry is flagged (its bond breaks) where |s_k| > S or r_k > S, with r_k judged
 // against the final fit of the trimming below. The threshold S keeps one meaning in both
 // tests: the far end has moved more than S L_k away from where the near end's rigid motion
@@ -29,8 +30,13 @@
 // trimmed and no bond breaks by residual, so a rigid motion, a uniform deformation with
 // |F - R| < S or small noise never start a trim. A gentle trim (0.8: a few bonds a round)
 // keeps the fit on the particle's own piece more often than a steep one: on FragmentedBlock
-// (20^3 cells, 12 pieces) 0.5 with 3 rounds left 1-2.4% of the breaks false, 0.8 with 8
-// rounds 0.6-1%, with the same recall (bench/infer_accuracy_bench).
+// (20^3 cells, 12 pieces, two seeds, S from 0.02 to 0.2) 0.5 with 3 rounds left 0.8-1.4% of
+// the breaks found false, 0.8 with 8 rounds 0.4-0.7%, with the same recall.
+//
+// Most particles need no rotation: ResidualBound bounds every residual of the first fit from
+// its sums alone (sqrt(E) + |F^T F - I|, E the weighted affine residuals), and where that is
+// <= S nothing is trimmed and no residual is above S, so the particle is done in one pass over
+// its bonds (in a rigid piece the bound is about 1e-7).
 //
 // The strain tests are made on squares (no square root): |d|^2 > (1 + S)^2 L^2 and
 // |d|^2 < (1 - S)^2 L^2 (only for S < 1); the residual as |d - R p|^2 > S^2 L^2. Bonds of zero
@@ -55,12 +61,13 @@ constexpr uint8_t kTrimmedFlag = 2;  ///< internal: left out of the current fit
 
 /// The threshold's squared bounds (see the header comment).
 struct BreakBounds {
+  double s;    ///< S
   double s2;   ///< S^2
   double hi2;  ///< (1 + S)^2
   double lo2;  ///< (1 - S)^2, or -1 where S >= 1 (no compression bound)
 };
 SHARDMESH_HD BreakBounds MakeBreakBounds(double s) {
-  return {s * s, (1 + s) * (1 + s), s < 1 ? (1 - s) * (1 - s) : -1.0};
+  return {s, s * s, (1 + s) * (1 + s), s < 1 ? (1 - s) * (1 - s) : -1.0};
 }
 
 /// d = x_j - x_i (double) and p = X_j - X_i.
@@ -70,57 +77,99 @@ SHARDMESH_HD void BondVectors(int32_t i, int32_t j, const Vec3d* X, const float*
   p = X[j] - X[i];
 }
 
-/// The fit's rotation R (double) from A = sum d p^T and M = sum p p^T (row-major, symmetric):
-/// the rotational part (ExtractRotation, from the identity) of the affine fit F = A M^-1 where
-/// the rest neighbourhood is well spread (4 det M > kMinSpread (tr M)^3, which bounds
-/// lambda_min / lambda_max of M from below), else of A itself. A uniform deformation F then
-/// gives its own polar rotation whatever the neighbourhood's shape (the rotational part of
-/// F M, A's, leans towards where the bonds are), so a bond's residual is at most |F - R|.
-/// F is formed as A adj(M) (a positive multiple of A M^-1: the same rotation).
+/// A particle's fit sums, each bond weighted by w = 1 / L^2 (so that the fit is the
+/// least-squares fit of the residuals relative to L, the quantity the threshold bounds):
+/// A = sum w d p^T (row-major), M = sum w p p^T (upper triangle m0 m1 m2 / m3 m4 / m5), D = sum
+/// w |d|^2.
+struct FitSums {
+  double A[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  double M[6] = {0, 0, 0, 0, 0, 0};
+  double D = 0;
+  SHARDMESH_HD void Add(const Vec3d& d, const Vec3d& p, double w, double d2) {
+    const double wx = w * p.x, wy = w * p.y, wz = w * p.z;
+    A[0] += d.x * wx; A[1] += d.x * wy; A[2] += d.x * wz;
+    A[3] += d.y * wx; A[4] += d.y * wy; A[5] += d.y * wz;
+    A[6] += d.z * wx; A[7] += d.z * wy; A[8] += d.z * wz;
+    M[0] += p.x * wx; M[1] += p.x * wy; M[2] += p.x * wz;
+    M[3] += p.y * wy; M[4] += p.y * wz; M[5] += p.z * wz;
+    D += w * d2;
+  }
+};
+
+/// The affine fit F = A M^-1 of the sums (row-major), where the rest neighbourhood is well
+/// spread: 4 det M > kMinSpread (tr M)^3, which bounds lambda_min / lambda_max of M from below.
+/// Returns false (F untouched) otherwise (flat or linear neighbourhoods).
 constexpr double kMinSpread = 1e-2;
-SHARDMESH_HD void RotationOf(const Mat3d& A, const double M[6], Mat3d& R) {
-  // M = [m0 m1 m2; m1 m3 m4; m2 m4 m5]
-  const double m0 = M[0], m1 = M[1], m2 = M[2], m3 = M[3], m4 = M[4], m5 = M[5];
+SHARDMESH_HD bool AffineFit(const FitSums& f, double F[9]) {
+  const double m0 = f.M[0], m1 = f.M[1], m2 = f.M[2], m3 = f.M[3], m4 = f.M[4], m5 = f.M[5];
   const double c00 = m3 * m5 - m4 * m4, c01 = m2 * m4 - m1 * m5, c02 = m1 * m4 - m2 * m3;
   const double c11 = m0 * m5 - m2 * m2, c12 = m1 * m2 - m0 * m4, c22 = m0 * m3 - m1 * m1;
   const double det = m0 * c00 + m1 * c01 + m2 * c02, tr = m0 + m3 + m5;
-  Mat3d F = A;
-  if (4 * det > kMinSpread * tr * tr * tr) {
-    const double adj[9] = {c00, c01, c02, c01, c11, c12, c02, c12, c22};
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c)
-        F.m[3 * r + c] = A.m[3 * r] * adj[c] + A.m[3 * r + 1] * adj[3 + c] + A.m[3 * r + 2] * adj[6 + c];
+  if (!(4 * det > kMinSpread * tr * tr * tr)) return false;
+  const double inv = 1 / det;
+  const double i00 = c00 * inv, i01 = c01 * inv, i02 = c02 * inv, i11 = c11 * inv, i12 = c12 * inv, i22 = c22 * inv;
+  const double* A = f.A;
+  for (int r = 0; r < 3; ++r) {
+    const double a0 = A[3 * r], a1 = A[3 * r + 1], a2 = A[3 * r + 2];
+    F[3 * r] = a0 * i00 + a1 * i01 + a2 * i02;
+    F[3 * r + 1] = a0 * i01 + a1 * i11 + a2 * i12;
+    F[3 * r + 2] = a0 * i02 + a1 * i12 + a2 * i22;
   }
+  return true;
+}
+
+/// A bound, without the rotation, on every residual |d - R p| / L of the fit's bonds, R the
+/// rotation of F = A M^-1 (det F > 0): |d - R p| <= |d - F p| + |F - R| L, where the sum of the
+/// squared relative affine residuals is E = D - 2 <F, A> + <F M, F> = D - <F, A> (Frobenius
+/// products of the weighted sums; F M = A) and |F - R| = max |sigma - 1| <= |F^T F - I|_F.
+/// Returns a huge value where det F <= 0.
+SHARDMESH_HD double ResidualBound(const FitSums& f, const double F[9]) {
+  const double f0 = F[0], f1 = F[1], f2 = F[2], f3 = F[3], f4 = F[4], f5 = F[5], f6 = F[6], f7 = F[7], f8 = F[8];
+  const double detF = f0 * (f4 * f8 - f5 * f7) - f1 * (f3 * f8 - f5 * f6) + f2 * (f3 * f7 - f4 * f6);
+  if (!(detF > 0)) return 1e300;
+  const double* A = f.A;
+  const double fa = (f0 * A[0] + f1 * A[1] + f2 * A[2]) + (f3 * A[3] + f4 * A[4] + f5 * A[5]) +
+                    (f6 * A[6] + f7 * A[7] + f8 * A[8]);
+  // F^T F - I, symmetric: the diagonal less 1, and the three off-diagonal entries twice.
+  const double g00 = f0 * f0 + f3 * f3 + f6 * f6 - 1, g11 = f1 * f1 + f4 * f4 + f7 * f7 - 1;
+  const double g22 = f2 * f2 + f5 * f5 + f8 * f8 - 1;
+  const double g01 = f0 * f1 + f3 * f4 + f6 * f7, g02 = f0 * f2 + f3 * f5 + f6 * f8, g12 = f1 * f2 + f4 * f5 + f7 * f8;
+  const double g = g00 * g00 + g11 * g11 + g22 * g22 + 2 * (g01 * g01 + g02 * g02 + g12 * g12);
+  const double E = f.D - fa;
+  return Sqrt(E > 0 ? E : 0.0) + Sqrt(g);
+}
+
+/// The fit's rotation R (double, row-major): the rotational part (ExtractRotation, from the
+/// identity) of the affine fit F where there is one (AffineFit), else of the weighted A. A
+/// uniform deformation then gives its own polar rotation whatever the neighbourhood's shape
+/// (the rotational part of A leans towards where the bonds are), so a bond's residual is at
+/// most |F - R|.
+SHARDMESH_HD void FitRotation(const FitSums& f, Mat3d& R) {
+  Mat3d F;
+  if (!AffineFit(f, F.m))
+    for (int k = 0; k < 9; ++k) F.m[k] = f.A[k];
   const Mat3f Rf = QuatToMat(ExtractRotation(F, Quatf{1.f, 0.f, 0.f, 0.f}));
   for (int k = 0; k < 9; ++k) R.m[k] = double(Rf.m[k]);
 }
 
-/// Adds d p^T to A and p p^T to M (upper triangle, row by row).
-SHARDMESH_HD void AddBond(const Vec3d& d, const Vec3d& p, Mat3d& A, double M[6]) {
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) A.m[3 * r + c] += d[r] * p[c];
-  M[0] += p.x * p.x; M[1] += p.x * p.y; M[2] += p.x * p.z;
-  M[3] += p.y * p.y; M[4] += p.y * p.z; M[5] += p.z * p.z;
-}
-
 /// The rotation of particle i's fit over the list entries [begin, end) whose bond is intact
-/// and whose flag has no kTrimmedFlag: ExtractRotation of A = sum d p^T (double, list order)
-/// from the identity. Returns false (R untouched) where no such bond has a nonzero rest
-/// length.
+/// and whose flag has no kTrimmedFlag (FitSums in list order, FitRotation). Returns false (R
+/// untouched) where no such bond has a nonzero rest length.
 SHARDMESH_HD bool BreakFit(int32_t i, int32_t begin, int32_t end, const int32_t* nbr, const int32_t* id,
                            const uint8_t* broken, const uint8_t* flag, const Vec3d* X, const float* x, Mat3d& R) {
-  Mat3d A = Mat3d::Zero();
-  double M[6] = {0, 0, 0, 0, 0, 0};
+  FitSums f;
   bool any = false;
   for (int32_t k = begin; k < end; ++k) {
     if (broken[id[k]] || (flag[k] & kTrimmedFlag)) continue;
     Vec3d d, p;
     BondVectors(i, nbr[k], X, x, d, p);
-    AddBond(d, p, A, M);
-    any = any || Dot(p, p) > 0;
+    const double p2 = Dot(p, p);
+    if (!(p2 > 0)) continue;
+    f.Add(d, p, 1 / p2, Dot(d, d));
+    any = true;
   }
   if (!any) return false;
-  RotationOf(A, M, R);
+  FitRotation(f, R);
   return true;
 }
 
@@ -132,9 +181,8 @@ SHARDMESH_HD double SquaredResidual(const Mat3d& R, const Vec3d& d, const Vec3d&
   return Dot(e, e) / p2;
 }
 
-/// Whether the bond's strain is beyond S either way (p != 0).
-SHARDMESH_HD bool StrainBreaks(const BreakBounds& b, const Vec3d& d, const Vec3d& p) {
-  const double p2 = Dot(p, p), d2 = Dot(d, d);
+/// Whether the bond's strain is beyond S either way (p != 0), from |d|^2 and |p|^2.
+SHARDMESH_HD bool StrainBreaks(const BreakBounds& b, double d2, double p2) {
   return p2 > 0 && (d2 > b.hi2 * p2 || d2 < b.lo2 * p2);
 }
 
@@ -143,35 +191,41 @@ SHARDMESH_HD bool StrainBreaks(const BreakBounds& b, const Vec3d& d, const Vec3d
 /// for bonds already broken). nbr, id: the bond CSR's neighbours and bond ids (RestMesh
 /// bond_adj, bond_adj_id); broken: one byte a bond, nonzero = broken before this frame; X: rest
 /// positions (N); x: world positions (N x 3 floats). Returns the number of entries flagged.
-/// Bonds beyond S by strain are left out of the first fit (they break anyway).
+/// Bonds beyond S by strain are left out of the first fit (they break anyway). Where the
+/// first fit's ResidualBound is <= S no residual can be above S: the rotation is not needed
+/// (most particles, most frames: one pass over the bonds).
 SHARDMESH_HD int32_t InferParticleBreaks(int32_t i, const int32_t* off, const int32_t* nbr, const int32_t* id,
                                          const uint8_t* broken, const Vec3d* X, const float* x, const BreakBounds& b,
                                          uint8_t* flag) {
   const int32_t begin = off[i], end = off[i + 1];
-  // The first fit's covariance, and the strain test.
-  Mat3d A = Mat3d::Zero();
-  double M[6] = {0, 0, 0, 0, 0, 0};
+  // The first fit's sums, and the strain test.
+  FitSums sums;
   int32_t in_fit = 0, flagged = 0;
   for (int32_t k = begin; k < end; ++k) {
     flag[k] = 0;
     if (broken[id[k]]) continue;
     Vec3d d, p;
     BondVectors(i, nbr[k], X, x, d, p);
-    if (StrainBreaks(b, d, p)) {
+    const double p2 = Dot(p, p), d2 = Dot(d, d);
+    if (!(p2 > 0)) continue;
+    if (StrainBreaks(b, d2, p2)) {
       flag[k] = kBreakFlag | kTrimmedFlag;
       ++flagged;
       continue;
     }
-    if (!(Dot(p, p) > 0)) continue;
-    AddBond(d, p, A, M);
+    sums.Add(d, p, 1 / p2, d2);
     ++in_fit;
+  }
+  if (in_fit > 0) {
+    double F[9];
+    if (AffineFit(sums, F) && ResidualBound(sums, F) <= b.s) in_fit = 0;  // nothing above S
   }
   if (in_fit == 0) {
     for (int32_t k = begin; k < end; ++k) flag[k] &= kBreakFlag;
     return flagged;
   }
   Mat3d R;
-  RotationOf(A, M, R);
+  FitRotation(sums, R);
   // Trim: refit without the worst bonds while the fit set's largest residual is above S.
   bool trimmed = false;
   for (int round = 0; round <= kTrimRounds; ++round) {
@@ -217,8 +271,9 @@ SHARDMESH_HD int32_t InferParticleBreaks(int32_t i, const int32_t* off, const in
     if (broken[id[k]]) continue;
     Vec3d d, p;
     BondVectors(i, nbr[k], X, x, d, p);
+    const double p2 = Dot(p, p);
     const Vec3d e = d - R * p;
-    const bool brk = StrainBreaks(b, d, p) || Dot(e, e) > b.s2 * Dot(p, p);
+    const bool brk = StrainBreaks(b, Dot(d, d), p2) || Dot(e, e) > b.s2 * p2;
     flag[k] = brk ? kBreakFlag : 0;
     flagged += brk ? 1 : 0;
   }

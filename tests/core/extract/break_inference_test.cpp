@@ -4,6 +4,7 @@
 // across it and nothing else; breaks never heal; the result is the same for any thread count;
 // bad thresholds are refused, naming the option.
 #include "core/extract/BreakInference.h"
+#include "core/extract/BreakInferenceImpl.h"
 #include "core/scenes/Synthetic.h"
 
 #include <gmock/gmock.h>
@@ -157,18 +158,17 @@ std::vector<float> Shifted(const CutBlock& b, const Vec3d& t) {
   return x;
 }
 
-// Tension and compression of one half against the other by 1.2 S times the longest bond
-// across the cut, sliding (along y, and along y and z) by 1.6 S times it: every bond across
-// breaks, no other does. The sliding leaves many bonds across within S by strain: only the
-// residual finds those. (Sliding by 1.2 S L leaves a few bonds whose both ends' fits are
-// blends of the two halves: about 1 in 1000 of the bonds across.)
+// Tension, compression and sliding (along y, and along y and z) of one half against the
+// other by 1.2 S times the longest bond across the cut: every bond across breaks, no other
+// does. The sliding leaves many bonds across within S by strain: only the residual finds
+// those.
 TEST(BreakInference, TensionCompressionAndSlidingAcrossACutBreakExactlyTheCut) {
   const CutBlock b = Cut(10);
   const int64_t num_across = std::count(b.across.begin(), b.across.end(), 1);
   ASSERT_GT(num_across, 100);
   for (double s : {0.02, 0.1}) {
-    const double mv = 1.2 * s * b.longest_across, sl = 1.6 * s * b.longest_across;
-    for (const Vec3d& t : {Vec3d{mv, 0, 0}, Vec3d{-mv, 0, 0}, Vec3d{0, sl, 0}, Vec3d{0, sl / std::sqrt(2.0), sl / std::sqrt(2.0)}}) {
+    const double mv = 1.2 * s * b.longest_across;
+    for (const Vec3d& t : {Vec3d{mv, 0, 0}, Vec3d{-mv, 0, 0}, Vec3d{0, mv, 0}, Vec3d{0, mv / std::sqrt(2.0), mv / std::sqrt(2.0)}}) {
       const std::vector<float> x = Shifted(b, t);
       std::vector<uint8_t> broken;
       const std::vector<int32_t> newly = InferAll(b.m, {x}, s, &broken);
@@ -263,6 +263,56 @@ TEST(BreakInference, BadThresholdsAreRefusedNamingTheOption) {
   std::vector<uint8_t> short_bits(2, 0);
   EXPECT_EQ(InferBreaks(m, x.data(), x.size(), 0.1, short_bits, &newly).code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(InferBreaks(m, x.data(), x.size() - 1, 0.1, broken, &newly).code(), absl::StatusCode::kInvalidArgument);
+}
+
+
+// ResidualBound (the one-pass test that lets most particles skip the rotation) is never below
+// the largest residual against the fit's rotation: deformed, turned and noisy neighbourhoods,
+// and a cut through some of them.
+TEST(BreakInference, ResidualBoundIsAnUpperBound) {
+  const RestMesh m = Block(6, 13);
+  std::mt19937 rng(29);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int64_t checked = 0, tight = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const double e = 0.2 * (u(rng) + 1) * 0.5, noise = 0.05 * (u(rng) + 1) * 0.5;
+    double U[9];
+    for (int k = 0; k < 9; ++k) U[k] = (k % 4 == 0 ? 1.0 : 0.0) + e * u(rng);
+    const Rigid r = RigidAbout(Vec3d{0, 0, 0}, Vec3d{u(rng), u(rng), u(rng)}, 3 * u(rng), Vec3d{0, 0, 0});
+    double F[9];
+    Mul(r.R, U, F);
+    std::vector<float> x = Affine(m, F, Centre(m), Vec3d{0, 0, 0});
+    const double cut = 3 * (u(rng) + 1);
+    for (size_t i = 0; i < m.X.size(); ++i) {
+      for (int k = 0; k < 3; ++k) x[3 * i + size_t(k)] += float(noise * u(rng));
+      if (m.X[i].x > cut) x[3 * i + 1] += 0.3f;
+    }
+    for (int32_t i = 0; i < m.num_particles(); ++i) {
+      FitSums f;
+      for (int32_t k = m.bond_adj_offsets[size_t(i)]; k < m.bond_adj_offsets[size_t(i) + 1]; ++k) {
+        Vec3d d, p;
+        BondVectors(i, m.bond_adj[size_t(k)], m.X.data(), x.data(), d, p);
+        f.Add(d, p, 1 / Dot(p, p), Dot(d, d));
+      }
+      double Fi[9];
+      if (!AffineFit(f, Fi)) continue;
+      const double bound = ResidualBound(f, Fi);
+      if (bound > 1e100) continue;
+      Mat3d R;
+      FitRotation(f, R);
+      double worst = 0;
+      for (int32_t k = m.bond_adj_offsets[size_t(i)]; k < m.bond_adj_offsets[size_t(i) + 1]; ++k) {
+        Vec3d d, p;
+        BondVectors(i, m.bond_adj[size_t(k)], m.X.data(), x.data(), d, p);
+        worst = std::max(worst, std::sqrt(SquaredResidual(R, d, p)));
+      }
+      EXPECT_LE(worst, bound + 1e-6) << "trial " << trial << " particle " << i;
+      ++checked;
+      tight += worst > 0.5 * bound;
+    }
+  }
+  EXPECT_GT(checked, 5000);
+  EXPECT_GT(tight, 100);  // the bound is not vacuous: within 2x of the residual for some
 }
 
 }  // namespace
