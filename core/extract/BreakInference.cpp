@@ -4,8 +4,31 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 namespace shardmesh {
+
+namespace {
+// InferParticleBreaks over the particles [first, last): a portable build and one for CPUs
+// with AVX-512, whose 32 vector registers hold the fit's sums that the portable build keeps
+// on the stack. The same operations in the same order (no contraction: -ffp-contract=off on
+// this library), so the same bits.
+int64_t InferRange(int32_t first, int32_t last, const int32_t* off, const int32_t* nbr, const int32_t* id,
+                   const uint8_t* br, const Vec3d* X, const float* x, const BreakBounds& b, uint8_t* flags) {
+  int64_t any = 0;
+  for (int32_t i = first; i < last; ++i) any += InferParticleBreaks(i, off, nbr, id, br, X, x, b, flags);
+  return any;
+}
+__attribute__((target("avx512f"), flatten)) int64_t InferRangeAvx512(int32_t first, int32_t last, const int32_t* off,
+                                                                    const int32_t* nbr, const int32_t* id,
+                                                                    const uint8_t* br, const Vec3d* X,
+                                                                    const float* x, const BreakBounds& b,
+                                                                    uint8_t* flags) {
+  int64_t any = 0;
+  for (int32_t i = first; i < last; ++i) any += InferParticleBreaks(i, off, nbr, id, br, X, x, b, flags);
+  return any;
+}
+}  // namespace
 
 Status CheckBreakThreshold(double threshold, std::string_view option) {
   if (!(threshold >= 0 && threshold <= kMaxBreakThreshold))
@@ -41,9 +64,13 @@ Status InferBreaks(const RestMesh& mesh, const float* positions, size_t num_floa
   uint8_t* flags = s.flags.data();
   const int64_t np = int64_t(n);
   int64_t any = 0;
-#pragma omp parallel for schedule(static, 256) reduction(+ : any)
-  for (int64_t i = 0; i < np; ++i)
-    any += InferParticleBreaks(int32_t(i), off, nbr, id, br, X, positions, bounds, flags);
+  static const bool avx512 = __builtin_cpu_supports("avx512f") && !std::getenv("SHARDMESH_NO_AVX512");
+  const auto range = avx512 ? InferRangeAvx512 : InferRange;
+  constexpr int64_t kChunk = 256;
+#pragma omp parallel for schedule(static, 1) reduction(+ : any)
+  for (int64_t c = 0; c < (np + kChunk - 1) / kChunk; ++c)
+    any += range(int32_t(c * kChunk), int32_t(std::min(np, (c + 1) * kChunk)), off, nbr, id, br, X, positions, bounds,
+                 flags);
   if (any == 0) return absl::OkStatus();
   // One serial pass in list order; a bond flagged from both ends is taken once.
   s.found.clear();

@@ -266,6 +266,38 @@ TEST(BreakInference, BadThresholdsAreRefusedNamingTheOption) {
 }
 
 
+// The driver (OpenMP, and the AVX-512 build where the CPU has it) gives the bonds that the
+// portable per-particle body, called here one particle at a time, flags.
+TEST(BreakInference, DriverEqualsThePortableBody) {
+  auto scene = FragmentedBlock(12, 7, 5, 31);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  const RestMesh& m = *scene->mesh;
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(-0.004, 0.004);
+  std::vector<uint8_t> broken(size_t(m.num_bonds()), 0), flags(m.bond_adj.size());
+  int64_t total = 0;
+  for (int f = 0; f < scene->num_frames; ++f) {
+    std::vector<float> x;
+    std::vector<int32_t> unused, newly;
+    scene->frame(f, x, unused);
+    for (float& v : x) v += float(u(rng));
+    const BreakBounds b = MakeBreakBounds(0.05);
+    std::vector<int32_t> want;
+    for (int32_t i = 0; i < m.num_particles(); ++i) {
+      InferParticleBreaks(i, m.bond_adj_offsets.data(), m.bond_adj.data(), m.bond_adj_id.data(), broken.data(),
+                          m.X.data(), x.data(), b, flags.data());
+      for (int32_t k = m.bond_adj_offsets[size_t(i)]; k < m.bond_adj_offsets[size_t(i) + 1]; ++k)
+        if (flags[size_t(k)] & kBreakFlag) want.push_back(m.bond_adj_id[size_t(k)]);
+    }
+    std::sort(want.begin(), want.end());
+    want.erase(std::unique(want.begin(), want.end()), want.end());
+    ASSERT_TRUE(InferBreaks(m, x.data(), x.size(), 0.05, broken, &newly).ok());
+    EXPECT_EQ(newly, want) << "frame " << f;
+    total += int64_t(newly.size());
+  }
+  EXPECT_GT(total, 100);
+}
+
 // ResidualBound (the one-pass test that lets most particles skip the rotation) is never below
 // the largest residual against the fit's rotation: deformed, turned and noisy neighbourhoods,
 // and a cut through some of them.
