@@ -1,0 +1,160 @@
+// shardmesh: how well break inference (core/extract/BreakInference.h) finds the true breaks,
+// by threshold and noise level, on scenes with known pieces (issue 23). Prints CSV:
+//   scene,method,threshold,noise_h,particles,true_breaks,inferred,true_positives,precision,recall,
+//   recall_first
+// True breaks: the bonds whose two particles belong to different pieces; inferred: the bonds
+// broken after the last frame (positions only, nothing listed); recall_first: the recall right
+// after frame 1, the first frame in which the pieces have moved apart (a bond found later has
+// blended its particles' fits in the frames between). Methods: `residual` (InferBreaks:
+// two-sided strain and the residual against each end's rigid fit) and `stretch` (the earlier
+// rule, for comparison: a bond breaks where |x_i - x_j| / L - 1 > S).
+// Scenes (20^3 cells, h = 1/20, 8 frames; the pieces part at frame 1):
+//   fragmented  FragmentedBlock: 12 Voronoi fragments flying apart from the centre, spinning
+//   tumbling    the same fragments, each drifting in its own random direction (0.5 h a frame)
+//               and spinning: neighbours pull apart, push into each other and slide past
+//   sliding     two halves of the block sliding past each other along the cut (y), by 0.1 h a
+//               frame: shear alone
+// Noise: uniform in [-a, a] on every coordinate of every frame, a = noise_h spacings.
+//   infer_accuracy_bench > bench/results/inference.csv
+#include "BenchCommon.h"
+#include "core/extract/BreakInference.h"
+#include "core/scenes/Synthetic.h"
+
+#include <fmt/format.h>
+#include <omp.h>
+
+#include <cmath>
+#include <random>
+
+namespace shardmesh {
+namespace {
+
+constexpr int kN = 20, kFragments = 12, kFrames = 8;
+constexpr double kH = 1.0 / kN;
+
+struct Truth {
+  std::shared_ptr<RestMesh> mesh;
+  std::vector<int32_t> piece;
+  std::function<Rigid(int f, int q)> motion;
+};
+
+std::vector<float> Positions(const Truth& t, int f) {
+  std::vector<float> x(3 * t.mesh->X.size());
+  for (size_t i = 0; i < t.mesh->X.size(); ++i) {
+    const Vec3d p = t.motion(f, t.piece[i]).Apply(t.mesh->X[i]);
+    for (int k = 0; k < 3; ++k) x[3 * i + size_t(k)] = float(p[k]);
+  }
+  return x;
+}
+
+Truth Fragmented() {
+  SyntheticScene s = bench::OrDie(FragmentedBlock(kN, kFragments, kFrames, 7), "infer_accuracy_bench");
+  return {s.mesh, s.piece, s.motion};
+}
+
+Truth Tumbling() {
+  Truth t = Fragmented();
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<Vec3d> centre(kFragments, Vec3d{0, 0, 0}), axis, drift;
+  std::vector<int> count(kFragments, 0);
+  for (size_t i = 0; i < t.mesh->X.size(); ++i) {
+    centre[size_t(t.piece[i])] = centre[size_t(t.piece[i])] + t.mesh->X[i];
+    ++count[size_t(t.piece[i])];
+  }
+  std::vector<double> spin;
+  for (int q = 0; q < kFragments; ++q) {
+    centre[size_t(q)] = (1.0 / std::max(1, count[size_t(q)])) * centre[size_t(q)];
+    Vec3d v;
+    do v = Vec3d{u(rng), u(rng), u(rng)};
+    while (!(Norm(v) > 0.2 && Norm(v) <= 1));
+    drift.push_back((0.5 * kH / Norm(v)) * v);
+    axis.push_back(Vec3d{u(rng), u(rng), u(rng)});
+    spin.push_back(0.01 + 0.02 * (u(rng) + 1));
+  }
+  t.motion = [=](int f, int q) {
+    return RigidAbout(centre[size_t(q)], axis[size_t(q)], spin[size_t(q)] * f, double(f) * drift[size_t(q)]);
+  };
+  return t;
+}
+
+Truth Sliding() {
+  Truth t;
+  t.mesh = std::make_shared<RestMesh>(bench::OrDie(BlockLattice(kN, kN, kN, kH, 0.25, 5), "infer_accuracy_bench"));
+  const double cut = (kN / 2 + 0.5) * kH;
+  for (const Vec3d& p : t.mesh->X) t.piece.push_back(p.x > cut ? 1 : 0);
+  t.motion = [](int f, int q) {
+    Rigid r;
+    r.t[1] = q == 1 ? 0.1 * kH * f : 0.0;
+    return r;
+  };
+  return t;
+}
+
+/// The earlier rule: strain above S (tension only).
+void StretchOnly(const RestMesh& m, const std::vector<float>& x, double s, std::vector<uint8_t>& broken) {
+  for (size_t b = 0; b < m.bonds.size(); ++b) {
+    const int32_t i = m.bonds[b][0], j = m.bonds[b][1];
+    const double L = Norm(m.X[size_t(i)] - m.X[size_t(j)]);
+    const Vec3d d{x[3 * size_t(j)] - double(x[3 * size_t(i)]), x[3 * size_t(j) + 1] - double(x[3 * size_t(i) + 1]),
+                  x[3 * size_t(j) + 2] - double(x[3 * size_t(i) + 2])};
+    if (L > 0 && Norm(d) / L - 1 > s) broken[b] = 1;
+  }
+}
+
+void Run(const char* name, const Truth& t) {
+  const RestMesh& m = *t.mesh;
+  std::vector<std::vector<float>> clean;
+  for (int f = 0; f < kFrames; ++f) clean.push_back(Positions(t, f));
+  int64_t truth = 0;
+  for (const Edge& e : m.bonds) truth += t.piece[size_t(e[0])] != t.piece[size_t(e[1])];
+  for (const char* method : {"residual", "stretch"})
+    for (double noise : {0.0, 0.002, 0.005, 0.01, 0.02})
+      for (double s : {0.01, 0.02, 0.05, 0.1, 0.2, 0.4}) {
+        std::mt19937 rng(3);
+        std::uniform_real_distribution<double> u(-noise * kH, noise * kH);
+        std::vector<uint8_t> broken(size_t(m.num_bonds()), 0);
+        BreakInferenceScratch scratch;
+        std::vector<int32_t> newly;
+        int64_t tp_first = 0;
+        for (int f = 0; f < kFrames; ++f) {
+          std::vector<float> x = clean[size_t(f)];
+          if (noise > 0)
+            for (float& v : x) v += float(u(rng));
+          if (method[0] == 'r') {
+            const Status st = InferBreaks(m, x.data(), x.size(), s, broken, &newly, &scratch);
+            if (!st.ok()) {
+              fmt::print(stderr, "infer_accuracy_bench: {}\n", std::string(st.message()));
+              std::exit(1);
+            }
+          } else {
+            StretchOnly(m, x, s, broken);
+          }
+          if (f == 1)
+            for (size_t b = 0; b < broken.size(); ++b)
+              tp_first += broken[b] && t.piece[size_t(m.bonds[b][0])] != t.piece[size_t(m.bonds[b][1])];
+        }
+        int64_t inferred = 0, tp = 0;
+        for (size_t b = 0; b < broken.size(); ++b) {
+          inferred += broken[b];
+          tp += broken[b] && t.piece[size_t(m.bonds[b][0])] != t.piece[size_t(m.bonds[b][1])];
+        }
+        const double precision = inferred > 0 ? double(tp) / double(inferred) : 1.0;
+        const double recall = truth > 0 ? double(tp) / double(truth) : 1.0;
+        fmt::print("{},{},{:g},{:g},{},{},{},{},{:.5f},{:.5f},{:.5f}\n", name, method, s, noise, m.num_particles(),
+                   truth, inferred, tp, precision, recall, truth > 0 ? double(tp_first) / double(truth) : 1.0);
+      }
+}
+
+}  // namespace
+}  // namespace shardmesh
+
+int main() {
+  omp_set_num_threads(shardmesh::bench::BenchThreads());
+  fmt::print("scene,method,threshold,noise_h,particles,true_breaks,inferred,true_positives,precision,recall,"
+             "recall_first\n");
+  shardmesh::Run("fragmented", shardmesh::Fragmented());
+  shardmesh::Run("tumbling", shardmesh::Tumbling());
+  shardmesh::Run("sliding", shardmesh::Sliding());
+  return 0;
+}

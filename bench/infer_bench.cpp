@@ -1,0 +1,112 @@
+// shardmesh: the cost of break inference (core/extract/BreakInference.h) against an extraction
+// frame, on the same scene in the same run (issue 23: the inference must stay under 20% of an
+// extraction frame).
+//   BM_Infer/steady   InferBreaks on a frame after the pieces have parted (nothing new breaks:
+//                     every particle fitted, residuals and strains tested)
+//   BM_Infer/parting  InferBreaks on the frame where the pieces part (every bond across the
+//                     cuts found; the particles at the cuts trim their fits), from nothing broken
+//   BM_Feed           a CPU Extractor Feed of a frame after the pieces have parted (topology
+//                     unchanged, rotations and vertex positions: the frame the inference rides on)
+// Scene: FragmentedBlock(58, 8 fragments): 59^3 = 205379 particles, 1.17M tets; the breaks fed
+// to the extractor are the inferred ones. Threads: SHARDMESH_BENCH_THREADS (default 1).
+#include "BenchCommon.h"
+#include "core/extract/BreakInference.h"
+#include "core/extract/Extractor.h"
+#include "core/scenes/Synthetic.h"
+
+#include <benchmark/benchmark.h>
+#include <omp.h>
+
+#include <memory>
+
+namespace shardmesh {
+namespace {
+
+constexpr int kN = 58, kFragments = 8, kFrames = 8;
+
+struct Scene {
+  SyntheticScene s;
+  std::vector<std::vector<float>> x;     // per frame
+  std::vector<std::vector<int32_t>> newly;  // inferred, per frame
+  std::vector<uint8_t> broken_after;     // after every frame
+};
+
+const Scene& Get() {
+  static const Scene sc = [] {
+    Scene r;
+    r.s = bench::OrDie(FragmentedBlock(kN, kFragments, kFrames, 3), "infer_bench");
+    std::vector<uint8_t> broken(size_t(r.s.mesh->num_bonds()), 0);
+    for (int f = 0; f < kFrames; ++f) {
+      std::vector<float> x;
+      std::vector<int32_t> listed, newly;
+      r.s.frame(f, x, listed);
+      const Status st = InferBreaks(*r.s.mesh, x.data(), x.size(), 0.05, broken, &newly);
+      if (!st.ok()) {
+        fmt::print(stderr, "infer_bench: {}\n", std::string(st.message()));
+        std::exit(1);
+      }
+      r.x.push_back(std::move(x));
+      r.newly.push_back(std::move(newly));
+    }
+    r.broken_after = broken;
+    return r;
+  }();
+  return sc;
+}
+
+void SetThreads(benchmark::State& st) {
+  omp_set_num_threads(bench::BenchThreads());
+  st.counters["threads"] = bench::BenchThreads();
+  st.counters["particles"] = double(Get().s.mesh->num_particles());
+}
+
+void BM_Infer(benchmark::State& st, bool parting) {
+  const Scene& sc = Get();
+  SetThreads(st);
+  const RestMesh& m = *sc.s.mesh;
+  // The frame after the break (frame 1 of FragmentedBlock) for parting, the last for steady.
+  const std::vector<float>& x = parting ? sc.x[1] : sc.x.back();
+  std::vector<uint8_t> broken(size_t(m.num_bonds()), 0);
+  if (!parting) broken = sc.broken_after;
+  const std::vector<uint8_t> start = broken;
+  BreakInferenceScratch scratch;
+  std::vector<int32_t> newly;
+  newly.reserve(size_t(m.num_bonds()));
+  int64_t found = 0;
+  for (auto _ : st) {
+    st.PauseTiming();
+    broken = start;
+    newly.clear();
+    st.ResumeTiming();
+    Status s = InferBreaks(m, x.data(), x.size(), 0.05, broken, &newly, &scratch);
+    if (!s.ok()) st.SkipWithError(std::string(s.message()).c_str());
+    found = int64_t(newly.size());
+  }
+  st.counters["found"] = double(found);
+}
+BENCHMARK_CAPTURE(BM_Infer, steady, false)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+BENCHMARK_CAPTURE(BM_Infer, parting, true)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+
+void BM_Feed(benchmark::State& st) {
+  const Scene& sc = Get();
+  SetThreads(st);
+  ExtractOptions o;
+  o.backend = BackendChoice::Cpu;
+  auto ex = bench::OrDie(Extractor::Create(sc.s.mesh, o), "infer_bench");
+  for (int f = 0; f < kFrames; ++f)
+    if (!ex->Feed(sc.x[size_t(f)].data(), sc.x[size_t(f)].size(), sc.newly[size_t(f)]).ok()) st.SkipWithError("feed");
+  const std::vector<int32_t> none;
+  int f = 2;
+  for (auto _ : st) {  // frames 2.. again: moving pieces, nothing new broken
+    const std::vector<float>& x = sc.x[size_t(f)];
+    if (!ex->Feed(x.data(), x.size(), none).ok()) st.SkipWithError("feed");
+    f = f + 1 < kFrames ? f + 1 : 2;
+  }
+  st.counters["vertices"] = double(ex->surface().num_vertices());
+}
+BENCHMARK(BM_Feed)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+
+}  // namespace
+}  // namespace shardmesh
+
+BENCHMARK_MAIN();
