@@ -49,6 +49,12 @@
 
 #include <cstdint>
 
+#if defined(__CUDACC__)
+#define SHARDMESH_COLD __host__ __device__ inline
+#else
+#define SHARDMESH_COLD __attribute__((noinline, cold)) inline
+#endif
+
 namespace shardmesh {
 
 constexpr int kTrimRounds = 8;          ///< refits after the first fit, at most
@@ -186,44 +192,91 @@ SHARDMESH_HD bool StrainBreaks(const BreakBounds& b, double d2, double p2) {
   return p2 > 0 && (d2 > b.hi2 * p2 || d2 < b.lo2 * p2);
 }
 
-/// Break inference of particle i (the header comment): writes flag[k] for its list entries
-/// k in [off[i], off[i+1]) (kBreakFlag where the bond breaks as seen from i; 0 otherwise, also
-/// for bonds already broken). nbr, id: the bond CSR's neighbours and bond ids (RestMesh
-/// bond_adj, bond_adj_id); broken: one byte a bond, nonzero = broken before this frame; X: rest
-/// positions (N); x: world positions (N x 3 floats). Returns the number of entries flagged.
-/// Bonds beyond S by strain are left out of the first fit (they break anyway). Where the
-/// first fit's ResidualBound is <= S no residual can be above S: the rotation is not needed
-/// (most particles, most frames: one pass over the bonds).
-SHARDMESH_HD int32_t InferParticleBreaks(int32_t i, const int32_t* off, const int32_t* nbr, const int32_t* id,
-                                         const uint8_t* broken, const Vec3d* X, const float* x, const BreakBounds& b,
-                                         uint8_t* flag) {
-  const int32_t begin = off[i], end = off[i + 1];
-  // The first fit's sums, and the strain test.
-  FitSums sums;
-  int32_t in_fit = 0, flagged = 0;
+/// The number of the entries [begin, end) with an intact bond within S by strain (no
+/// kBreakFlag) whose residual against R is at most S.
+SHARDMESH_HD int32_t Inliers(int32_t i, int32_t begin, int32_t end, const int32_t* nbr, const int32_t* id,
+                             const uint8_t* broken, const uint8_t* flag, const Vec3d* X, const float* x,
+                             const BreakBounds& b, const Mat3d& R) {
+  int32_t n = 0;
   for (int32_t k = begin; k < end; ++k) {
-    flag[k] = 0;
-    if (broken[id[k]]) continue;
+    if (broken[id[k]] || (flag[k] & kBreakFlag)) continue;
     Vec3d d, p;
     BondVectors(i, nbr[k], X, x, d, p);
-    const double p2 = Dot(p, p), d2 = Dot(d, d);
-    if (!(p2 > 0)) continue;
-    if (StrainBreaks(b, d2, p2)) {
-      flag[k] = kBreakFlag | kTrimmedFlag;
-      ++flagged;
-      continue;
+    const Vec3d e = d - R * p;
+    n += Dot(e, e) <= b.s2 * Dot(p, p) ? 1 : 0;
+  }
+  return n;
+}
+
+/// The rotation taking the rest pair (pu, pv) to the world pair (du, dv) by their triads
+/// (TRIAD: e1 = u / |u|, e2 = u x v / |u x v|, e3 = e1 x e2 in each space; R = [f][e]^T): exact
+/// where the two pairs differ by a rotation. False where either pair is nearly collinear.
+SHARDMESH_HD bool TriadRotation(const Vec3d& pu, const Vec3d& pv, const Vec3d& du, const Vec3d& dv, Mat3d& R) {
+  const Vec3d cp = Cross(pu, pv), cd = Cross(du, dv);
+  const double np = Dot(cp, cp), nd = Dot(cd, cd);
+  if (!(np > 0.01 * Dot(pu, pu) * Dot(pv, pv)) || !(nd > 0.01 * Dot(du, du) * Dot(dv, dv))) return false;
+  const Vec3d e1 = (1 / Sqrt(Dot(pu, pu))) * pu, e2 = (1 / Sqrt(np)) * cp, e3 = Cross(e1, e2);
+  const Vec3d f1 = (1 / Sqrt(Dot(du, du))) * du, f2 = (1 / Sqrt(nd)) * cd, f3 = Cross(f1, f2);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R.m[3 * r + c] = f1[r] * e1[c] + f2[r] * e2[c] + f3[r] * e3[c];
+  return true;
+}
+
+/// After a trim, where the fit keeps fewer than half of the bonds within S (a particle at a
+/// piece's corner, most of whose bonds lead into other pieces, may have trimmed towards their
+/// motion and away from its own): the rotation that keeps the most bonds within S, among R and
+/// the rotations of the pairs of the first kConsensusBonds eligible bonds (TriadRotation, pairs
+/// in list order, the first best kept), refitted (FitRotation) over the bonds it keeps. R is
+/// replaced only by one that keeps strictly more. A particle's own piece moves its bonds
+/// rigidly about it (residual 0), while a bond into another piece is off by that piece's
+/// relative motion at the particle, so where that motion is above S L the own piece's bonds
+/// are the largest set a rotation keeps.
+constexpr int kConsensusBonds = 16;
+SHARDMESH_HD void ConsensusFit(int32_t i, int32_t begin, int32_t end, const int32_t* nbr, const int32_t* id,
+                               const uint8_t* broken, const uint8_t* flag, const Vec3d* X, const float* x,
+                               const BreakBounds& b, Mat3d& R) {
+  int32_t eligible = 0, total = 0;
+  int32_t pick[kConsensusBonds];
+  for (int32_t k = begin; k < end; ++k) {
+    if (broken[id[k]] || (flag[k] & kBreakFlag)) continue;
+    ++total;
+    if (eligible < kConsensusBonds) pick[eligible++] = k;
+  }
+  int32_t best = Inliers(i, begin, end, nbr, id, broken, flag, X, x, b, R);
+  if (2 * best >= total) return;
+  for (int32_t u = 0; u < eligible; ++u)
+    for (int32_t v = u + 1; v < eligible; ++v) {
+      Vec3d du, pu, dv, pv;
+      BondVectors(i, nbr[pick[u]], X, x, du, pu);
+      BondVectors(i, nbr[pick[v]], X, x, dv, pv);
+      Mat3d C;
+      if (!TriadRotation(pu, pv, du, dv, C)) continue;
+      const int32_t nc = Inliers(i, begin, end, nbr, id, broken, flag, X, x, b, C);
+      if (nc <= best) continue;
+      FitSums g;  // the refit over the bonds C keeps
+      for (int32_t k = begin; k < end; ++k) {
+        if (broken[id[k]] || (flag[k] & kBreakFlag)) continue;
+        Vec3d d, p;
+        BondVectors(i, nbr[k], X, x, d, p);
+        const Vec3d e = d - C * p;
+        const double p2 = Dot(p, p);
+        if (Dot(e, e) <= b.s2 * p2) g.Add(d, p, 1 / p2, Dot(d, d));
+      }
+      Mat3d G;
+      FitRotation(g, G);
+      const int32_t ng = Inliers(i, begin, end, nbr, id, broken, flag, X, x, b, G);
+      R = ng >= nc ? G : C;
+      best = ng >= nc ? ng : nc;
     }
-    sums.Add(d, p, 1 / p2, d2);
-    ++in_fit;
-  }
-  if (in_fit > 0) {
-    double F[9];
-    if (AffineFit(sums, F) && ResidualBound(sums, F) <= b.s) in_fit = 0;  // nothing above S
-  }
-  if (in_fit == 0) {
-    for (int32_t k = begin; k < end; ++k) flag[k] &= kBreakFlag;
-    return flagged;
-  }
+}
+
+/// The rest of InferParticleBreaks where the residual bound is above S: the rotation, the trim,
+/// the consensus and the judgement of every bond; returns the entries flagged besides those the
+/// strain already flagged. Kept out of line on the CPU (SHARDMESH_COLD), so that the one-pass
+/// path of most particles keeps its registers.
+SHARDMESH_COLD int32_t TrimAndJudge(int32_t i, int32_t begin, int32_t end, const int32_t* nbr, const int32_t* id,
+                                    const uint8_t* broken, const Vec3d* X, const float* x, const BreakBounds& b,
+                                    const FitSums& sums, int32_t in_fit, uint8_t* flag) {
   Mat3d R;
   FitRotation(sums, R);
   // Trim: refit without the worst bonds while the fit set's largest residual is above S.
@@ -263,21 +316,64 @@ SHARDMESH_HD int32_t InferParticleBreaks(int32_t i, const int32_t* off, const in
   }
   if (!trimmed) {  // every residual <= S: the strain decides
     for (int32_t k = begin; k < end; ++k) flag[k] &= kBreakFlag;
-    return flagged;
+    return 0;
   }
+  ConsensusFit(i, begin, end, nbr, id, broken, flag, X, x, b, R);
   // Judge every intact bond against the last fit, and by its strain.
-  flagged = 0;
+  int32_t flagged = 0;
   for (int32_t k = begin; k < end; ++k) {
     if (broken[id[k]]) continue;
     Vec3d d, p;
     BondVectors(i, nbr[k], X, x, d, p);
     const double p2 = Dot(p, p);
     const Vec3d e = d - R * p;
-    const bool brk = StrainBreaks(b, Dot(d, d), p2) || Dot(e, e) > b.s2 * p2;
+    const bool strain = StrainBreaks(b, Dot(d, d), p2);
+    const bool brk = strain || Dot(e, e) > b.s2 * p2;
     flag[k] = brk ? kBreakFlag : 0;
-    flagged += brk ? 1 : 0;
+    flagged += brk && !strain ? 1 : 0;
   }
   return flagged;
+}
+
+/// Break inference of particle i (the header comment): writes flag[k] for its list entries
+/// k in [off[i], off[i+1]) (kBreakFlag where the bond breaks as seen from i; 0 otherwise, also
+/// for bonds already broken). nbr, id: the bond CSR's neighbours and bond ids (RestMesh
+/// bond_adj, bond_adj_id); broken: one byte a bond, nonzero = broken before this frame; X: rest
+/// positions (N); x: world positions (N x 3 floats). Returns the number of entries flagged.
+/// Bonds beyond S by strain are left out of the first fit (they break anyway). Where the
+/// first fit's ResidualBound is <= S no residual can be above S: the rotation is not needed
+/// (most particles, most frames: one pass over the bonds).
+SHARDMESH_HD int32_t InferParticleBreaks(int32_t i, const int32_t* off, const int32_t* nbr, const int32_t* id,
+                                         const uint8_t* broken, const Vec3d* X, const float* x, const BreakBounds& b,
+                                         uint8_t* flag) {
+  const int32_t begin = off[i], end = off[i + 1];
+  // The first fit's sums, and the strain test.
+  FitSums sums;
+  int32_t in_fit = 0, flagged = 0;
+  for (int32_t k = begin; k < end; ++k) {
+    flag[k] = 0;
+    if (broken[id[k]]) continue;
+    Vec3d d, p;
+    BondVectors(i, nbr[k], X, x, d, p);
+    const double p2 = Dot(p, p), d2 = Dot(d, d);
+    if (!(p2 > 0)) continue;
+    if (StrainBreaks(b, d2, p2)) {
+      flag[k] = kBreakFlag | kTrimmedFlag;
+      ++flagged;
+      continue;
+    }
+    sums.Add(d, p, 1 / p2, d2);
+    ++in_fit;
+  }
+  if (in_fit > 0) {
+    double F[9];
+    if (AffineFit(sums, F) && ResidualBound(sums, F) <= b.s) in_fit = 0;  // nothing above S
+  }
+  if (in_fit == 0) {
+    for (int32_t k = begin; k < end; ++k) flag[k] &= kBreakFlag;
+    return flagged;
+  }
+  return flagged + TrimAndJudge(i, begin, end, nbr, id, broken, X, x, b, sums, in_fit, flag);
 }
 
 }  // namespace shardmesh

@@ -157,16 +157,20 @@ TEST(RigidPiecesReplay, EveryVertexFollowsItsPieceInEveryFrame) {
       }
       intact_ok.push_back(WellDetermined(mesh, broken));
     }
-    // Every bond across a cut is found, and few others (a particle at a piece's corner with
-    // few bonds into its own piece may fit its neighbours' motion and break its own bonds).
-    int64_t missed = 0, extra = 0;
+    // Every bond across a cut is found, and no other (a particle at a piece's corner with few
+    // bonds into its own piece could fit its neighbours' motion and break its own bonds; the
+    // consensus step of BreakInferenceImpl.h keeps it on its own piece here).
+    int64_t missed = 0, extra = 0, across_all = 0;
     for (int32_t k = 0; k < mesh.num_bonds(); ++k) {
       const bool across = piece_of[size_t(mesh.bonds[size_t(k)][0])] != piece_of[size_t(mesh.bonds[size_t(k)][1])];
+      across_all += across;
       missed += across && !broken[size_t(k)];
       extra += !across && broken[size_t(k)];
     }
+    std::printf("%d bonds, %lld across the cuts: %lld of those missed, %lld bonds within pieces broken\n",
+                mesh.num_bonds(), (long long)across_all, (long long)missed, (long long)extra);
     EXPECT_EQ(missed, 0);
-    EXPECT_LT(extra, mesh.num_bonds() / 500);
+    EXPECT_EQ(extra, 0);
   }
 
   for (const auto method : {v1::TRANSFORM_PER_PARTICLE, v1::TRANSFORM_PER_COMPONENT}) {
@@ -194,9 +198,8 @@ TEST(RigidPiecesReplay, EveryVertexFollowsItsPieceInEveryFrame) {
       std::printf("%s frame %d: worst %.3g spacings, %lld of %zu vertices left out\n", per_particle ? "particle" : "component", f, worst, (long long)left_out, s.num_vertices());
       EXPECT_LT(worst, bound) << (per_particle ? "per particle" : "per component") << ", frame " << f
                               << ", vertex " << worst_v;
-      // (With every bond across a cut broken and no other, no vertex here would be left out;
-      // the few bonds broken within pieces leave out about 1.7% of the vertices.)
-      EXPECT_LT(left_out, int64_t(s.num_vertices() / 40)) << "frame " << f;
+      // (With every bond across a cut broken and no other, no vertex here is left out.)
+      EXPECT_LT(left_out, int64_t(s.num_vertices() / 100)) << "frame " << f;
     }
     // The pieces have parted: the surface has fracture triangles.
     const Surface& last = out.back();
