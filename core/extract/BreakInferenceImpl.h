@@ -31,7 +31,10 @@
 // |F - R| < S or small noise never start a trim. A gentle trim (0.8: a few bonds a round)
 // keeps the fit on the particle's own piece more often than a steep one: on FragmentedBlock
 // (20^3 cells, 12 pieces, two seeds, S from 0.02 to 0.2) 0.5 with 3 rounds left 0.8-1.4% of
-// the breaks found false, 0.8 with 8 rounds 0.4-0.7%, with the same recall.
+// the breaks found false, 0.8 with 8 rounds 0.4-0.7%, with the same recall. Where the trimmed
+// fit still keeps fewer than half of the bonds within S (a piece's corner, most of whose bonds
+// lead into other pieces), ConsensusFit tries the rotations of bond pairs and keeps the one
+// that keeps the most bonds: 0.05-0.27% false on the same scenes.
 //
 // Most particles need no rotation: ResidualBound bounds every residual of the first fit from
 // its sums alone (sqrt(E) + |F^T F - I|, E the weighted affine residuals), and where that is
