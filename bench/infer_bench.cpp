@@ -5,11 +5,15 @@
 //                     every particle fitted, residuals and strains tested)
 //   BM_Infer/parting  InferBreaks on the frame where the pieces part (every bond across the
 //                     cuts found; the particles at the cuts trim their fits), from nothing broken
-//   BM_Feed           a CPU Extractor Feed of a frame after the pieces have parted (topology
+//   BM_Feed/CPU       a CPU Extractor Feed of a frame after the pieces have parted (topology
 //                     unchanged, rotations and vertex positions: the frame the inference rides on)
+//   BM_Feed/CPU_infer the same Feed with the inference inside it (FeedInference, as the server
+//                     runs it); counter infer_ms: the inference's share (FeedStats::infer_ms)
+//   BM_Feed/CUDA, BM_Feed/CUDA_infer  the same on the CUDA backend (skipped without a GPU)
 // Scene: FragmentedBlock(58, 8 fragments): 59^3 = 205379 particles, 1.17M tets; the breaks fed
 // to the extractor are the inferred ones. Threads: SHARDMESH_BENCH_THREADS (default 1).
 #include "BenchCommon.h"
+#include "core/extract/Backend.h"
 #include "core/extract/BreakInference.h"
 #include "core/extract/Extractor.h"
 #include "core/scenes/Synthetic.h"
@@ -87,24 +91,38 @@ void BM_Infer(benchmark::State& st, bool parting) {
 BENCHMARK_CAPTURE(BM_Infer, steady, false)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
 BENCHMARK_CAPTURE(BM_Infer, parting, true)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
 
-void BM_Feed(benchmark::State& st) {
+void BM_Feed(benchmark::State& st, BackendChoice backend, bool infer) {
   const Scene& sc = Get();
+  if (backend == BackendChoice::Cuda && CudaDeviceCount() == 0) {
+    st.SkipWithError("no CUDA device");
+    return;
+  }
   SetThreads(st);
   ExtractOptions o;
-  o.backend = BackendChoice::Cpu;
+  o.backend = backend;
   auto ex = bench::OrDie(Extractor::Create(sc.s.mesh, o), "infer_bench");
   for (int f = 0; f < kFrames; ++f)
     if (!ex->Feed(sc.x[size_t(f)].data(), sc.x[size_t(f)].size(), sc.newly[size_t(f)]).ok()) st.SkipWithError("feed");
   const std::vector<int32_t> none;
+  std::vector<int32_t> found;
+  const FeedInference inference{infer ? 0.05 : 0.0, &found};
   int f = 2;
+  double infer_ms = 0;
+  int64_t n = 0;
   for (auto _ : st) {  // frames 2.. again: moving pieces, nothing new broken
     const std::vector<float>& x = sc.x[size_t(f)];
-    if (!ex->Feed(x.data(), x.size(), none).ok()) st.SkipWithError("feed");
+    if (!ex->Feed(x.data(), x.size(), none, inference).ok()) st.SkipWithError("feed");
+    infer_ms += ex->last_stats().infer_ms;
+    ++n;
     f = f + 1 < kFrames ? f + 1 : 2;
   }
   st.counters["vertices"] = double(ex->surface().num_vertices());
+  st.counters["infer_ms"] = n > 0 ? infer_ms / double(n) : 0.0;
 }
-BENCHMARK(BM_Feed)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+BENCHMARK_CAPTURE(BM_Feed, CPU, BackendChoice::Cpu, false)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+BENCHMARK_CAPTURE(BM_Feed, CPU_infer, BackendChoice::Cpu, true)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+BENCHMARK_CAPTURE(BM_Feed, CUDA, BackendChoice::Cuda, false)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+BENCHMARK_CAPTURE(BM_Feed, CUDA_infer, BackendChoice::Cuda, true)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
 
 }  // namespace
 }  // namespace shardmesh
