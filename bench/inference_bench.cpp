@@ -12,6 +12,9 @@
 //   BM_Feed/CUDA, BM_Feed/CUDA_infer  the same on the CUDA backend (skipped without a GPU)
 // Scene: FragmentedBlock(58, 8 fragments): 59^3 = 205379 particles, 1.17M tets; the breaks fed
 // to the extractor are the inferred ones. Threads: SHARDMESH_BENCH_THREADS (default 1).
+//   inference_bench [--backend cpu|cuda] [Google Benchmark flags]
+// --backend cpu runs the CPU cases, --backend cuda the CUDA Feeds (as
+// scripts/gpu-run does); without it, every case (the CUDA ones skip themselves without a GPU).
 #include "BenchCommon.h"
 #include "core/extract/Backend.h"
 #include "core/extract/BreakInference.h"
@@ -22,6 +25,8 @@
 #include <omp.h>
 
 #include <memory>
+#include <string>
+#include <vector>
 
 namespace shardmesh {
 namespace {
@@ -38,7 +43,7 @@ struct Scene {
 const Scene& Get() {
   static const Scene sc = [] {
     Scene r;
-    r.s = bench::OrDie(FragmentedBlock(kN, kFragments, kFrames, 3), "infer_bench");
+    r.s = bench::OrDie(FragmentedBlock(kN, kFragments, kFrames, 3), "inference_bench");
     std::vector<uint8_t> broken(size_t(r.s.mesh->num_bonds()), 0);
     for (int f = 0; f < kFrames; ++f) {
       std::vector<float> x;
@@ -46,7 +51,7 @@ const Scene& Get() {
       r.s.frame(f, x, listed);
       const Status st = InferBreaks(*r.s.mesh, x.data(), x.size(), 0.05, broken, &newly);
       if (!st.ok()) {
-        fmt::print(stderr, "infer_bench: {}\n", std::string(st.message()));
+        fmt::print(stderr, "inference_bench: {}\n", std::string(st.message()));
         std::exit(1);
       }
       r.x.push_back(std::move(x));
@@ -100,7 +105,7 @@ void BM_Feed(benchmark::State& st, BackendChoice backend, bool infer) {
   SetThreads(st);
   ExtractOptions o;
   o.backend = backend;
-  auto ex = bench::OrDie(Extractor::Create(sc.s.mesh, o), "infer_bench");
+  auto ex = bench::OrDie(Extractor::Create(sc.s.mesh, o), "inference_bench");
   for (int f = 0; f < kFrames; ++f)
     if (!ex->Feed(sc.x[size_t(f)].data(), sc.x[size_t(f)].size(), sc.newly[size_t(f)]).ok()) st.SkipWithError("feed");
   const std::vector<int32_t> none;
@@ -127,4 +132,28 @@ BENCHMARK_CAPTURE(BM_Feed, CUDA_infer, BackendChoice::Cuda, true)->Unit(benchmar
 }  // namespace
 }  // namespace shardmesh
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  // --backend cpu|cuda picks the cases (a --benchmark_filter), the rest goes to the library.
+  std::vector<char*> args;
+  std::string filter;
+  for (int k = 0; k < argc; ++k) {
+    const std::string a = argv[k];
+    if (a == "--backend" && k + 1 < argc) {
+      const std::string b = argv[++k];
+      if (b != "cpu" && b != "cuda") {
+        fmt::print(stderr, "inference_bench: --backend {}: cpu or cuda\n", b);
+        return 1;
+      }
+      filter = b == "cuda" ? "--benchmark_filter=Feed/CUDA" : "--benchmark_filter=Infer|Feed/CPU";
+    } else {
+      args.push_back(argv[k]);
+    }
+  }
+  if (!filter.empty()) args.push_back(filter.data());
+  int n = int(args.size());
+  benchmark::Initialize(&n, args.data());
+  if (benchmark::ReportUnrecognizedArguments(n, args.data())) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
