@@ -6,20 +6,24 @@
 // to L):
 //   - its strain is beyond S either way: | |d| / L - 1 | > S (tension and compression); or
 //   - its residual against the rigid motion that either end's own fit predicts is above S:
-//     |d - R_i p| / L > S, R_i the rotational part of A_i = sum_j (x_j - x_i)(X_j - X_i)^T over
-//     i's intact bonds (the transform step's fit, taken from the identity so that the result
-//     depends on this frame's positions and bonds only), after trimming the bonds that do not
-//     follow i's motion out of the fit (a particle with bonds into two pieces; the rule is in
-//     core/extract/BreakInferenceImpl.h). This catches sliding and shearing apart, which the
-//     strain alone misses.
+//     |d - R_i p| / L > S, R_i the rotation of i's fit over its intact bonds (the rotational part
+//     of the least-squares affine fit of i's neighbourhood, each bond weighted by 1 / L^2, by
+//     the transform step's ExtractRotation, taken from the identity so that the result depends
+//     on this frame's positions and bonds only), after trimming out of the fit the bonds that
+//     do not follow i's motion (a particle with bonds into two pieces) and, where the trimmed
+//     fit keeps fewer than half of them, a consensus over rotations of bond pairs (the rules
+//     are in core/extract/BreakInferenceImpl.h). This catches sliding and shearing apart, which
+//     the strain alone misses.
 // So S bounds how far (in units of L) a bond's far end may move away from where its near end's
 // rigid motion puts it. A rigid motion of any size never breaks a bond; nor does a uniform
-// deformation F with |F - R| < S (R the rotation of F) at a particle whose neighbourhood is
-// spread evenly, nor position noise well under S times the spacing. Where a particle's
+// deformation F with |F - R| < S (R the rotation of F, |.| the largest singular value) where
+// the particles' rest neighbourhoods are not nearly flat or linear, nor
+// position noise well under S times the spacing (tested at 0.1 S). Where a particle's
 // neighbourhood is rank deficient (one neighbour, collinear neighbours) the residual reduces to
 // the strain along the line. Breaks are sticky: a bond once broken stays broken even when it
-// comes back to its rest length. The CLI (LAMMPS replay), the cache reader, the metrics and
-// the server all call this one function.
+// comes back to its rest length. The CLI (record), the metrics and the extractor (inside
+// Extractor::Feed, for the server) all call this one function; the CUDA backend runs the same
+// per-particle body.
 //
 // Shapes (N particles, B bonds, K = 2B bond list entries):
 //   mesh         RestMesh: X (N), bonds (B x 2), the bond CSR bond_adj_offsets (N + 1),
