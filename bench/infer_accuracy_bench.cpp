@@ -2,7 +2,7 @@
 // by threshold and noise level, on scenes with known pieces (issue 23). Prints CSV:
 //   scene,method,threshold,noise_h,particles,true_breaks,inferred,true_positives,precision,recall,
 //   recall_first
-// True breaks: the bonds whose two particles belong to different pieces; inferred: the bonds
+// True breaks (synthetic scenes): the bonds whose two particles belong to different pieces; inferred: the bonds
 // broken after the last frame (positions only, nothing listed); recall_first: the recall right
 // after frame 1, the first frame in which the pieces have moved apart (a bond found later has
 // blended its particles' fits in the frames between). Methods: `residual` (InferBreaks:
@@ -15,15 +15,22 @@
 //   sliding     two halves of the block sliding past each other along the cut (y), by 0.1 h a
 //               frame: shear alone
 // Noise: uniform in [-a, a] on every coordinate of every frame, a = noise_h spacings.
-//   infer_accuracy_bench > bench/results/inference.csv
+// Simulated runs: each CACHE argument (a cache that lists its breaks, e.g. `shardmesh sim
+// scenes/glass-plate.json --no-mesh --cache glass-plate.h5`) adds a scene named after the file:
+// the true breaks are the simulator's (peridynamic bonds broken at the material's critical
+// stretch, which positions show only once the pieces move apart), the noise unit is the rest
+// mesh's mean edge length, recall_first is over the bonds broken by frame 1.
+//   infer_accuracy_bench [CACHE...] > bench/results/inference.csv
 #include "BenchCommon.h"
 #include "core/extract/BreakInference.h"
+#include "core/io/Cache.h"
 #include "core/scenes/Synthetic.h"
 
 #include <fmt/format.h>
 #include <omp.h>
 
 #include <cmath>
+#include <filesystem>
 #include <random>
 
 namespace shardmesh {
@@ -102,23 +109,66 @@ void StretchOnly(const RestMesh& m, const std::vector<float>& x, double s, std::
   }
 }
 
-void Run(const char* name, const Truth& t) {
-  const RestMesh& m = *t.mesh;
-  std::vector<std::vector<float>> clean;
-  for (int f = 0; f < kFrames; ++f) clean.push_back(Positions(t, f));
-  int64_t truth = 0;
-  for (const Edge& e : m.bonds) truth += t.piece[size_t(e[0])] != t.piece[size_t(e[1])];
+/// A run to score: positions per frame, the true breaks after frame 1 and after the last.
+struct Case {
+  std::string name;
+  std::shared_ptr<const RestMesh> mesh;
+  std::vector<std::vector<float>> x;
+  std::vector<uint8_t> truth_first, truth;  // per bond
+  double h = kH;                            // the noise unit
+};
+
+Case FromTruth(const char* name, const Truth& t) {
+  Case c{name, t.mesh, {}, {}, {}, kH};
+  for (int f = 0; f < kFrames; ++f) c.x.push_back(Positions(t, f));
+  for (const Edge& e : t.mesh->bonds) c.truth.push_back(t.piece[size_t(e[0])] != t.piece[size_t(e[1])]);
+  c.truth_first = c.truth;  // the pieces part at frame 1
+  return c;
+}
+
+/// A cache that lists its breaks (a simulated run, `shardmesh sim SCENE --no-mesh --cache F`):
+/// the true breaks are the listed ones; the noise unit is the rest mesh's mean edge length.
+Case FromCache(const std::string& path) {
+  auto r = bench::OrDie(CacheReader::Open(path), "infer_accuracy_bench");
+  Case c;
+  c.name = std::filesystem::path(path).stem().string();
+  c.mesh = std::make_shared<RestMesh>(bench::OrDie(BuildRestMesh(r->rest()), "infer_accuracy_bench"));
+  c.truth.assign(size_t(c.mesh->num_bonds()), 0);
+  c.h = c.mesh->MeanEdgeLength();
+  std::vector<int32_t> broken;
+  for (int64_t f = 0; f < r->num_frames(); ++f) {
+    std::vector<float> x;
+    const Status st = r->ReadFrame(f, &x, &broken);
+    if (!st.ok()) {
+      fmt::print(stderr, "infer_accuracy_bench: {}\n", std::string(st.message()));
+      std::exit(1);
+    }
+    for (int32_t b : broken) c.truth[size_t(b)] = 1;
+    if (f == 1) c.truth_first = c.truth;
+    c.x.push_back(std::move(x));
+  }
+  if (c.truth_first.empty()) c.truth_first = c.truth;
+  return c;
+}
+
+void Run(const Case& c) {
+  const RestMesh& m = *c.mesh;
+  int64_t truth = 0, truth_first = 0;
+  for (size_t b = 0; b < c.truth.size(); ++b) {
+    truth += c.truth[b];
+    truth_first += c.truth_first[b];
+  }
   for (const char* method : {"residual", "stretch"})
     for (double noise : {0.0, 0.002, 0.005, 0.01, 0.02})
       for (double s : {0.01, 0.02, 0.05, 0.1, 0.2, 0.4}) {
         std::mt19937 rng(3);
-        std::uniform_real_distribution<double> u(-noise * kH, noise * kH);
+        std::uniform_real_distribution<double> u(-noise * c.h, noise * c.h);
         std::vector<uint8_t> broken(size_t(m.num_bonds()), 0);
         BreakInferenceScratch scratch;
         std::vector<int32_t> newly;
         int64_t tp_first = 0;
-        for (int f = 0; f < kFrames; ++f) {
-          std::vector<float> x = clean[size_t(f)];
+        for (size_t f = 0; f < c.x.size(); ++f) {
+          std::vector<float> x = c.x[f];
           if (noise > 0)
             for (float& v : x) v += float(u(rng));
           if (method[0] == 'r') {
@@ -131,30 +181,31 @@ void Run(const char* name, const Truth& t) {
             StretchOnly(m, x, s, broken);
           }
           if (f == 1)
-            for (size_t b = 0; b < broken.size(); ++b)
-              tp_first += broken[b] && t.piece[size_t(m.bonds[b][0])] != t.piece[size_t(m.bonds[b][1])];
+            for (size_t b = 0; b < broken.size(); ++b) tp_first += broken[b] && c.truth_first[b];
         }
         int64_t inferred = 0, tp = 0;
         for (size_t b = 0; b < broken.size(); ++b) {
           inferred += broken[b];
-          tp += broken[b] && t.piece[size_t(m.bonds[b][0])] != t.piece[size_t(m.bonds[b][1])];
+          tp += broken[b] && c.truth[b];
         }
         const double precision = inferred > 0 ? double(tp) / double(inferred) : 1.0;
         const double recall = truth > 0 ? double(tp) / double(truth) : 1.0;
-        fmt::print("{},{},{:g},{:g},{},{},{},{},{:.5f},{:.5f},{:.5f}\n", name, method, s, noise, m.num_particles(),
-                   truth, inferred, tp, precision, recall, truth > 0 ? double(tp_first) / double(truth) : 1.0);
+        fmt::print("{},{},{:g},{:g},{},{},{},{},{:.5f},{:.5f},{:.5f}\n", c.name, method, s, noise, m.num_particles(),
+                   truth, inferred, tp, precision, recall,
+                   truth_first > 0 ? double(tp_first) / double(truth_first) : 1.0);
       }
 }
 
 }  // namespace
 }  // namespace shardmesh
 
-int main() {
+int main(int argc, char** argv) {
   omp_set_num_threads(shardmesh::bench::BenchThreads());
   fmt::print("scene,method,threshold,noise_h,particles,true_breaks,inferred,true_positives,precision,recall,"
              "recall_first\n");
-  shardmesh::Run("fragmented", shardmesh::Fragmented());
-  shardmesh::Run("tumbling", shardmesh::Tumbling());
-  shardmesh::Run("sliding", shardmesh::Sliding());
+  shardmesh::Run(shardmesh::FromTruth("fragmented", shardmesh::Fragmented()));
+  shardmesh::Run(shardmesh::FromTruth("tumbling", shardmesh::Tumbling()));
+  shardmesh::Run(shardmesh::FromTruth("sliding", shardmesh::Sliding()));
+  for (int k = 1; k < argc; ++k) shardmesh::Run(shardmesh::FromCache(argv[k]));
   return 0;
 }

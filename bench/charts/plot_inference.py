@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Plots bench/results/inference.csv (from infer_accuracy_bench) into inference.png next to it:
 precision and recall of the inferred breaks against the true ones (after the run, and right
-after the frame where the pieces part), by threshold, a line per noise level, a column per
+after frame 1, where the synthetic pieces part), by threshold, a line per noise level, a column per
 scene; the stretch-only rule (no noise) in grey. Debian matplotlib."""
 import csv
 import sys
@@ -20,7 +20,7 @@ noises = sorted({float(r["noise_h"]) for r in rs})
 colors = plt.cm.viridis([i / max(1, len(noises) - 1) for i in range(len(noises))])
 
 ROWS = [("precision", "precision"), ("recall", "recall after the run"),
-        ("recall_first", "recall right after the parting frame")]
+        ("recall_first", "recall after frame 1 (bonds broken by then)")]
 fig, axes = plt.subplots(len(ROWS), len(scenes), figsize=(4.2 * len(scenes), 9.5), sharex=True, sharey="row")
 for col, scene in enumerate(scenes):
     by = defaultdict(list)
