@@ -210,9 +210,8 @@ int EnvInt(const char* name, int fallback) {
   return e ? std::atoi(e) : fallback;
 }
 // Whether the fit and the vertex kernel read the positions in 16-byte rows (KPositionRows) or as
-// uploaded. As uploaded is the default: with FlaggedLists the row pass cost more than its
-// single loads saved (H100, 2026-12-14 05:07 UTC: transform 0.228 against 0.238 ms); the rows
-// stay behind SHARDMESH_CUDA_FIT_ROWS=1, for benchmarking.
+// uploaded. As uploaded is the default: with FlaggedLists the row pass costs more than its
+// single loads save; the rows stay behind SHARDMESH_CUDA_FIT_ROWS=1, for benchmarking.
 bool FitRows() {
   static const bool rows = EnvInt("SHARDMESH_CUDA_FIT_ROWS", 0) != 0;
   return rows;
@@ -242,8 +241,8 @@ int EmitGroupLog2(bool incremental) {
 
 // The new keys' ranks come from a bitmap over the key space and a count per chunk of
 // 2^kRankChunkLog2 keys (32 of the bitmap's words), both kept by KEmit: a step scans the chunk
-// counts (98k at 8M tets, where a scan of the bitmap's 3.1M words took the step 0.008 ms longer)
-// and each new key adds the bits before its own in its chunk.
+// counts (a 32nd of the bitmap's words) and each new key adds the bits before its own in its
+// chunk.
 constexpr int kRankChunkLog2 = 10;
 // The changed emitters' triangles as keys (keys[3 (run start - top0 + k) ..]) and interior
 // flags (straight into the pool); keys with no vertex yet are claimed once each (-1 -> -2,
@@ -593,7 +592,7 @@ __global__ void __launch_bounds__(kBlock, kMinBlocks) KFitNewton(int32_t N, cons
   base = __shfl_sync(0xffffffffu, base, leader);
   if (defer) deferred[base + __popc(mask & ((1u << lane) - 1u))] = i;
 }
-constexpr int kDeferredBlocks = 264;  // as measured (22:50 UTC: 20 us for the Horn fits at 20% broken)
+constexpr int kDeferredBlocks = 264;  // blocks of the deferred fits' kernel (2 per SM of an H100)
 template <class Links, class Pos>
 __global__ void KFitDeferred(const int32_t* off, const Links bonds, const float* Xr, const Pos x, Quatf* rot,
                              const int32_t* deferred, const unsigned long long* ndeferred) {
@@ -1324,9 +1323,7 @@ struct Session::Impl : ErrorState {
     *nch_out = nch;
     if (nch == 0) return true;
     // keys not yet mapped: ids appended in ascending key order, each new key's id from its
-    // rank (a scan of the chunk counts, 4 bytes per 1024 keys of the key space; before, a scan
-    // of the bitmap's word counts, 32 times as long, and before that a radix sort of the new
-    // keys, 0.10-0.14 ms a step)
+    // rank (a scan of the chunk counts, 4 bytes per 1024 keys of the key space)
     if (nfresh > 0) {
       if (!GrowVertices(V + nfresh) || !Need(t_rank, size_t(nchunks) * sizeof(uint32_t), "key ranks")) return false;
       size_t tb = 0;
