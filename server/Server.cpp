@@ -38,7 +38,9 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& o) {
     return InvalidArgument("--tls-client-ca needs --tls-cert and --tls-key");
   std::unique_ptr<Server> s(new Server());
   std::unique_ptr<StateStore> store;
-  if (!o.state_dir.empty()) store = std::make_unique<StateStore>(o.state_dir);
+  if (!o.state_dir.empty()) {
+    SHARDMESH_ASSIGN_OR_RETURN(store, StateStore::Open(o.state_dir));
+  }
   const int threads = o.worker_threads > 0 ? o.worker_threads : int(std::max(1u, std::thread::hardware_concurrency()));
   s->service_ = std::make_unique<Service>(o.limits, threads, std::move(store), o.backend);
 

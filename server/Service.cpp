@@ -210,8 +210,28 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
     registered_ = true;
     spdlog::info("session {}: stream opened by {} at frame {}", session_->id(), ctx_->peer(), expected_);
     std::lock_guard<std::recursive_mutex> l(mu_);
-    read_in_flight_ = true;
-    StartRead(&in_);
+    // A client that resumes names the last frame whose surface it holds: the surfaces after it
+    // are sent again first (the session's resend buffer), before any new frame's.
+    const std::string resume = Meta(ctx, "x-shardmesh-resume-after");
+    if (!resume.empty()) {
+      char* end = nullptr;
+      const long long after = std::strtoll(resume.c_str(), &end, 10);
+      if (end == resume.c_str() || *end != '\0' || after < -1) {
+        error_ = InvalidArgument("metadata x-shardmesh-resume-after: '{}' is not a frame number (-1 or more)", resume);
+      } else {
+        ++jobs_in_flight_;
+        std::shared_ptr<Session> sess = session_;
+        sess->strand().Post([this, sess, after] {
+          std::vector<v1::FrameOut> msgs;
+          Status st = sess->Resend(after, &enc_, svc_->limits().out_chunk_bytes, &msgs);
+          JobDone(std::move(st), std::move(msgs), /*resend=*/true);
+        });
+      }
+    }
+    if (error_.ok()) {
+      read_in_flight_ = true;
+      StartRead(&in_);
+    }
   }
 
   void OnReadDone(bool ok) override {
@@ -247,7 +267,11 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
         const bool was_end = out_.front().has_end();
         out_.pop_front();
         if (was_end) {
-          --unfinished_;
+          // resent surfaces are queued before any frame read on this stream (the strand's order)
+          if (resend_ends_ > 0)
+            --resend_ends_;
+          else
+            --unfinished_;
           MaybeReadLocked();
         }
         WriteNextLocked();
@@ -369,10 +393,17 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
       std::vector<v1::FrameOut> msgs;
       int64_t bytes = 0;
       Status st = failed() ? Cancelled("frame {} dropped: the stream had failed", j->frame)
-                           : s->RunFrame(*j, &enc_, svc_->limits().out_chunk_bytes, &msgs, &bytes);
+                           : s->RunFrame(*j, &enc_, svc_->limits().out_chunk_bytes, svc_->limits().resend_frames,
+                                         &msgs, &bytes);
       if (st.ok() && svc_->store()) {
+        // Not persisted, not final: the stream ends with DATA_LOSS instead of this surface (the
+        // session keeps it for a resume; a restarted server resumes before this frame).
         Status ps = svc_->store()->SaveState(*s);
-        if (!ps.ok()) spdlog::error("session {}: persisting frame {} failed: {}", s->id(), j->frame, ps.ToString());
+        if (!ps.ok()) {
+          spdlog::error("session {}: persisting frame {} failed: {}", s->id(), j->frame, ps.ToString());
+          st = DataLoss("frame {}: its state could not be persisted: {}", j->frame, std::string(ps.message()));
+          msgs.clear();
+        }
       }
       if (st.ok()) {
         GlobalStats& g = svc_->stats();
@@ -387,7 +418,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
     });
   }
 
-  void JobDone(Status st, std::vector<v1::FrameOut> msgs) {
+  // A finished frame's surface (or a resend's) is written even when the stream has failed
+  // since (a bad message after it): the stream ends with the error only after it.
+  void JobDone(Status st, std::vector<v1::FrameOut> msgs, bool resend = false) {
     bool finish = false;
     grpc::Status fs;
     {
@@ -395,8 +428,11 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
       --jobs_in_flight_;
       if (!st.ok()) {
         if (error_.ok()) error_ = st;
-      } else if (error_.ok()) {
-        for (auto& m : msgs) out_.push_back(std::move(m));
+      } else if (!cancelled_) {
+        for (auto& m : msgs) {
+          if (resend && m.has_end()) ++resend_ends_;
+          out_.push_back(std::move(m));
+        }
         WriteNextLocked();
       }
       finish = DecideFinishLocked(&fs);
@@ -421,6 +457,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
   // the client's half-close or a drain when everything read was also written.
   bool DecideFinishLocked(grpc::Status* out) {
     if (finished_ || jobs_in_flight_ > 0 || write_in_flight_) return false;
+    if (!error_.ok() && !cancelled_ && !out_.empty()) return false;  // finished surfaces first
     if (!error_.ok()) {
       *out = ToGrpc(error_);
       if (!cancelled_) {
@@ -453,6 +490,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
   EncodeState enc_;  // touched only on the session's strand
   Clock::time_point t_start_;
   int64_t expected_ = 0, unfinished_ = 0, jobs_in_flight_ = 0;
+  int64_t resend_ends_ = 0;  // resent surfaces queued but not yet written
   bool assembling_ = false, read_in_flight_ = false, write_in_flight_ = false;
   bool client_done_ = false, cancelled_ = false, draining_ = false, finished_ = false;
   Status error_;
@@ -546,7 +584,7 @@ Status Service::Register(std::shared_ptr<Session> s) {
 StatusOr<std::shared_ptr<Session>> Service::Authenticate(const grpc::CallbackServerContext* ctx) {
   const std::string id = Meta(ctx, "x-shardmesh-session");
   const std::string token = Meta(ctx, "x-shardmesh-token");
-  if (id.empty()) return InvalidArgument("metadata x-shardmesh-session missing");
+  if (id.empty()) return absl::UnauthenticatedError("metadata x-shardmesh-session missing: which session?");
   std::shared_ptr<Session> s;
   {
     std::lock_guard<std::mutex> l(mu_);
@@ -647,6 +685,7 @@ grpc::ServerUnaryReactor* Service::GetStats(grpc::CallbackServerContext* ctx, co
   i->set_max_memory_bytes(limits_.max_memory_bytes);
   i->set_idle_timeout_s(limits_.idle_timeout_s);
   i->set_queue_depth(limits_.queue_depth);
+  i->set_resend_frames(limits_.resend_frames);
   i->set_worker_threads(pool_->threads());
   i->set_persistent(store_ != nullptr);
   {

@@ -3,6 +3,8 @@
 #include "core/extract/BreakInference.h"
 #include "server/Wire.h"
 
+#include <openssl/evp.h>
+
 #include <cmath>
 
 namespace shardmesh::server {
@@ -113,6 +115,7 @@ StatusOr<std::shared_ptr<Session>> Session::Create(Spec spec, WorkerPool* pool) 
     return InvalidArgument("ARRAY_CUT_T holds {} values, the rest mesh has {} edges", eo.cut_t.size(),
                            spec.mesh->num_edges());
   eo.backend = spec.backend;
+  if (spec.token_sha256.empty()) spec.token_sha256 = TokenHash(spec.token);
   std::shared_ptr<Session> s(new Session(std::move(spec), pool));
   SHARDMESH_ASSIGN_OR_RETURN(s->ex_, Extractor::Create(s->spec_.mesh, std::move(eo)));
   s->broken_.assign(size_t(s->spec_.mesh->num_bonds()), 0);
@@ -120,11 +123,26 @@ StatusOr<std::shared_ptr<Session>> Session::Create(Spec spec, WorkerPool* pool) 
   return s;
 }
 
+std::string TokenHash(const std::string& token) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  if (EVP_Digest(token.data(), token.size(), md, &len, EVP_sha256(), nullptr) != 1) return std::string();
+  static const char* kHex = "0123456789abcdef";
+  std::string hex(2 * size_t(len), '0');
+  for (unsigned i = 0; i < len; ++i) {
+    hex[2 * i] = kHex[md[i] >> 4];
+    hex[2 * i + 1] = kHex[md[i] & 15];
+  }
+  return hex;
+}
+
 bool Session::CheckToken(const std::string& t) const {
-  const std::string& a = spec_.token;
-  unsigned diff = unsigned(a.size() ^ t.size());
-  for (size_t i = 0; i < t.size(); ++i) diff |= unsigned(uint8_t(t[i]) ^ uint8_t(a[i % (a.size() ? a.size() : 1)]));
-  return diff == 0 && !a.empty();
+  const std::string& a = spec_.token_sha256;
+  if (a.empty() || t.empty()) return false;
+  const std::string h = TokenHash(t);  // both 64 hex digits: compare every one
+  unsigned diff = unsigned(a.size() ^ h.size());
+  for (size_t i = 0; i < h.size() && i < a.size(); ++i) diff |= unsigned(uint8_t(h[i]) ^ uint8_t(a[i]));
+  return diff == 0;
 }
 
 bool Session::TryAttach() {
@@ -146,11 +164,72 @@ int64_t Session::EstimateMemory(int64_t particles, int64_t tets, int64_t bonds) 
 
 int64_t Session::memory_bytes() const {
   const RestMesh& m = *spec_.mesh;
-  return EstimateMemory(m.num_particles(), m.num_tets(), m.num_bonds());
+  return EstimateMemory(m.num_particles(), m.num_tets(), m.num_bonds()) + kept_bytes_.load();
 }
 
-Status Session::RunFrame(const FrameJob& job, EncodeState* enc, int64_t out_chunk, std::vector<v1::FrameOut>* out,
-                         int64_t* bytes_out) {
+void Session::KeepForResend(const v1::SurfaceHeader& header, int64_t keep) {
+  if (keep <= 0) return;
+  const Surface& s = ex_->surface();
+  Kept k;
+  k.header = header;
+  if (!kept_.empty() && kept_.back().topology->topology_version == s.topology_version) {
+    k.topology = kept_.back().topology;
+  } else {
+    auto t = std::make_shared<Surface>();
+    t->topology_version = s.topology_version;
+    t->indices = s.indices;
+    t->interior = s.interior;
+    t->owner = s.owner;
+    t->rest = s.rest;
+    k.topology = std::move(t);
+  }
+  k.positions = s.positions;
+  k.normals = s.normals;
+  kept_.push_back(std::move(k));
+  while (int64_t(kept_.size()) > keep) kept_.pop_front();
+  // the per-frame arrays, and each topology version's once
+  int64_t bytes = 0;
+  const Surface* last = nullptr;
+  for (const Kept& e : kept_) {
+    bytes += int64_t((e.positions.size() + e.normals.size()) * sizeof(float));
+    if (e.topology.get() != last) {
+      const Surface& t = *e.topology;
+      bytes += int64_t(t.indices.size() * 4 + t.interior.size() + t.owner.size() * 4 + t.rest.size() * 4);
+      last = e.topology.get();
+    }
+  }
+  kept_bytes_.store(bytes);
+}
+
+Status Session::Resend(int64_t after, EncodeState* enc, int64_t out_chunk, std::vector<v1::FrameOut>* out) const {
+  const int64_t last = next_frame_.load() - 1;
+  if (after > last)
+    return InvalidArgument("resume after frame {}: session {} has served frames up to {} only", after, spec_.id,
+                           last);
+  if (after == last) return absl::OkStatus();
+  const int64_t oldest = kept_.empty() ? last + 1 : kept_.front().header.frame();
+  if (after + 1 < oldest)
+    return OutOfRange("resume after frame {}: session {} keeps the surfaces of frames {}..{} only (frames {}..{} "
+                      "are no longer kept; --resend-frames sets how many are)",
+                      after, spec_.id, oldest, last, after + 1, oldest - 1);
+  for (const Kept& k : kept_) {
+    if (k.header.frame() <= after) continue;
+    Surface s;
+    s.frame = k.header.frame();
+    s.topology_version = k.topology->topology_version;
+    s.indices = k.topology->indices;
+    s.interior = k.topology->interior;
+    s.owner = k.topology->owner;
+    s.rest = k.topology->rest;
+    s.positions = k.positions;
+    s.normals = k.normals;
+    EncodeSurface(s, spec_.options, out_chunk, k.header, enc, out);
+  }
+  return absl::OkStatus();
+}
+
+Status Session::RunFrame(const FrameJob& job, EncodeState* enc, int64_t out_chunk, int64_t resend_frames,
+                         std::vector<v1::FrameOut>* out, int64_t* bytes_out) {
   const auto t0 = Clock::now();
   Touch();
   const RestMesh& mesh = *spec_.mesh;
@@ -228,6 +307,7 @@ Status Session::RunFrame(const FrameJob& job, EncodeState* enc, int64_t out_chun
   EncodeSurface(ex_->surface(), spec_.options, out_chunk, std::move(h), enc, out);
   const double enc_ms = MsSince(t_enc);
   (*out)[first].mutable_header()->mutable_times()->set_encode_ms(enc_ms);
+  KeepForResend((*out)[first].header(), resend_frames);
   int64_t bytes = 0;
   for (size_t k = first; k < out->size(); ++k)
     if ((*out)[k].has_chunk()) bytes += int64_t((*out)[k].chunk().data().size());

@@ -12,6 +12,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <deque>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -29,6 +30,9 @@ struct Limits {
   int64_t queue_depth = 4;              ///< frames read but not yet fully written back, per stream
   int64_t max_chunk_bytes = 4 << 20;    ///< largest Chunk.data accepted
   int64_t out_chunk_bytes = 1 << 20;    ///< chunk size of surfaces sent back
+  /// Surfaces kept per session for a client that reconnects (Stream's resume point; counted
+  /// in the session's memory), the last ones served.
+  int64_t resend_frames = 8;
 };
 
 /// One frame as received: the arrays exactly as the client sent them.
@@ -58,10 +62,15 @@ StatusOr<ExtractOptions> ToExtractOptions(const v1::SessionOptions& o, std::vect
 void EncodeSurface(const Surface& s, const v1::SessionOptions& o, int64_t chunk_bytes, v1::SurfaceHeader header,
                    EncodeState* state, std::vector<v1::FrameOut>* out);
 
+/// The SHA-256 of a session token, as 64 lowercase hex digits (OpenSSL).
+std::string TokenHash(const std::string& token);
+
 class Session {
  public:
   struct Spec {
-    std::string id, token;
+    std::string id;
+    std::string token;         ///< the secret, for a new session's reply only (never stored)
+    std::string token_sha256;  ///< TokenHash(token): what is kept, and what CheckToken compares
     std::shared_ptr<const RestMesh> mesh;
     v1::SessionOptions options;
     std::vector<float> cut_t;
@@ -74,13 +83,23 @@ class Session {
   const std::string& id() const { return spec_.id; }
   const std::string& token() const { return spec_.token; }
   const Spec& spec() const { return spec_; }
-  bool CheckToken(const std::string& t) const;  ///< constant-time compare
+  bool CheckToken(const std::string& t) const;  ///< its hash against token_sha256, constant-time
   Strand& strand() { return strand_; }
 
   /// Runs one frame (on the strand): checks the frame number, ids, counts and values, infers
   /// breaks, feeds the extractor and encodes the surface. On error nothing changes.
-  Status RunFrame(const FrameJob& job, EncodeState* enc, int64_t out_chunk, std::vector<v1::FrameOut>* out,
-                  int64_t* bytes_out);
+  /// The surface is kept for Resend (the last `resend_frames`).
+  Status RunFrame(const FrameJob& job, EncodeState* enc, int64_t out_chunk, int64_t resend_frames,
+                  std::vector<v1::FrameOut>* out, int64_t* bytes_out);
+
+  /// Keeps the surface just served by RunFrame (`header` as sent) for Resend, dropping the
+  /// oldest beyond `keep` (on the strand).
+  void KeepForResend(const v1::SurfaceHeader& header, int64_t keep);
+  /// Encodes again, into `out`, the kept surfaces of the frames after `after` up to the last
+  /// one served, for a new stream (`enc` fresh) that resumes with the client holding frames
+  /// up to `after` (on the strand). OUT_OF_RANGE, naming the frames, when some of them are no
+  /// longer kept; INVALID_ARGUMENT when `after` is beyond the last frame served.
+  Status Resend(int64_t after, EncodeState* enc, int64_t out_chunk, std::vector<v1::FrameOut>* out) const;
 
   /// Info for GetSession/ListSessions (thread-safe).
   v1::SessionInfo Info() const;
@@ -119,6 +138,15 @@ class Session {
   std::atomic<int64_t> last_touch_ns_{0};
   mutable std::mutex stats_mu_;
   v1::SessionStats stats_;
+  // Resend buffer: the last surfaces served, oldest first. Consecutive frames of one topology
+  // version share its arrays.
+  struct Kept {
+    v1::SurfaceHeader header;
+    std::shared_ptr<const Surface> topology;  // indices, interior, owner, rest of its version
+    std::vector<float> positions, normals;
+  };
+  std::deque<Kept> kept_;
+  std::atomic<int64_t> kept_bytes_{0};
 };
 
 void AddTimes(const v1::StageTimes& a, v1::StageTimes* sum);

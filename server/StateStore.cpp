@@ -11,12 +11,37 @@ namespace shardmesh::server {
 
 namespace fs = std::filesystem;
 
+namespace {
+// State files: private and durable.
+const AtomicWriteOptions kStateFile{0600, true};
+
+Status MakePrivateDir(const fs::path& p) {
+  std::error_code ec;
+  if (fs::exists(p, ec) && !fs::is_directory(p, ec)) return FailedPrecondition("{} is not a folder", p.string());
+  fs::create_directories(p, ec);
+  if (ec) return FailedPrecondition("cannot create folder {}: {}", p.string(), ec.message());
+  fs::permissions(p, fs::perms::owner_all, fs::perm_options::replace, ec);
+  if (ec) return FailedPrecondition("cannot make folder {} private (0700): {}", p.string(), ec.message());
+  return absl::OkStatus();
+}
+}  // namespace
+
+StatusOr<std::unique_ptr<StateStore>> StateStore::Open(const std::string& dir) {
+  Status s = MakePrivateDir(dir);
+  if (!s.ok()) return FailedPrecondition("--state-dir {}: {}", dir, std::string(s.message()));
+  const std::string probe = (fs::path(dir) / ".write-probe").string();
+  s = WriteFileAtomically(probe, "shardmesh", kStateFile);
+  if (!s.ok()) return FailedPrecondition("--state-dir {}: state files cannot be written: {}", dir, std::string(s.message()));
+  std::error_code ec;
+  fs::remove(probe, ec);
+  return std::make_unique<StateStore>(dir);
+}
+
 Status StateStore::SaveSpec(const Session& s) const {
   const Session::Spec& sp = s.spec();
   const RestMesh& m = *sp.mesh;
-  std::error_code ec;
-  fs::create_directories(fs::path(dir_) / sp.id, ec);
-  if (ec) return Unavailable("state dir {}: cannot create folder for session {}: {}", dir_, sp.id, ec.message());
+  if (Status d = MakePrivateDir(fs::path(dir_) / sp.id); !d.ok())
+    return Unavailable("state dir {}: session {}: {}", dir_, sp.id, std::string(d.message()));
   SHARDMESH_ASSIGN_OR_RETURN(h5::File f, h5::File::CreateInMemory("spec.h5 of session " + sp.id));
   const h5::WriteOptions raw{0, 0};
   SHARDMESH_RETURN_IF_ERROR(f.Write<double>("/X", &m.X[0].x, {int64_t(m.X.size()), 3}, raw));
@@ -31,12 +56,12 @@ Status StateStore::SaveSpec(const Session& s) const {
   if (ob.empty()) ob.push_back(0);  // an all-default message serializes to nothing; 0 bytes = tag 0 guard below
   SHARDMESH_RETURN_IF_ERROR(f.Write<uint8_t>("/options", ob, {int64_t(ob.size())}, raw));
   SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "options_bytes", int64_t(opts.size())));
-  SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "token", sp.token));
+  SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "token_sha256", sp.token_sha256));
   SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "created", int64_t(std::chrono::duration_cast<std::chrono::seconds>(
                                                              std::chrono::system_clock::now().time_since_epoch())
                                                              .count())));
   SHARDMESH_ASSIGN_OR_RETURN(std::string bytes, f.Image());
-  return WriteFileAtomically((fs::path(dir_) / sp.id / "spec.h5").string(), bytes);
+  return WriteFileAtomically((fs::path(dir_) / sp.id / "spec.h5").string(), bytes, kStateFile);
 }
 
 Status StateStore::SaveState(const Session& s) const {
@@ -60,7 +85,7 @@ Status StateStore::SaveState(const Session& s) const {
   SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "next_frame", p.next_frame));
   SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "extractor_frames", p.extractor.frames));
   SHARDMESH_ASSIGN_OR_RETURN(std::string bytes, f.Image());
-  return WriteFileAtomically((fs::path(dir_) / s.id() / "state.h5").string(), bytes);
+  return WriteFileAtomically((fs::path(dir_) / s.id() / "state.h5").string(), bytes, kStateFile);
 }
 
 void StateStore::Remove(const std::string& id) const {
@@ -88,7 +113,14 @@ StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, Worke
   }
   Session::Spec spec;
   spec.id = id;
-  SHARDMESH_ASSIGN_OR_RETURN(spec.token, f.ReadStringAttr("/", "token"));
+  bool rewrite_spec = false;
+  if (f.HasAttr("/", "token_sha256")) {
+    SHARDMESH_ASSIGN_OR_RETURN(spec.token_sha256, f.ReadStringAttr("/", "token_sha256"));
+  } else {  // spec.h5 written before tokens were stored as hashes: hash it, and rewrite below
+    SHARDMESH_ASSIGN_OR_RETURN(const std::string token, f.ReadStringAttr("/", "token"));
+    spec.token_sha256 = TokenHash(token);
+    rewrite_spec = true;
+  }
   SHARDMESH_ASSIGN_OR_RETURN(int64_t ob, f.ReadIntAttr("/", "options_bytes"));
   SHARDMESH_ASSIGN_OR_RETURN(std::vector<uint8_t> opts, f.Read<uint8_t>("/options"));
   if (ob < 0 || ob > int64_t(opts.size()) ||
@@ -102,6 +134,7 @@ StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, Worke
   spec.notes.push_back("restored from " + folder.string());
   spec.backend = backend;
   SHARDMESH_ASSIGN_OR_RETURN(std::shared_ptr<Session> s, Session::Create(std::move(spec), pool));
+  if (rewrite_spec) SHARDMESH_RETURN_IF_ERROR(SaveSpec(*s));
   if (fs::exists(folder / "state.h5")) {
     SHARDMESH_ASSIGN_OR_RETURN(h5::File st, h5::File::Open((folder / "state.h5").string()));
     Session::Persisted p;

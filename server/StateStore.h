@@ -4,14 +4,16 @@
 //   spec.h5   written once at creation: /X (N x 3 float64), /tets (T x 4 int32, the finalized
 //             tets, so the rebuilt mesh is identical), /bonds (B x 2 int32), /cut_t (E float32,
 //             optional), /options (the SessionOptions message, serialized bytes as uint8);
-//             root attributes token, created (unix seconds)
-//   state.h5  rewritten after every frame through state.h5.tmp + rename (never half written):
-//             /rotations (N x 9 float32), /bond_broken (B uint8: the extractor's bits), /vertex_keys
+//             root attributes token_sha256 (the SHA-256 of the token, hex: the token itself
+//             is never stored), created (unix seconds)
+//   state.h5  rewritten after every frame through state.h5.tmp, fsync, rename and an fsync of
+//             the folder (a crash at any point leaves the old state or the new one whole):
+//             /rotations (N x 4 float32 quaternions w, x, y, z), /bond_broken (B uint8: the extractor's bits), /vertex_keys
 //             (int64, the extractor's vertex identities in id order),
 //             /broken (B uint8: sent + inferred, the inference's bits), /positions (N x 3
 //             float32, the last full positions; absent before the first frame); root
 //             attributes next_frame, extractor_frames
-// Files are created with the process umask; the token is a secret, keep the folder private.
+// The folders are 0700 and the files 0600: only the server's user reads them.
 #pragma once
 
 #include "core/common/Status.h"
@@ -24,6 +26,11 @@ namespace shardmesh::server {
 
 class StateStore {
  public:
+  /// Opens (creating it, mode 0700, where missing) a state dir and checks that a state file
+  /// can be written there. FailedPrecondition naming the path and the reason otherwise (not a
+  /// folder, not writable, cannot be created), so that a server never starts with a state
+  /// dir it cannot use.
+  static StatusOr<std::unique_ptr<StateStore>> Open(const std::string& dir);
   explicit StateStore(std::string dir) : dir_(std::move(dir)) {}
   const std::string& dir() const { return dir_; }
 

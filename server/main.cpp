@@ -39,6 +39,10 @@ int main(int argc, char** argv) {
   }, "All sessions together (estimate), MiB");
   app.add_option("--idle-timeout", o.limits.idle_timeout_s, "Seconds before an idle session is closed")->capture_default_str();
   app.add_option("--queue-depth", o.limits.queue_depth, "Unfinished frames per stream")->capture_default_str();
+  app.add_option("--resend-frames", o.limits.resend_frames,
+                 "Surfaces kept per session for a client that reconnects and resumes (counted in its memory)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--max-chunk-bytes", o.limits.max_chunk_bytes)->capture_default_str();
   std::string log_level = "info";
   app.add_option("--log-level", log_level, "trace|debug|info|warn|error")->capture_default_str();

@@ -82,7 +82,9 @@ StatusOr<std::unique_ptr<Session>> Client::CreateSession(const SessionSpec& spec
 }
 
 std::unique_ptr<Session> Client::Attach(const std::string& id, const std::string& token) {
-  return std::make_unique<Session>(this, id, token);
+  auto s = std::make_unique<Session>(this, id, token);
+  s->set_last_received(-2);  // unknown: what the session served went to another client object
+  return s;
 }
 
 StatusOr<v1::ListSessionsResponse> Client::ListSessions() {
@@ -132,8 +134,9 @@ Status Session::Close() {
 }
 
 StatusOr<int64_t> Session::OpenStream() {
-  const bool had_stream = stream_ != nullptr;
-  if (had_stream) CancelStream();
+  if (stream_) CancelStream();
+  const bool had_stream = dropped_;  // the server frees the session when it has seen the drop
+  dropped_ = false;
   SHARDMESH_ASSIGN_OR_RETURN(v1::SessionInfo info, Info());
   // After dropping our own stream the server frees the session asynchronously; wait for it.
   for (int tries = 0; had_stream && info.streaming() && tries < 400; ++tries) {
@@ -142,6 +145,8 @@ StatusOr<int64_t> Session::OpenStream() {
   }
   ctx_ = std::make_unique<grpc::ClientContext>();
   Auth(ctx_.get(), id_, token_);
+  // Resume: the surfaces of the frames after the last one received come first.
+  if (last_received_ >= -1) ctx_->AddMetadata("x-shardmesh-resume-after", std::to_string(last_received_));
   stream_ = client_->stub().Stream(ctx_.get());
   finished_ = writes_closed_ = false;
   final_ = absl::OkStatus();
@@ -217,6 +222,7 @@ Status Session::ReceiveSurface(Surface* out, SurfaceMeta* meta) {
   int64_t bytes = 0;
   Status s = DecodeSurface(h, next, &last_, out, &bytes);
   if (!s.ok()) return s;
+  last_received_ = h.frame();
   if (meta) {
     meta->header = h;
     meta->bytes = bytes;
@@ -261,6 +267,7 @@ void Session::CancelStream() {
   }
   stream_.reset();
   ctx_.reset();
+  dropped_ = true;
 }
 
 // -------------------------------------------------------------------------------------------

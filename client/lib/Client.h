@@ -90,7 +90,16 @@ class Session {
 
   /// Opens the frame stream; the server continues at SessionInfo::next_frame (returned). An
   /// open stream of this object is cancelled first (and the server given up to 2 s to notice).
+  /// Resume (docs/protocol.md, "Delivery"): where this object knows the last surface it
+  /// received (`last_received()`, -1 before any), the server first sends again the surfaces of
+  /// the frames after it that it served, so a dropped stream loses none; ReceiveSurface returns
+  /// them before the surfaces of new frames. The call's next frame to send is the return value.
   StatusOr<int64_t> OpenStream();
+  /// The frame of the last surface received (-1: none), or -2 where unknown (a session
+  /// attached by id, whose earlier surfaces another object received): no resume then.
+  int64_t last_received() const { return last_received_; }
+  /// Sets the resume point (e.g. from a client's own record after a restart).
+  void set_last_received(int64_t frame) { last_received_ = frame; }
   /// Sends frame `frame`: all N positions (N x 3 float32) and the newly broken bond ids.
   Status SendFrame(int64_t frame, const float* positions, size_t num_floats, const std::vector<int32_t>& broken);
   /// Sends only the moved particles `ids` (M) with their positions (M x 3).
@@ -122,6 +131,8 @@ class Session {
   Status final_;
   // Last topology received (indexed form).
   Surface last_;
+  int64_t last_received_ = -1;
+  bool dropped_ = false;  // this object's last stream was cancelled (the server may hold it a moment)
   v1::FrameOut msg_;
 };
 

@@ -46,6 +46,14 @@ template <class... Args>
 Status Cancelled(fmt::format_string<Args...> f, Args&&... args) {
   return absl::CancelledError(fmt::format(f, std::forward<Args>(args)...));
 }
+template <class... Args>
+Status OutOfRange(fmt::format_string<Args...> f, Args&&... args) {
+  return absl::OutOfRangeError(fmt::format(f, std::forward<Args>(args)...));
+}
+template <class... Args>
+Status DataLoss(fmt::format_string<Args...> f, Args&&... args) {
+  return absl::DataLossError(fmt::format(f, std::forward<Args>(args)...));
+}
 
 }  // namespace shardmesh
 

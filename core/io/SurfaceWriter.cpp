@@ -6,6 +6,8 @@
 #include "core/io/VtkWriter.h"
 
 #include <cerrno>
+#include <fcntl.h>
+#include <unistd.h>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -81,22 +83,40 @@ StatusOr<std::string> EncodeSurface(const Surface& s, SurfaceFormat format, Surf
   return InvalidArgument("surface format {}: unknown", int(format));
 }
 
-Status WriteFileAtomically(const std::string& path, const std::string& bytes) {
+Status WriteFileAtomically(const std::string& path, const std::string& bytes, const AtomicWriteOptions& options) {
   const std::string tmp = path + ".tmp";
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) return Unavailable("cannot create '{}': {}", tmp, std::strerror(errno));
-  const size_t wrote = bytes.empty() ? 0 : std::fwrite(bytes.data(), 1, bytes.size(), f);
-  const int write_errno = errno;
-  const bool closed = std::fclose(f) == 0;
-  if (wrote != bytes.size() || !closed) {
-    std::remove(tmp.c_str());
-    return Unavailable("cannot write {} bytes to '{}': {}", bytes.size(), tmp,
-                       std::strerror(wrote != bytes.size() ? write_errno : errno));
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, mode_t(options.mode));
+  if (fd < 0) return Unavailable("cannot create '{}': {}", tmp, std::strerror(errno));
+  size_t done = 0;
+  int err = 0;
+  while (done < bytes.size()) {
+    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) {
+      err = w < 0 ? errno : EIO;
+      break;
+    }
+    done += size_t(w);
+  }
+  if (!err && options.sync && ::fsync(fd) != 0) err = errno;
+  if (::close(fd) != 0 && !err) err = errno;
+  if (err) {
+    ::unlink(tmp.c_str());
+    return Unavailable("cannot write {} bytes to '{}': {}", bytes.size(), tmp, std::strerror(err));
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     const int e = errno;
-    std::remove(tmp.c_str());
+    ::unlink(tmp.c_str());
     return Unavailable("cannot rename '{}' to '{}': {}", tmp, path, std::strerror(e));
+  }
+  if (options.sync) {  // the rename itself, in the folder's entry
+    const std::string dir = std::filesystem::path(path).parent_path().string();
+    const int dfd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dfd < 0) return Unavailable("cannot open folder '{}' to flush '{}': {}", dir, path, std::strerror(errno));
+    const bool ok = ::fsync(dfd) == 0;
+    const int e = errno;
+    ::close(dfd);
+    if (!ok) return Unavailable("cannot flush folder '{}' after writing '{}': {}", dir, path, std::strerror(e));
   }
   return Status();
 }

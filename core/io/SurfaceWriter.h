@@ -50,8 +50,16 @@ StatusOr<std::string> EncodeSurface(const Surface& s, SurfaceFormat format,
 Status WriteSurface(const Surface& s, SurfaceFormat format, const std::string& path,
                     SurfaceSelect select = SurfaceSelect::Both);
 
-/// Writes `bytes` to `path` through `path`.tmp and a rename. Unavailable naming the path.
-Status WriteFileAtomically(const std::string& path, const std::string& bytes);
+/// How WriteFileAtomically writes.
+struct AtomicWriteOptions {
+  unsigned mode = 0644;  ///< permission bits of the new file (before the process umask)
+  /// Durable: the file's data is flushed to the device (fsync) before the rename, and the
+  /// folder after it, so that a crash at any point leaves the old file or the new one whole.
+  bool sync = false;
+};
+/// Writes `bytes` to `path` through `path`.tmp and a rename, so readers see the old file or
+/// the new one, never a part. Unavailable naming the path.
+Status WriteFileAtomically(const std::string& path, const std::string& bytes, const AtomicWriteOptions& options = {});
 
 struct FrameSequenceOptions {
   std::string prefix = "frame";  ///< files are <prefix>_<frame, zero-padded>.<ext>

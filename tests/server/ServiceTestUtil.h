@@ -10,6 +10,10 @@
 #include <grpcpp/generic/generic_stub.h>
 #include <gtest/gtest.h>
 
+#include <csignal>
+#include <cstdio>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <condition_variable>
 #include <mutex>
 
@@ -124,5 +128,54 @@ inline grpc::Status HealthCheck(const std::shared_ptr<grpc::Channel>& channel, c
   *serving_status = resp.size() == 2 && resp[0] == '\x08' ? int(resp[1]) : resp.empty() ? 0 : -1;
   return hs;
 }
+
+#ifdef SHARDMESH_SERVER_BIN
+/// shardmesh-server as a child process on 127.0.0.1, port 0 (it prints the port it took);
+/// `extra` are more arguments. Stopped by SIGTERM (Stop) or killed (Kill) at the end.
+struct ServerProcess {
+  pid_t pid = -1;
+  int port = 0;
+  explicit ServerProcess(const std::vector<std::string>& extra = {}) {
+    int fds[2];
+    if (pipe(fds) != 0) return;
+    pid = fork();
+    if (pid == 0) {
+      dup2(fds[1], 1);
+      close(fds[0]);
+      std::vector<std::string> args = {SHARDMESH_SERVER_BIN, "--listen", "127.0.0.1:0", "--threads", "2",
+                                       "--log-level", "warn"};
+      args.insert(args.end(), extra.begin(), extra.end());
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+    close(fds[1]);
+    FILE* f = fdopen(fds[0], "r");
+    if (f && std::fscanf(f, "listening %d", &port) != 1) port = 0;
+    if (f) std::fclose(f);
+  }
+  int Stop() {
+    if (pid <= 0) return -1;
+    kill(pid, SIGTERM);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    pid = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  /// SIGKILL, as a crash would; returns when the process is gone.
+  void Kill() {
+    if (pid <= 0) return;
+    kill(pid, SIGKILL);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    pid = -1;
+  }
+  ~ServerProcess() {
+    if (pid > 0) Stop();
+  }
+};
+#endif
 
 }  // namespace shardmesh::testing

@@ -11,42 +11,6 @@
 namespace shardmesh::testing {
 namespace {
 
-struct ServerProcess {
-  pid_t pid = -1;
-  int port = 0;
-  explicit ServerProcess(const std::vector<std::string>& extra = {}) {
-    int fds[2];
-    if (pipe(fds) != 0) return;
-    pid = fork();
-    if (pid == 0) {
-      dup2(fds[1], 1);
-      close(fds[0]);
-      std::vector<std::string> args = {SHARDMESH_SERVER_BIN, "--listen", "127.0.0.1:0", "--threads", "2",
-                                       "--log-level", "warn"};
-      args.insert(args.end(), extra.begin(), extra.end());
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      execv(argv[0], argv.data());
-      _exit(127);
-    }
-    close(fds[1]);
-    FILE* f = fdopen(fds[0], "r");
-    if (f && std::fscanf(f, "listening %d", &port) != 1) port = 0;
-    if (f) std::fclose(f);
-  }
-  int Stop() {
-    if (pid <= 0) return -1;
-    kill(pid, SIGTERM);
-    int status = 0;
-    waitpid(pid, &status, 0);
-    pid = -1;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  }
-  ~ServerProcess() {
-    if (pid > 0) Stop();
-  }
-};
 
 TEST(ServiceProcess, LoopbackReplayMatchesLibraryAndShutsDownGracefully) {
   const SyntheticScene& sc = SmallScene();
