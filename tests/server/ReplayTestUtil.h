@@ -7,6 +7,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <sys/wait.h>
 #include <vector>
 
 namespace shardmesh::testing {
@@ -45,5 +49,23 @@ inline std::vector<Surface> ReplayThroughService(const FrameSource& src, double 
   EXPECT_TRUE((*s)->CloseStream().ok());
   return out;
 }
+
+#ifdef SHARDMESH_CLI_BIN
+/// Runs the shardmesh CLI; returns its exit status and puts stdout + stderr in `output`. The
+/// command is SHARDMESH_CLI_BIN from the environment where set (a launcher and the program,
+/// where the build tree is elsewhere), else the build's own binary.
+inline int RunCli(const std::string& args, std::string* output) {
+  const char* env = std::getenv("SHARDMESH_CLI_BIN");
+  const std::string cmd = std::string(env && *env ? env : SHARDMESH_CLI_BIN) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return -1;
+  char buf[4096];
+  output->clear();
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) output->append(buf, n);
+  const int st = pclose(p);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+#endif
 
 }  // namespace shardmesh::testing

@@ -6,7 +6,7 @@
 // - through the service, the CPU and the CUDA backends serve the same arrays bit for bit and
 //   `shardmesh replay --backend cuda` writes the CPU's bytes (where a GPU is present);
 // - a session restored from its state dir goes on with the bytes of an uninterrupted run.
-#include "ServiceTestUtil.h"
+#include "ReplayTestUtil.h"
 #include "core/extract/Backend.h"
 #include "core/io/FrameSource.h"
 #include "core/io/lammps_dump/LammpsTestUtil.h"
@@ -86,21 +86,6 @@ std::map<std::string, std::string> HashTree(const std::string& dir) {
   for (const auto& e : fs::recursive_directory_iterator(dir))
     if (e.is_regular_file()) h[fs::relative(e.path(), dir).string()] = Sha256(e.path().string());
   return h;
-}
-
-// The command line: SHARDMESH_CLI_BIN from the environment (a command, e.g. a launcher and
-// the program, where the build tree is elsewhere), else the build's own binary.
-int RunCli(const std::string& args, std::string* output) {
-  const char* env = std::getenv("SHARDMESH_CLI_BIN");
-  const std::string cmd = std::string(env && *env ? env : SHARDMESH_CLI_BIN) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return -1;
-  char buf[4096];
-  output->clear();
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) output->append(buf, n);
-  const int st = pclose(p);
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
 bool HaveGpu() { return CudaDeviceCount() > 0; }

@@ -117,19 +117,6 @@ std::vector<Tri> Canonical(const Surface& s) {
   return out;
 }
 
-/// Runs the shardmesh CLI; returns its exit status and puts stdout + stderr in `output`.
-int RunCli(const std::string& args, std::string* output) {
-  const std::string cmd = std::string(SHARDMESH_CLI_BIN) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return -1;
-  char buf[4096];
-  output->clear();
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) output->append(buf, n);
-  const int st = pclose(p);
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
-
 TEST(LammpsReplay, TwoSeparatingHalvesReplayToTwoClosedPieces) {
   TempDir t("lmp_replay");
   const Block b = SeparatingBlock();

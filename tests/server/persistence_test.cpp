@@ -50,62 +50,68 @@ std::string ReadAll(const std::string& p) {
   return ss.str();
 }
 
+// A new session of the small scene on `c` that has served frame 0 (its stream still open).
+std::unique_ptr<client::Session> ServedFrameZero(client::Client& c, const Frames& f) {
+  auto s = c.CreateSession(SpecOf(*SmallScene().mesh));
+  EXPECT_TRUE(s.ok()) << s.status();
+  if (!s.ok()) return nullptr;
+  EXPECT_TRUE((*s)->OpenStream().ok());
+  EXPECT_TRUE((*s)->SendFrame(0, f.x[0].data(), f.x[0].size(), f.broken[0]).ok());
+  Surface g;
+  EXPECT_TRUE((*s)->ReceiveSurface(&g).ok());
+  return std::move(s).value();
+}
+
 TEST(Persistence, StateFilesArePrivateAndHoldNoToken) {
   TempDir t("persist_private");
   const std::string dir = t / "state";
-  const SyntheticScene& sc = SmallScene();
-  const Frames f = SceneFrames(sc);
+  const Frames f = SceneFrames(SmallScene());
   auto srv = InProcessServer({}, dir);
   client::Client c(srv->InProcessChannel());
-  auto s = c.CreateSession(SpecOf(*sc.mesh));
-  ASSERT_TRUE(s.ok()) << s.status();
-  ASSERT_TRUE((*s)->OpenStream().ok());
-  ASSERT_TRUE((*s)->SendFrame(0, f.x[0].data(), f.x[0].size(), f.broken[0]).ok());
+  const std::unique_ptr<client::Session> session = ServedFrameZero(c, f);
+  ASSERT_TRUE(session);
+  client::Session* s = session.get();
   Surface g;
-  ASSERT_TRUE((*s)->ReceiveSurface(&g).ok());
-  ASSERT_TRUE((*s)->CloseStream().ok());
+  ASSERT_TRUE(s->CloseStream().ok());
   auto mode = [](const fs::path& p) {
     struct stat st {};
     EXPECT_EQ(::stat(p.c_str(), &st), 0) << p;
     return st.st_mode & 0777;
   };
-  const fs::path folder = fs::path(dir) / (*s)->id();
+  const fs::path folder = fs::path(dir) / s->id();
   EXPECT_EQ(mode(dir), 0700u);
   EXPECT_EQ(mode(folder), 0700u);
   for (const char* file : {"spec.h5", "state.h5"}) {
     EXPECT_EQ(mode(folder / file), 0600u) << file;
-    EXPECT_EQ(ReadAll((folder / file).string()).find((*s)->token()), std::string::npos) << file << " holds the token";
+    EXPECT_EQ(ReadAll((folder / file).string()).find(s->token()), std::string::npos) << file << " holds the token";
   }
-  EXPECT_NE(ReadAll((folder / "spec.h5").string()).find(server::TokenHash((*s)->token())), std::string::npos)
+  EXPECT_NE(ReadAll((folder / "spec.h5").string()).find(server::TokenHash(s->token())), std::string::npos)
       << "spec.h5 keeps the token's SHA-256";
   srv->Shutdown();
   // restarted: the token still opens the session, another does not
   auto again = InProcessServer({}, dir);
   client::Client c2(again->InProcessChannel());
-  EXPECT_TRUE(c2.Attach((*s)->id(), (*s)->token())->Info().ok());
-  EXPECT_EQ(c2.Attach((*s)->id(), std::string((*s)->token().size(), 'x'))->Info().status().code(),
+  EXPECT_TRUE(c2.Attach(s->id(), s->token())->Info().ok());
+  EXPECT_EQ(c2.Attach(s->id(), std::string(s->token().size(), 'x'))->Info().status().code(),
             absl::StatusCode::kUnauthenticated);
 }
 
 TEST(Persistence, AFrameThatCannotBePersistedEndsTheStreamWithDataLoss) {
   TempDir t("persist_fail");
   const std::string dir = t / "state";
-  const SyntheticScene& sc = SmallScene();
-  const Frames f = SceneFrames(sc);
+  const Frames f = SceneFrames(SmallScene());
   auto srv = InProcessServer({}, dir);
   client::Client c(srv->InProcessChannel());
-  auto s = c.CreateSession(SpecOf(*sc.mesh));
-  ASSERT_TRUE(s.ok()) << s.status();
-  ASSERT_TRUE((*s)->OpenStream().ok());
-  ASSERT_TRUE((*s)->SendFrame(0, f.x[0].data(), f.x[0].size(), f.broken[0]).ok());
+  const std::unique_ptr<client::Session> session = ServedFrameZero(c, f);
+  ASSERT_TRUE(session);
+  client::Session* s = session.get();
   Surface g;
-  ASSERT_TRUE((*s)->ReceiveSurface(&g).ok());
   // the session's folder replaced by a file: no state can be written there (root neither)
-  const fs::path folder = fs::path(dir) / (*s)->id();
+  const fs::path folder = fs::path(dir) / s->id();
   fs::remove_all(folder);
   std::ofstream(folder.string()) << "in the way";
-  ASSERT_TRUE((*s)->SendFrame(1, f.x[1].data(), f.x[1].size(), f.broken[1]).ok());
-  const Status st = (*s)->ReceiveSurface(&g);
+  ASSERT_TRUE(s->SendFrame(1, f.x[1].data(), f.x[1].size(), f.broken[1]).ok());
+  const Status st = s->ReceiveSurface(&g);
   EXPECT_EQ(st.code(), absl::StatusCode::kDataLoss) << st;
   EXPECT_THAT(std::string(st.message()), ::testing::HasSubstr(folder.string())) << "names the path";
   EXPECT_THAT(std::string(st.message()), ::testing::HasSubstr("frame 1"));
