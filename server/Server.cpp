@@ -7,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 #include <thread>
+#include <unistd.h>
 
 namespace shardmesh::server {
 
@@ -42,7 +43,13 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& o) {
     SHARDMESH_ASSIGN_OR_RETURN(store, StateStore::Open(o.state_dir));
   }
   const int threads = o.worker_threads > 0 ? o.worker_threads : int(std::max(1u, std::thread::hardware_concurrency()));
-  s->service_ = std::make_unique<Service>(o.limits, threads, std::move(store), o.backend);
+  Limits limits = o.limits;
+  if (limits.max_memory_bytes <= 0) {
+    const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGE_SIZE);
+    limits.max_memory_bytes = pages > 0 && page > 0 ? int64_t(pages) * page / 2 : int64_t(8) << 30;
+  }
+  s->service_ = std::make_unique<Service>(limits, threads, std::move(store), o.backend);
+  s->service_->set_auth_key(o.auth_key);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -63,8 +70,13 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& o) {
     b.AddListeningPort(o.listen, creds, &s->port_);
   }
   b.RegisterService(s->service_.get());
+  // Idle and dead connections are closed, so that they cannot hold the process's descriptors.
+  b.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, int(limits.keepalive_s * 1000));
+  b.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20000);
+  b.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  b.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS, int(limits.max_connection_idle_s * 1000));
   // Chunks are at most max_chunk_bytes; leave room for the message around them.
-  b.SetMaxReceiveMessageSize(int(std::min<int64_t>(o.limits.max_chunk_bytes + (64 << 10), INT32_MAX)));
+  b.SetMaxReceiveMessageSize(int(std::min<int64_t>(limits.max_chunk_bytes + (64 << 10), INT32_MAX)));
   s->server_ = b.BuildAndStart();
   if (!s->server_) return Unavailable("cannot start the gRPC server on {}", o.listen.empty() ? "<in-process>" : o.listen);
   if (!o.listen.empty() && s->port_ == 0) return Unavailable("cannot listen on {}", o.listen);

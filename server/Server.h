@@ -24,6 +24,9 @@ struct ServerOptions {
   std::string tls_cert, tls_key, tls_client_ca;
   /// Allow listening on non-loopback addresses (otherwise refused with FAILED_PRECONDITION).
   bool allow_remote = false;
+  /// Access key: when set, CreateSession and ListSessions need metadata x-shardmesh-auth-key
+  /// with this value (UNAUTHENTICATED otherwise); the health service stays open.
+  std::string auth_key;
 };
 
 class Server {

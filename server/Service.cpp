@@ -35,6 +35,10 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
  public:
   CreateReactor(Service* svc, grpc::CallbackServerContext* ctx, v1::SessionCreated* resp)
       : svc_(svc), ctx_(ctx), resp_(resp), asm_(svc->limits().max_chunk_bytes) {
+    if (Status a = svc->CheckAuthKey(ctx); !a.ok()) {
+      Fail(a);
+      return;
+    }
     StartRead(&msg_);
   }
   void OnReadDone(bool ok) override {
@@ -581,6 +585,15 @@ Status Service::Register(std::shared_ptr<Session> s) {
   return absl::OkStatus();
 }
 
+Status Service::CheckAuthKey(const grpc::CallbackServerContext* ctx) const {
+  if (auth_key_sha256_.empty()) return absl::OkStatus();
+  const std::string key = Meta(ctx, "x-shardmesh-auth-key");
+  if (key.empty()) return absl::UnauthenticatedError("this server needs an access key: metadata x-shardmesh-auth-key");
+  if (!MatchesHash(key, auth_key_sha256_))
+    return absl::UnauthenticatedError("wrong access key (metadata x-shardmesh-auth-key)");
+  return absl::OkStatus();
+}
+
 StatusOr<std::shared_ptr<Session>> Service::Authenticate(const grpc::CallbackServerContext* ctx) {
   const std::string id = Meta(ctx, "x-shardmesh-session");
   const std::string token = Meta(ctx, "x-shardmesh-token");
@@ -638,6 +651,10 @@ grpc::ServerBidiReactor<v1::FrameIn, v1::FrameOut>* Service::Stream(grpc::Callba
 
 grpc::ServerUnaryReactor* Service::ListSessions(grpc::CallbackServerContext* ctx, const v1::ListSessionsRequest*,
                                                 v1::ListSessionsResponse* resp) {
+  if (Status a = CheckAuthKey(ctx); !a.ok()) {
+    CountRejected();
+    return Respond(ctx, ToGrpc(a));
+  }
   std::lock_guard<std::mutex> l(mu_);
   for (const auto& [id, s] : sessions_) *resp->add_sessions() = s->Info();
   return Respond(ctx, grpc::Status::OK);

@@ -55,6 +55,10 @@ class Service final : public v1::Shardmesh::CallbackService {
   // Used by the reactors.
   const Limits& limits() const { return limits_; }
   BackendChoice backend() const { return backend_; }
+  /// The access key CreateSession and ListSessions need (empty: none); set before serving.
+  void set_auth_key(const std::string& key) { auth_key_sha256_ = key.empty() ? std::string() : TokenHash(key); }
+  /// OK where no key is set or `ctx` carries it (x-shardmesh-auth-key), else UNAUTHENTICATED.
+  Status CheckAuthKey(const grpc::CallbackServerContext* ctx) const;
   WorkerPool* pool() { return pool_.get(); }
   GlobalStats& stats() { return stats_; }
   const StateStore* store() const { return store_.get(); }
@@ -76,6 +80,7 @@ class Service final : public v1::Shardmesh::CallbackService {
   void ReaperLoop();
   Limits limits_;
   BackendChoice backend_ = BackendChoice::Auto;
+  std::string auth_key_sha256_;
   std::unique_ptr<WorkerPool> pool_;
   std::unique_ptr<StateStore> store_;
   std::mutex mu_;

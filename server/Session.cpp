@@ -136,14 +136,15 @@ std::string TokenHash(const std::string& token) {
   return hex;
 }
 
-bool Session::CheckToken(const std::string& t) const {
-  const std::string& a = spec_.token_sha256;
-  if (a.empty() || t.empty()) return false;
-  const std::string h = TokenHash(t);  // both 64 hex digits: compare every one
-  unsigned diff = unsigned(a.size() ^ h.size());
-  for (size_t i = 0; i < h.size() && i < a.size(); ++i) diff |= unsigned(uint8_t(h[i]) ^ uint8_t(a[i]));
+bool MatchesHash(const std::string& secret, const std::string& hash) {
+  if (secret.empty() || hash.empty()) return false;
+  const std::string h = TokenHash(secret);  // both 64 hex digits: compare every one
+  unsigned diff = unsigned(hash.size() ^ h.size());
+  for (size_t i = 0; i < h.size() && i < hash.size(); ++i) diff |= unsigned(uint8_t(h[i]) ^ uint8_t(hash[i]));
   return diff == 0;
 }
+
+bool Session::CheckToken(const std::string& t) const { return MatchesHash(t, spec_.token_sha256); }
 
 bool Session::TryAttach() {
   bool expected = false;

@@ -25,7 +25,8 @@ struct Limits {
   int64_t max_particles = 20'000'000;   ///< per session
   int64_t max_tets = 150'000'000;       ///< per session
   int64_t max_sessions = 64;
-  int64_t max_memory_bytes = int64_t(32) << 30;  ///< all sessions together (estimates)
+  /// All sessions together (estimates); 0: half the machine's physical memory (Server::Start).
+  int64_t max_memory_bytes = 0;
   double idle_timeout_s = 3600;         ///< sessions idle longer (and not streaming) are closed
   int64_t queue_depth = 4;              ///< frames read but not yet fully written back, per stream
   int64_t max_chunk_bytes = 4 << 20;    ///< largest Chunk.data accepted
@@ -33,6 +34,9 @@ struct Limits {
   /// Surfaces kept per session for a client that reconnects (Stream's resume point; counted
   /// in the session's memory), the last ones served.
   int64_t resend_frames = 8;
+  /// Connections: keepalive pings every this many s (a dead peer is dropped), and a connection
+  /// with no call for this many s is closed, so idle clients cannot hold file descriptors.
+  double keepalive_s = 60, max_connection_idle_s = 600;
 };
 
 /// One frame as received: the arrays exactly as the client sent them.
@@ -64,6 +68,9 @@ void EncodeSurface(const Surface& s, const v1::SessionOptions& o, int64_t chunk_
 
 /// The SHA-256 of a session token, as 64 lowercase hex digits (OpenSSL).
 std::string TokenHash(const std::string& token);
+/// Whether `secret` (as sent; empty never matches) hashes to `hash`, in time that does not
+/// depend on where they differ.
+bool MatchesHash(const std::string& secret, const std::string& hash);
 
 class Session {
  public:

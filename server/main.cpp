@@ -10,6 +10,7 @@
 
 #include <csignal>
 #include <cstdio>
+#include <fstream>
 #include <thread>
 
 namespace {
@@ -26,6 +27,13 @@ int main(int argc, char** argv) {
   app.add_option("--tls-cert", o.tls_cert, "PEM server certificate (enables TLS)");
   app.add_option("--tls-key", o.tls_key, "PEM server private key");
   app.add_option("--tls-client-ca", o.tls_client_ca, "PEM CA; clients must present a certificate it signed");
+  std::string auth_key_file;
+  app.add_option("--auth-key-file", auth_key_file,
+                 "File holding an access key (its first line): CreateSession and ListSessions then need it "
+                 "(metadata x-shardmesh-auth-key); the health service stays open");
+  app.add_option("--max-connection-idle", o.limits.max_connection_idle_s,
+                 "Seconds after which a connection with no call is closed")
+      ->capture_default_str();
   app.add_option("--threads", o.worker_threads, "Worker threads (0 = hardware threads)")->capture_default_str();
   std::string backend = "auto";
   app.add_option("--backend", backend, "Extraction backend: auto | cpu | cuda (auto: the GPU when present)")
@@ -36,7 +44,7 @@ int main(int argc, char** argv) {
   app.add_option("--max-memory-mb", [&](const CLI::results_t& r) {
     o.limits.max_memory_bytes = std::stoll(r[0]) << 20;
     return true;
-  }, "All sessions together (estimate), MiB");
+  }, "All sessions together (estimate), MiB; default: half the physical memory");
   app.add_option("--idle-timeout", o.limits.idle_timeout_s, "Seconds before an idle session is closed")->capture_default_str();
   app.add_option("--queue-depth", o.limits.queue_depth, "Unfinished frames per stream")->capture_default_str();
   app.add_option("--resend-frames", o.limits.resend_frames,
@@ -49,6 +57,14 @@ int main(int argc, char** argv) {
   bool json_logs = false;
   app.add_flag("--json-logs", json_logs, "One JSON object per log line");
   CLI11_PARSE(app, argc, argv);
+  if (!auth_key_file.empty()) {
+    std::ifstream in(auth_key_file);
+    if (!in || !std::getline(in, o.auth_key) || o.auth_key.empty()) {
+      std::fprintf(stderr, "shardmesh-server: --auth-key-file %s: cannot read a key (the file's first line)\n",
+                   auth_key_file.c_str());
+      return 2;
+    }
+  }
   if (auto b = shardmesh::ParseBackend(backend); b.ok()) {
     o.backend = *b;
   } else {

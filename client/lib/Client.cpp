@@ -42,11 +42,14 @@ StatusOr<std::unique_ptr<Client>> Client::Connect(const ConnectOptions& o) {
     creds = grpc::SslCredentials(ssl);
     if (!o.ssl_target_name.empty()) args.SetSslTargetNameOverride(o.ssl_target_name);
   }
-  return std::make_unique<Client>(grpc::CreateCustomChannel(o.target, creds, args));
+  auto c = std::make_unique<Client>(grpc::CreateCustomChannel(o.target, creds, args));
+  c->set_auth_key(o.auth_key);
+  return c;
 }
 
 StatusOr<std::unique_ptr<Session>> Client::CreateSession(const SessionSpec& spec) {
   grpc::ClientContext ctx;
+  if (!auth_key_.empty()) ctx.AddMetadata("x-shardmesh-auth-key", auth_key_);
   v1::SessionCreated resp;
   auto w = stub_->CreateSession(&ctx, &resp);
   v1::CreateMessage m;
@@ -89,6 +92,7 @@ std::unique_ptr<Session> Client::Attach(const std::string& id, const std::string
 
 StatusOr<v1::ListSessionsResponse> Client::ListSessions() {
   grpc::ClientContext ctx;
+  if (!auth_key_.empty()) ctx.AddMetadata("x-shardmesh-auth-key", auth_key_);
   v1::ListSessionsResponse r;
   SHARDMESH_RETURN_IF_ERROR(FromGrpc(stub_->ListSessions(&ctx, {}, &r)));
   return r;

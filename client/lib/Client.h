@@ -35,6 +35,7 @@ struct ConnectOptions {
   std::string client_cert;  ///< PEM files for client-certificate authentication
   std::string client_key;
   std::string ssl_target_name;  ///< override of the name checked against the server certificate
+  std::string auth_key;  ///< the server's access key (--auth-key-file), for CreateSession and ListSessions
 };
 
 /// Everything CreateSession sends.
@@ -69,11 +70,14 @@ class Client {
 
   v1::Shardmesh::Stub& stub() { return *stub_; }
   int64_t chunk_bytes() const { return chunk_bytes_; }
+  /// The access key sent with CreateSession and ListSessions (a server's --auth-key-file).
+  void set_auth_key(std::string key) { auth_key_ = std::move(key); }
 
  private:
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::Shardmesh::Stub> stub_;
   int64_t chunk_bytes_;
+  std::string auth_key_;
 };
 
 class Session {
