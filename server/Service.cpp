@@ -39,7 +39,15 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
       Fail(a);
       return;
     }
+    if (Status p = svc->BeginPendingCreate(); !p.ok()) {
+      Fail(p);
+      return;
+    }
+    counted_ = true;
     StartRead(&msg_);
+  }
+  ~CreateReactor() override {
+    if (counted_) svc_->EndPendingCreate(pending_bytes_);
   }
   void OnReadDone(bool ok) override {
     if (!ok) return Fail(InvalidArgument("create stream ended before its CreateEnd message"));
@@ -51,12 +59,15 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
   void OnDone() override { delete this; }
 
  private:
+  bool counted_ = false;       // counted among the server's unfinished creates
+  int64_t pending_bytes_ = 0;  // the arrays' bytes, counted against the memory bound until done
   Status Consume() {
     switch (msg_.msg_case()) {
       case v1::CreateMessage::kHeader: return Header(msg_.header());
       case v1::CreateMessage::kChunk:
         if (!have_header_) return InvalidArgument("create stream: a chunk came before the CreateHeader");
-        return asm_.Add(msg_.chunk());
+        SHARDMESH_RETURN_IF_ERROR(asm_.Add(msg_.chunk()));
+        return svc_->CheckPendingCreates();
       case v1::CreateMessage::kEnd:
         if (!have_header_) return InvalidArgument("create stream: CreateEnd came before the CreateHeader");
         SHARDMESH_RETURN_IF_ERROR(asm_.Complete());
@@ -98,16 +109,24 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
     SHARDMESH_RETURN_IF_ERROR(ToExtractOptions(h.options(), {}).status());
     const int64_t est_tets = h.num_tets() > 0 ? h.num_tets() : 7 * h.num_particles();
     SHARDMESH_RETURN_IF_ERROR(svc_->CheckCapacity(h.num_particles(), est_tets, h.num_bonds()));
-    file_.resize(size_t(h.mesh_file_bytes()));
-    asm_.Expect(v1::ARRAY_MESH_FILE, file_.data(), int64_t(file_.size()));
-    X_.resize(size_t(h.num_particles()));
-    tets_.resize(size_t(h.num_tets()));
-    bonds_.resize(size_t(h.num_bonds()));
-    cut_t_.resize(size_t(h.num_cut_t()));
-    asm_.Expect(v1::ARRAY_REST_POSITIONS, X_.data(), int64_t(X_.size() * sizeof(Vec3d)));
-    asm_.Expect(v1::ARRAY_TETS, tets_.data(), int64_t(tets_.size() * sizeof(Tet)));
-    asm_.Expect(v1::ARRAY_BONDS, bonds_.data(), int64_t(bonds_.size() * sizeof(Edge)));
-    asm_.Expect(v1::ARRAY_CUT_T, cut_t_.data(), int64_t(cut_t_.size() * sizeof(float)));
+    // The arrays grow as their chunks arrive (a header alone reserves nothing); the bytes of
+    // every unfinished create count against the server's memory bound.
+    auto grow = [this](auto& v) {
+      return [this, &v](int64_t bytes) {
+        using T = typename std::decay_t<decltype(v)>::value_type;
+        const size_t n = size_t((bytes + int64_t(sizeof(T)) - 1) / int64_t(sizeof(T)));
+        const int64_t before = int64_t(v.capacity() * sizeof(T));
+        v.resize(n);
+        pending_bytes_ += int64_t(v.capacity() * sizeof(T)) - before;
+        svc_->AddPendingCreateBytes(int64_t(v.capacity() * sizeof(T)) - before);
+        return reinterpret_cast<char*>(v.data());
+      };
+    };
+    asm_.ExpectGrowing(v1::ARRAY_MESH_FILE, h.mesh_file_bytes(), grow(file_));
+    asm_.ExpectGrowing(v1::ARRAY_REST_POSITIONS, h.num_particles() * int64_t(sizeof(Vec3d)), grow(X_));
+    asm_.ExpectGrowing(v1::ARRAY_TETS, h.num_tets() * int64_t(sizeof(Tet)), grow(tets_));
+    asm_.ExpectGrowing(v1::ARRAY_BONDS, h.num_bonds() * int64_t(sizeof(Edge)), grow(bonds_));
+    asm_.ExpectGrowing(v1::ARRAY_CUT_T, h.num_cut_t() * int64_t(sizeof(float)), grow(cut_t_));
     return absl::OkStatus();
   }
   void Build() {
@@ -249,6 +268,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
         if (assembling_ && error_.ok())
           error_ = InvalidArgument("frame {}: stream ended before its FrameEnd", job_ ? job_->frame : -1);
       } else if (error_.ok() && !draining_) {
+        t_last_ = Clock::now();
         Status s = Consume();
         if (!s.ok()) error_ = s;
       }
@@ -321,6 +341,21 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
   bool failed() {
     std::lock_guard<std::recursive_mutex> l(mu_);
     return !error_.ok();
+  }
+
+  /// Ends the stream with DEADLINE_EXCEEDED when a frame under assembly has had no message for
+  /// longer than `limit_s` (the client stopped mid-frame), so that its session can go idle.
+  void CheckStall(double limit_s) {
+    bool finish = false;
+    grpc::Status fs;
+    {
+      std::lock_guard<std::recursive_mutex> l(mu_);
+      if (!assembling_ || !error_.ok() || finished_ || MsSince(t_last_) <= 1000 * limit_s) return;
+      error_ = absl::DeadlineExceededError(fmt::format("frame {}: no message for {:.0f} s before its FrameEnd", job_->frame,
+                                                       MsSince(t_last_) / 1000));
+      finish = DecideFinishLocked(&fs);
+    }
+    if (finish) DoFinish(fs);
   }
 
  private:
@@ -492,7 +527,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
   std::unique_ptr<FrameJob> job_;
   ArrayAssembler asm_;
   EncodeState enc_;  // touched only on the session's strand
-  Clock::time_point t_start_;
+  Clock::time_point t_start_, t_last_;
   int64_t expected_ = 0, unfinished_ = 0, jobs_in_flight_ = 0;
   int64_t resend_ends_ = 0;  // resent surfaces queued but not yet written
   bool assembling_ = false, read_in_flight_ = false, write_in_flight_ = false;
@@ -543,6 +578,10 @@ void Service::ReaperLoop() {
         }
       }
     }
+    {
+      std::lock_guard<std::mutex> sl(mu_);
+      for (StreamReactor* r : streams_) r->CheckStall(limits_.stall_timeout_s);
+    }
     for (const auto& id : expired) {
       stats_.sessions_expired++;
       if (store_) store_->Remove(id);
@@ -568,12 +607,40 @@ Status Service::CheckCapacity(int64_t particles, int64_t tets, int64_t bonds) {
   std::lock_guard<std::mutex> l(mu_);
   if (int64_t(sessions_.size()) >= limits_.max_sessions)
     return ResourceExhausted("the server holds {} sessions, its limit", sessions_.size());
-  int64_t used = 0;
+  int64_t used = pending_create_bytes_.load();
   for (const auto& [id, s] : sessions_) used += s->memory_bytes();
   const int64_t need = Session::EstimateMemory(particles, tets, bonds);
   if (used + need > limits_.max_memory_bytes)
-    return ResourceExhausted("a session of {} particles needs about {} MB; {} MB of the server's {} MB are in use",
-                             particles, need >> 20, used >> 20, limits_.max_memory_bytes >> 20);
+    return ResourceExhausted(
+        "a session of {} particles needs about {} MB; {} MB of the server's {} MB are in use (sessions and "
+        "unfinished creates)",
+        particles, need >> 20, used >> 20, limits_.max_memory_bytes >> 20);
+  return absl::OkStatus();
+}
+
+Status Service::BeginPendingCreate() {
+  std::lock_guard<std::mutex> l(mu_);
+  if (pending_creates_ >= limits_.max_pending_creates)
+    return ResourceExhausted("{} sessions are being created already, the server's limit (--max-pending-creates)",
+                             pending_creates_);
+  ++pending_creates_;
+  return absl::OkStatus();
+}
+
+void Service::EndPendingCreate(int64_t bytes) {
+  pending_create_bytes_ -= bytes;
+  std::lock_guard<std::mutex> l(mu_);
+  --pending_creates_;
+}
+
+Status Service::CheckPendingCreates() {
+  const int64_t pending = pending_create_bytes_.load();
+  std::lock_guard<std::mutex> l(mu_);
+  int64_t used = 0;
+  for (const auto& [id, s] : sessions_) used += s->memory_bytes();
+  if (pending + used > limits_.max_memory_bytes)
+    return ResourceExhausted("unfinished creates hold {} MB; with the sessions' {} MB that is over the server's {} MB",
+                             pending >> 20, used >> 20, limits_.max_memory_bytes >> 20);
   return absl::OkStatus();
 }
 

@@ -9,6 +9,8 @@
 #include "server/Session.h"
 #include "server/StateStore.h"
 
+#include <atomic>
+#include <condition_variable>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -68,6 +70,13 @@ class Service final : public v1::Shardmesh::CallbackService {
   Status Register(std::shared_ptr<Session> s);
   /// Checks the session-count and memory limits for a session of this size.
   Status CheckCapacity(int64_t particles, int64_t tets, int64_t bonds);
+  /// Unfinished creates: one more (RESOURCE_EXHAUSTED past max_pending_creates), one done
+  /// (with the bytes it held), its arrays grown by `bytes`, and whether their bytes and the
+  /// sessions' still fit the memory bound.
+  Status BeginPendingCreate();
+  void EndPendingCreate(int64_t bytes);
+  void AddPendingCreateBytes(int64_t bytes) { pending_create_bytes_ += bytes; }
+  Status CheckPendingCreates();
   std::string NewId();
   std::string NewToken();
   void StreamStarted(StreamReactor* r);
@@ -88,6 +97,8 @@ class Service final : public v1::Shardmesh::CallbackService {
   std::set<StreamReactor*> streams_;
   std::mutex active_mu_;
   int64_t active_streams_ = 0;
+  int64_t pending_creates_ = 0;                 // under mu_
+  std::atomic<int64_t> pending_create_bytes_{0};
   std::condition_variable streams_cv_;
   GlobalStats stats_;
   std::atomic<bool> shutting_down_{false};

@@ -37,6 +37,12 @@ struct Limits {
   /// Connections: keepalive pings every this many s (a dead peer is dropped), and a connection
   /// with no call for this many s is closed, so idle clients cannot hold file descriptors.
   double keepalive_s = 60, max_connection_idle_s = 600;
+  /// CreateSession calls under way at once (each holds the arrays received so far, counted
+  /// against max_memory_bytes).
+  int64_t max_pending_creates = 16;
+  /// A frame (or a create) whose messages stop coming for this many s mid-way ends its stream
+  /// with DEADLINE_EXCEEDED, so a stuck client cannot hold its session (or the memory) forever.
+  double stall_timeout_s = 60;
 };
 
 /// One frame as received: the arrays exactly as the client sent them.

@@ -8,7 +8,11 @@ const char* ArrayName(v1::ArrayId id) {
 }
 
 void ArrayAssembler::Expect(v1::ArrayId id, void* dst, int64_t bytes) {
-  slots_.push_back({id, static_cast<char*>(dst), bytes, 0});
+  slots_.push_back({id, static_cast<char*>(dst), bytes, 0, nullptr});
+}
+
+void ArrayAssembler::ExpectGrowing(v1::ArrayId id, int64_t bytes, std::function<char*(int64_t)> grow) {
+  slots_.push_back({id, nullptr, bytes, 0, std::move(grow)});
 }
 
 Status ArrayAssembler::Add(const v1::Chunk& c) {
@@ -24,6 +28,7 @@ Status ArrayAssembler::Add(const v1::Chunk& c) {
     if (s.got + size > s.size)
       return InvalidArgument("chunk of {} at offset {}: {} bytes overflow the {} bytes the header announced",
                              ArrayName(c.array()), c.offset(), size, s.size);
+    if (s.grow && size > 0) s.dst = s.grow(s.got + size);
     if (size > 0) std::memcpy(s.dst + s.got, c.data().data(), size_t(size));
     s.got += size;
     received_total_ += size;

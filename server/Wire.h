@@ -31,6 +31,10 @@ class ArrayAssembler {
   explicit ArrayAssembler(int64_t max_chunk = kMaxChunkBytes) : max_chunk_(max_chunk) {}
   /// Expects `bytes` bytes of `id` written to `dst` (which must stay valid).
   void Expect(v1::ArrayId id, void* dst, int64_t bytes);
+  /// Expects up to `bytes` bytes of `id` into a buffer that grows as they arrive: `grow(n)`
+  /// makes room for the first n bytes and returns where they go (so an announced size
+  /// reserves nothing before the data comes).
+  void ExpectGrowing(v1::ArrayId id, int64_t bytes, std::function<char*(int64_t)> grow);
   /// Checks and copies a chunk: known array, size <= max_chunk (RESOURCE_EXHAUSTED),
   /// offset == bytes so far, no overflow of the announced size (INVALID_ARGUMENT).
   Status Add(const v1::Chunk& c);
@@ -43,6 +47,7 @@ class ArrayAssembler {
     v1::ArrayId id;
     char* dst;
     int64_t size, got;
+    std::function<char*(int64_t)> grow;  // set for ExpectGrowing
   };
   std::vector<Slot> slots_;
   int64_t max_chunk_;

@@ -31,6 +31,11 @@ int main(int argc, char** argv) {
   app.add_option("--auth-key-file", auth_key_file,
                  "File holding an access key (its first line): CreateSession and ListSessions then need it "
                  "(metadata x-shardmesh-auth-key); the health service stays open");
+  app.add_option("--max-pending-creates", o.limits.max_pending_creates, "CreateSession calls under way at once")
+      ->capture_default_str();
+  app.add_option("--stall-timeout", o.limits.stall_timeout_s,
+                 "Seconds without a message after which a frame under way ends its stream (DEADLINE_EXCEEDED)")
+      ->capture_default_str();
   app.add_option("--max-connection-idle", o.limits.max_connection_idle_s,
                  "Seconds after which a connection with no call is closed")
       ->capture_default_str();

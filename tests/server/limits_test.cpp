@@ -6,7 +6,9 @@
 #include <gmock/gmock.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <thread>
 
 namespace shardmesh::testing {
@@ -92,6 +94,128 @@ TEST(Limits, AnIdleConnectionIsClosedByTheServer) {
   }
   EXPECT_TRUE(closed) << "the connection was still open 6 s after its last call (idle bound 1 s)";
   EXPECT_TRUE(c.GetStats().ok()) << "a new call reconnects";
+}
+
+// Resident memory of this process, bytes.
+int64_t Rss() {
+  long pages = 0, resident = 0;
+  FILE* f = std::fopen("/proc/self/statm", "r");
+  if (f) {
+    if (std::fscanf(f, "%ld %ld", &pages, &resident) != 2) resident = 0;
+    std::fclose(f);
+  }
+  return int64_t(resident) * sysconf(_SC_PAGE_SIZE);
+}
+
+// A CreateSession call that sends a header announcing `n` particles (or, with `file_bytes`,
+// a rest-mesh file of that size).
+struct RawCreate {
+  grpc::ClientContext ctx;
+  v1::SessionCreated resp;
+  std::unique_ptr<grpc::ClientWriter<v1::CreateMessage>> w;
+  RawCreate(client::Client& c, int64_t n, int64_t file_bytes = 0) {
+    w = c.stub().CreateSession(&ctx, &resp);
+    v1::CreateMessage m;
+    m.mutable_header()->set_num_particles(n);
+    m.mutable_header()->set_mesh_file_bytes(file_bytes);
+    w->Write(m);
+  }
+  // Sends `bytes` zero bytes of `array` in 2 MB chunks; false once the server has ended the call.
+  bool Send(v1::ArrayId array, int64_t bytes) {
+    const std::string zeros(size_t(2) << 20, '\0');
+    for (int64_t off = 0; off < bytes; off += int64_t(zeros.size())) {
+      v1::CreateMessage m;
+      m.mutable_chunk()->set_array(array);
+      m.mutable_chunk()->set_offset(uint64_t(off));
+      m.mutable_chunk()->set_data(zeros.data(), size_t(std::min<int64_t>(int64_t(zeros.size()), bytes - off)));
+      if (!w->Write(m)) return false;
+    }
+    return true;
+  }
+};
+
+TEST(Limits, ACreateReservesMemoryAsItsDataArrivesAndUnfinishedCreatesAreBounded) {
+  server::Limits lim;
+  lim.max_pending_creates = 3;
+  lim.max_memory_bytes = int64_t(64) << 30;  // estimates only: so the announced sizes pass
+  auto srv = InProcessServer(lim);
+  client::Client c(srv->InProcessChannel());
+  const int64_t before = Rss();
+  std::vector<std::unique_ptr<RawCreate>> open;
+  for (int k = 0; k < 3; ++k) open.push_back(std::make_unique<RawCreate>(c, 5'000'000));  // 120 MB of positions each
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_LT(Rss() - before, int64_t(64) << 20) << "three headers of 5M particles reserved their arrays";
+  // a fourth is refused while three are under way
+  RawCreate fourth(c, 1000);
+  fourth.w->WritesDone();
+  const grpc::Status st = fourth.w->Finish();
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  EXPECT_THAT(st.error_message(), ::testing::HasSubstr("--max-pending-creates"));
+  for (auto& o : open) {
+    o->ctx.TryCancel();
+    (void)o->w->Finish();
+  }
+  open.clear();
+  // freed: a real create goes through
+  for (int k = 0; k < 100 && !c.CreateSession(SpecOf(*SmallScene().mesh)).ok(); ++k)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_EQ(c.ListSessions()->sessions_size(), 1);
+}
+
+TEST(Limits, TheBytesOfUnfinishedCreatesCountAgainstTheMemoryBound) {
+  server::Limits lim;
+  lim.max_memory_bytes = int64_t(48) << 20;
+  auto srv = InProcessServer(lim);
+  client::Client c(srv->InProcessChannel());
+  // five creates of a 12 MB rest-mesh file each (the most one may announce: a quarter of the
+  // bound), all under way at once: 60 MB of data in a 48 MB bound
+  std::vector<std::unique_ptr<RawCreate>> open;
+  std::vector<bool> refused;
+  for (int k = 0; k < 5; ++k) {
+    open.push_back(std::make_unique<RawCreate>(c, 0, int64_t(12) << 20));
+    refused.push_back(!open.back()->Send(v1::ARRAY_MESH_FILE, int64_t(12) << 20));
+  }
+  EXPECT_TRUE(std::count(refused.begin(), refused.end(), true) >= 1) << "60 MB of unfinished creates in 48 MB";
+  EXPECT_FALSE(refused[0]) << "12 MB fit";
+  for (size_t k = 0; k < open.size(); ++k) {
+    if (!refused[k]) open[k]->ctx.TryCancel();  // those still under way
+    const grpc::Status st = open[k]->w->Finish();
+    if (refused[k]) {
+      EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << "create " << k << ": " << st.error_message();
+      EXPECT_THAT(st.error_message(), ::testing::HasSubstr("unfinished creates"));
+    }
+  }
+}
+
+TEST(Limits, AFrameThatStallsMidwayEndsItsStream) {
+  server::Limits lim;
+  lim.stall_timeout_s = 1;
+  auto srv = InProcessServer(lim);
+  client::Client c(srv->InProcessChannel());
+  auto s = c.CreateSession(SpecOf(*SmallScene().mesh));
+  ASSERT_TRUE(s.ok()) << s.status();
+  grpc::ClientContext ctx;
+  ctx.AddMetadata("x-shardmesh-session", (*s)->id());
+  ctx.AddMetadata("x-shardmesh-token", (*s)->token());
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));  // the client's own bound
+  auto rw = c.stub().Stream(&ctx);
+  v1::FrameIn h;
+  h.mutable_header()->set_frame(0);
+  h.mutable_header()->set_num_positions(SmallScene().mesh->num_particles());
+  ASSERT_TRUE(rw->Write(h));  // and then nothing: no chunk, no FrameEnd
+  const auto t0 = std::chrono::steady_clock::now();
+  v1::FrameOut m;
+  while (rw->Read(&m)) {
+  }
+  const grpc::Status st = rw->Finish();
+  const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << st.error_message();
+  EXPECT_THAT(st.error_message(), ::testing::HasSubstr("frame 0: no message for"));
+  EXPECT_LT(waited, 5.0);
+  auto info = (*s)->Info();
+  ASSERT_TRUE(info.ok());
+  EXPECT_FALSE(info->streaming()) << "the session is free again";
+  EXPECT_EQ(info->next_frame(), 0);
 }
 
 }  // namespace
