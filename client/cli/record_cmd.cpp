@@ -30,6 +30,7 @@ struct RecordArgs {
 
 void Run(const RecordArgs& a) {
   auto src = OrDie(OpenFrameSource(a.inputs));
+  for (const std::string& w : src->warnings()) std::fprintf(stderr, "shardmesh: warning: %s\n", w.c_str());
   CacheRest rest = OrDie(ResolveRest(*src, a.break_stretch, a.max_edge, a.inputs[0]));
   std::shared_ptr<const RestMesh> mesh;
   std::vector<uint8_t> broken_bits;

@@ -50,6 +50,7 @@ void Run(const ReplayArgs& a) {
   };
   auto reader = OpenFrameSource(a.inputs);
   fail(reader.status());
+  for (const std::string& w : (*reader)->warnings()) spdlog::warn("{}", w);
   const std::string what = a.inputs.size() == 1 ? a.inputs[0] : a.inputs[0] + " (+" + std::to_string(a.inputs.size() - 1) + " files)";
   const CacheRest rest = OrDie(ResolveRest(**reader, a.break_stretch, a.max_edge, what));
   auto format = ParseSurfaceFormat(a.format);

@@ -40,6 +40,7 @@ class DumpSource final : public FrameSource {
   }
   bool lists_breaks() const override { return false; }
   const char* kind() const override { return "LAMMPS dump"; }
+  std::vector<std::string> warnings() const override { return d_->warnings(); }
 
  private:
   std::unique_ptr<LammpsDump> d_;

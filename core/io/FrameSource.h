@@ -38,6 +38,8 @@ class FrameSource {
   virtual bool lists_breaks() const = 0;
   /// "cache", "LAMMPS dump" or "particle files", for messages.
   virtual const char* kind() const = 0;
+  /// What was read but left out, for the user (e.g. a dump's last snapshot, incomplete).
+  virtual std::vector<std::string> warnings() const { return {}; }
 };
 
 /// Opens `inputs` (one path, a glob pattern, a folder, or several dump files) as above.

@@ -36,6 +36,7 @@ class LineReader {
     next_offset_ += n;
     ++line_;
     size_t len = size_t(n);
+    ended_line_ = buf_[len - 1] == '\n';
     while (len > 0 && (buf_[len - 1] == '\n' || buf_[len - 1] == '\r')) --len;
     *out = std::string_view(buf_, len);
     return true;
@@ -43,8 +44,10 @@ class LineReader {
   int64_t line() const { return line_; }      ///< number of the line last returned
   int64_t offset() const { return offset_; }  ///< its byte offset
   int64_t next_offset() const { return next_offset_; }
+  bool ended_line() const { return ended_line_; }  ///< the line last returned ended with a newline
 
  private:
+  bool ended_line_ = true;
   FILE* f_;
   char* buf_ = nullptr;
   size_t cap_ = 0;
@@ -104,9 +107,12 @@ Status LammpsDump::ScanFile(size_t fi, std::vector<Snapshot>* out) const {
   std::string_view l;
   std::vector<std::string_view> tok;
   auto where = [&] { return fmt::format("{}:{}", path, r.line()); };
+  // The file ends inside a snapshot (a run still writing, or one that stopped): OUT_OF_RANGE,
+  // with the whole snapshots before it in *out (Open decides).
+  auto ends_inside = [&](const std::string& what) { return absl::OutOfRangeError(what); };
   // One value line after an item.
   auto value_line = [&](std::string_view item) -> StatusOr<std::string_view> {
-    if (!r.Next(&l)) return InvalidArgument("{}: the file ends after ITEM: {} (a value line is missing)", where(), item);
+    if (!r.Next(&l)) return absl::OutOfRangeError(fmt::format("{}: the file ends after ITEM: {} (a value line is missing)", where(), item));
     return Trim(l);
   };
   bool have_line = r.Next(&l);
@@ -125,8 +131,8 @@ Status LammpsDump::ScanFile(size_t fi, std::vector<Snapshot>* out) const {
     bool have_step = false, have_count = false, have_box = false;
     for (bool first = true;; first = false) {
       if (!first && !r.Next(&l))
-        return InvalidArgument("{}: the file ends inside the snapshot of timestep {} (no ITEM: ATOMS)", where(),
-                               s.timestep);
+        return ends_inside(fmt::format("{}: the file ends inside the snapshot of timestep {} (no ITEM: ATOMS)", where(),
+                                       s.timestep));
       t = Trim(l);
       if (!StartsWith(t, "ITEM:")) return InvalidArgument("{}: expected an ITEM line, found '{}'", where(), t);
       std::string_view item = Trim(t.substr(5));
@@ -195,9 +201,18 @@ Status LammpsDump::ScanFile(size_t fi, std::vector<Snapshot>* out) const {
     s.offset = r.next_offset();
     s.line = r.line() + 1;
     for (int64_t k = 0; k < s.num_atoms; ++k) {
-      if (!r.Next(&l) || StartsWith(Trim(l), "ITEM:"))
-        return InvalidArgument("{}:{}: wrong atom count: NUMBER OF ATOMS says {} but the snapshot of timestep {} has {} rows",
-                               path, s.line - 1, s.num_atoms, s.timestep, k);
+      const bool got = r.Next(&l);
+      if (!got || StartsWith(Trim(l), "ITEM:")) {
+        const std::string what = fmt::format("{}:{}: wrong atom count: NUMBER OF ATOMS says {} but the snapshot of timestep {} has {} rows",
+                                             path, s.line - 1, s.num_atoms, s.timestep, k);
+        if (got) return InvalidArgument("{}", what);  // a short snapshot inside the file
+        return ends_inside(what);
+      }
+    }
+    if (s.num_atoms > 0 && !r.ended_line()) {  // the file's last line: whole, or cut off mid-row?
+      Split(Trim(l), &tok);
+      if (int(tok.size()) != s.num_cols)
+        return ends_inside(fmt::format("{}: the file ends inside the row on line {}", path, r.line()));
     }
     have_line = r.Next(&l);
     if (have_line && !Trim(l).empty() && !StartsWith(Trim(l), "ITEM:"))
@@ -270,7 +285,18 @@ StatusOr<std::unique_ptr<LammpsDump>> LammpsDump::Open(const std::vector<std::st
   std::unique_ptr<LammpsDump> d(new LammpsDump());
   d->files_ = files;
   std::vector<std::vector<Snapshot>> per_file(files.size());
-  for (size_t f = 0; f < files.size(); ++f) SHARDMESH_RETURN_IF_ERROR(d->ScanFile(f, &per_file[f]));
+  for (size_t f = 0; f < files.size(); ++f) {
+    Status st = d->ScanFile(f, &per_file[f]);
+    if (absl::IsOutOfRange(st)) {
+      // A file that ends inside a snapshot (a run still writing, or one that stopped): its whole
+      // snapshots are replayed and the rest is said; with none whole, an error.
+      if (per_file[f].empty()) return InvalidArgument("{}", std::string(st.message()));
+      d->warnings_.push_back(fmt::format("{}; its {} whole snapshot(s) before it are used, the incomplete one is not",
+                                         std::string(st.message()), per_file[f].size()));
+      st = absl::OkStatus();
+    }
+    SHARDMESH_RETURN_IF_ERROR(st);
+  }
   // Files in the order of their first timestep, then every timestep strictly after the last.
   std::vector<size_t> order(files.size());
   std::iota(order.begin(), order.end(), size_t(0));

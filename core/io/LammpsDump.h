@@ -59,6 +59,9 @@ class LammpsDump {
   int64_t timestep(int64_t f) const { return frames_[size_t(f)].timestep; }
   double time(int64_t f) const { return frames_[size_t(f)].time; }
   const std::vector<std::string>& files() const { return files_; }
+  /// What was left out: a file that ends inside a snapshot (a run still writing, or one that
+  /// stopped mid-write) keeps its whole snapshots, and this names the incomplete one.
+  const std::vector<std::string>& warnings() const { return warnings_; }
 
   /// Reads snapshot f in [0, num_frames()): positions N x 3 float32 in particle order.
   Status ReadFrame(int64_t f, std::vector<float>* positions, double* time = nullptr) const;
@@ -83,6 +86,7 @@ class LammpsDump {
   int64_t IndexOf(int64_t id) const;
 
   std::vector<std::string> files_;
+  std::vector<std::string> warnings_;
   std::vector<Snapshot> frames_;
   std::vector<int64_t> ids_;
   std::vector<Vec3d> first_;

@@ -222,6 +222,44 @@ TEST(LammpsDump, MalformedInputNamesFileLineAndProblem) {
   EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound);
 }
 
+// A dump whose last snapshot is incomplete (a simulation still writing, or one that stopped
+// mid-write) keeps its whole snapshots and says what it left out; with no whole snapshot it
+// is still an error.
+TEST(LammpsDump, AnIncompleteLastSnapshotIsLeftOutWithAWarning) {
+  TempDir t("lmp_cut");
+  const std::string ok_rows = "ITEM: ATOMS id x y z\n1 0 0 0\n2 1 0 0\n3 0 1 0\n";
+  const std::string whole = kHead + ok_rows;
+  const std::string p = t / "run.dump";
+  const std::pair<std::string, const char*> cut[] = {
+      {kHead2 + std::string("ITEM: ATOMS id x y z\n1 0 0 0\n2 1 0 0\n3 0 1"), "ends inside the row on line 24"},
+      {kHead2 + std::string("ITEM: ATOMS id x y z\n1 0 0 0\n"), "has 1 rows"},
+      {"ITEM: TIMESTEP\n10\nITEM: NUMBER OF ATOMS\n", "a value line is missing"},
+      {"ITEM: TIMESTEP\n10\nITEM: NUMBER OF ATOMS\n3\n", "no ITEM: ATOMS"},
+  };
+  for (const auto& [tail, why] : cut) {
+    WriteText(p, whole + tail);
+    auto d = LammpsDump::Open({p});
+    ASSERT_TRUE(d.ok()) << why << ": " << d.status();
+    EXPECT_EQ((*d)->num_frames(), 1) << why;
+    ASSERT_EQ((*d)->warnings().size(), 1u) << why;
+    EXPECT_THAT((*d)->warnings()[0], HasSubstr(p)) << why;
+    EXPECT_THAT((*d)->warnings()[0], HasSubstr(why));
+    EXPECT_THAT((*d)->warnings()[0], HasSubstr("1 whole snapshot(s) before it are used"));
+    auto src = OpenFrameSource({p});
+    ASSERT_TRUE(src.ok());
+    EXPECT_EQ((*src)->warnings(), (*d)->warnings()) << "the frame source passes it on";
+  }
+  // a last row without its newline but whole is a whole snapshot
+  WriteText(p, whole + kHead2 + "ITEM: ATOMS id x y z\n1 0 0 0\n2 1 0 0\n3 0 1 0");
+  auto d = LammpsDump::Open({p});
+  ASSERT_TRUE(d.ok()) << d.status();
+  EXPECT_EQ((*d)->num_frames(), 2);
+  EXPECT_TRUE((*d)->warnings().empty());
+  // nothing whole: an error, as before
+  EXPECT_THAT(ErrorOf(t, std::string(kHead) + "ITEM: ATOMS id x y z\n1 0 0 0\n2 1 0 0\n3 0 1"),
+              HasSubstr("ends inside the row"));
+}
+
 TEST(FrameSource, DetectsCacheDumpAndParticleFolderAndRefusesOthers) {
   TempDir t("lmp_detect");
   // A cache.
