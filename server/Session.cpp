@@ -3,6 +3,7 @@
 #include "core/extract/BreakInference.h"
 #include "server/Wire.h"
 
+#include <malloc.h>
 #include <openssl/evp.h>
 
 #include <cmath>
@@ -122,6 +123,8 @@ StatusOr<std::shared_ptr<Session>> Session::Create(Spec spec, WorkerPool* pool) 
   s->Touch();
   return s;
 }
+
+Session::ReturnFreedMemory::~ReturnFreedMemory() { malloc_trim(0); }
 
 std::string TokenHash(const std::string& token) {
   unsigned char md[EVP_MAX_MD_SIZE];

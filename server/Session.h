@@ -139,6 +139,12 @@ class Session {
 
  private:
   Session(Spec spec, WorkerPool* pool) : spec_(std::move(spec)), strand_(pool) {}
+  // Declared first, so destroyed last: once every other member has freed its memory, the
+  // allocator gives its free pages back to the system (malloc_trim), so that the process
+  // shrinks when sessions close instead of keeping their peak.
+  struct ReturnFreedMemory {
+    ~ReturnFreedMemory();
+  } return_freed_memory_;
   Spec spec_;
   Strand strand_;
   std::unique_ptr<Extractor> ex_;

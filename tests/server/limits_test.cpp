@@ -218,5 +218,46 @@ TEST(Limits, AFrameThatStallsMidwayEndsItsStream) {
   EXPECT_EQ(info->next_frame(), 0);
 }
 
+// Sessions that close give their memory back: after four sessions of 59k particles have
+// streamed and closed, the process's resident memory is back near where it was before them.
+TEST(Limits, ClosedSessionsReturnTheirMemory) {
+  auto sc = FragmentedBlock(38, 4, 4, 5);
+  ASSERT_TRUE(sc.ok()) << sc.status();
+  const Frames f = SceneFrames(*sc);
+  auto srv = InProcessServer();
+  client::Client c(srv->InProcessChannel());
+  auto run = [&](std::vector<std::unique_ptr<client::Session>>* keep) {
+    auto s = c.CreateSession(SpecOf(*sc->mesh));
+    ASSERT_TRUE(s.ok()) << s.status();
+    ASSERT_TRUE((*s)->OpenStream().ok());
+    for (size_t k = 0; k < f.x.size(); ++k) {
+      ASSERT_TRUE((*s)->SendFrame(int64_t(k), f.x[k].data(), f.x[k].size(), f.broken[k]).ok());
+      Surface g;
+      ASSERT_TRUE((*s)->ReceiveSurface(&g).ok());
+    }
+    ASSERT_TRUE((*s)->CloseStream().ok());
+    keep->push_back(std::move(s).value());
+  };
+  auto close_all = [&](std::vector<std::unique_ptr<client::Session>>* keep) {
+    for (auto& s : *keep) EXPECT_TRUE(s->Close().ok());
+    keep->clear();
+    for (int k = 0; k < 100 && c.ListSessions()->sessions_size() > 0; ++k)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the strands let go of them
+  };
+  std::vector<std::unique_ptr<client::Session>> open;
+  ASSERT_NO_FATAL_FAILURE(run(&open));  // warm-up: pools, arenas, the server's threads
+  close_all(&open);
+  const int64_t base = Rss();
+  for (int k = 0; k < 4; ++k) ASSERT_NO_FATAL_FAILURE(run(&open));
+  const int64_t peak = Rss();
+  close_all(&open);
+  const int64_t after = Rss();
+  std::printf("resident memory: %.0f MB before, %.0f MB with 4 sessions, %.0f MB after they closed\n",
+              double(base) / 1e6, double(peak) / 1e6, double(after) / 1e6);
+  ASSERT_GT(peak - base, int64_t(100) << 20) << "the sessions should hold memory while open";
+  EXPECT_LT(after - base, (peak - base) / 4) << "closed sessions kept their memory";
+}
+
 }  // namespace
 }  // namespace shardmesh::testing
