@@ -254,6 +254,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
     if (error_.ok()) {
       read_in_flight_ = true;
       StartRead(&in_);
+    } else {
+      grpc::Status fs;
+      if (DecideFinishLocked(&fs)) DoFinish(fs);
     }
   }
 

@@ -196,6 +196,19 @@ TEST(Delivery, ResumeOutsideTheBufferIsRefusedNamingTheFrames) {
   (*s)->set_last_received(7);
   ASSERT_TRUE((*s)->OpenStream().ok());
   EXPECT_EQ((*s)->ReceiveSurface(&g).code(), absl::StatusCode::kInvalidArgument);
+  {  // a resume point that is not a number ends the stream at once, naming the header
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("x-shardmesh-session", (*s)->id());
+    ctx.AddMetadata("x-shardmesh-token", (*s)->token());
+    ctx.AddMetadata("x-shardmesh-resume-after", "three");
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+    auto rw = c.stub().Stream(&ctx);
+    v1::FrameOut m;
+    EXPECT_FALSE(rw->Read(&m));
+    const grpc::Status st = rw->Finish();
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+    EXPECT_THAT(st.error_message(), ::testing::HasSubstr("x-shardmesh-resume-after"));
+  }
   (*s)->set_last_received(2);  // 3 and 4 again, then the stream goes on
   ASSERT_TRUE((*s)->OpenStream().ok());
   ASSERT_TRUE((*s)->ReceiveSurface(&g).ok());
