@@ -4,6 +4,13 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <spdlog/spdlog.h>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <thread>
@@ -86,6 +93,10 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& o) {
   }
   const auto colon = o.listen.rfind(':');
   s->host_ = colon == std::string::npos ? o.listen : o.listen.substr(0, colon);
+  if (!o.listen.empty() && limits.self_check_s > 0) {
+    Server* raw = s.get();
+    s->self_check_ = std::thread([raw, p = limits.self_check_s] { raw->SelfCheckLoop(p); });
+  }
   if (!o.listen.empty())
     spdlog::info("shardmesh-server listening on {}:{} ({}; {} worker threads{})", s->host_, s->port_,
                  o.tls_cert.empty() ? "insecure" : (o.tls_client_ca.empty() ? "TLS" : "mutual TLS"), threads,
@@ -101,12 +112,85 @@ std::shared_ptr<grpc::Channel> Server::InProcessChannel() {
   return server_->InProcessChannel(args);
 }
 
+namespace {
+// Descriptors open in this process, and its limit.
+std::pair<int64_t, int64_t> Descriptors() {
+  int64_t open = 0;
+  std::error_code ec;
+  for (auto it = std::filesystem::directory_iterator("/proc/self/fd", ec); !ec && it != std::filesystem::directory_iterator();
+       it.increment(ec))
+    ++open;
+  rlimit r{};
+  getrlimit(RLIMIT_NOFILE, &r);
+  return {open, int64_t(r.rlim_cur)};
+}
+
+}  // namespace
+
+bool AnswersOn(const std::string& host, int port) {
+  const bool v6 = host.find(':') != std::string::npos;
+  const int fd = ::socket(v6 ? AF_INET6 : AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return true;  // no descriptor to test with: no verdict
+  bool ok = false;
+  sockaddr_storage ss{};
+  socklen_t len = 0;
+  if (v6) {
+    auto* a = reinterpret_cast<sockaddr_in6*>(&ss);
+    a->sin6_family = AF_INET6;
+    a->sin6_port = htons(uint16_t(port));
+    a->sin6_addr = in6addr_loopback;
+    len = sizeof(*a);
+  } else {
+    auto* a = reinterpret_cast<sockaddr_in*>(&ss);
+    a->sin_family = AF_INET;
+    a->sin_port = htons(uint16_t(port));
+    a->sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    len = sizeof(*a);
+  }
+  timeval tv{2, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&ss), len) == 0) {
+    static const char kPreface[] = "PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n";
+    char buf[64];
+    if (::send(fd, kPreface, sizeof kPreface - 1, MSG_NOSIGNAL) > 0) ok = ::recv(fd, buf, sizeof buf, 0) >= 0;
+  }
+  ::close(fd);
+  return ok;
+}
+
+void Server::SelfCheckLoop(double period_s) {
+  const std::string host = host_ == "0.0.0.0" || host_.empty() ? "127.0.0.1" : (host_ == "[::]" ? "::1" : host_);
+  int failures = 0;
+  std::unique_lock<std::mutex> l(mu_);
+  while (!shut_) {
+    self_check_cv_.wait_for(l, std::chrono::duration<double>(period_s));
+    if (shut_) break;
+    l.unlock();
+    const bool answers = AnswersOn(host, port_);
+    const auto [open, limit] = Descriptors();
+    l.lock();
+    if (answers) {
+      failures = 0;
+    } else if (open < limit - limit / 10) {  // descriptors are free, yet no connection is taken
+      if (++failures >= 3) {
+        spdlog::critical("shardmesh-server: no longer accepting connections on {}:{} ({} of {} descriptors in use); "
+                         "exiting so that the supervisor restarts it",
+                         host_, port_, open, limit);
+        std::_Exit(3);
+      }
+    }
+  }
+}
+
 void Server::Shutdown(double grace_s) {
   {
     std::lock_guard<std::mutex> l(mu_);
     if (shut_) return;
     shut_ = true;
   }
+  self_check_cv_.notify_all();
+  if (self_check_.joinable()) self_check_.join();
   if (auto* h = server_->GetHealthCheckService()) h->Shutdown();
   service_->BeginShutdown();
   const bool ended = service_->WaitStreamsEnded(grace_s);

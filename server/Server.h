@@ -6,6 +6,10 @@
 
 #include "server/Service.h"
 
+#include <thread>
+
+#include <condition_variable>
+
 #include <grpcpp/grpcpp.h>
 
 #include <memory>
@@ -55,7 +59,18 @@ class Server {
   std::string host_;
   std::mutex mu_;
   bool shut_ = false;
+  // The accept check (Limits::self_check_s): its thread, woken to stop by Shutdown.
+  void SelfCheckLoop(double period_s);
+  std::thread self_check_;
+  std::condition_variable self_check_cv_;
 };
+
+/// Whether a server on the loopback address `host` (an IPv4 or IPv6 literal) at `port` takes a
+/// connection and answers within 2 s: HTTP/2's client preface is sent, and anything back, or
+/// the close a TLS server gives a preface it cannot read, counts. A server whose accept loop
+/// is stuck leaves the connection unanswered (the kernel's backlog took it). The server's
+/// self-check (Limits::self_check_s) uses it on its own port.
+bool AnswersOn(const std::string& host, int port);
 
 /// True for 127.0.0.0/8, ::1, localhost and unix: addresses.
 bool IsLoopback(const std::string& host_port);

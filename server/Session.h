@@ -43,6 +43,11 @@ struct Limits {
   /// A frame (or a create) whose messages stop coming for this many s mid-way ends its stream
   /// with DEADLINE_EXCEEDED, so a stuck client cannot hold its session (or the memory) forever.
   double stall_timeout_s = 60;
+  /// Every this many s (0: never) the server connects to its own port; where it has stopped
+  /// accepting connections (gRPC's accept loop can stay stuck after the process ran out of file
+  /// descriptors, even once they are free again) three times in a row while descriptors are
+  /// free, it exits with status 3 so that its supervisor restarts it (the state dir is whole).
+  double self_check_s = 10;
 };
 
 /// One frame as received: the arrays exactly as the client sent them.

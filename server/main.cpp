@@ -36,6 +36,10 @@ int main(int argc, char** argv) {
   app.add_option("--stall-timeout", o.limits.stall_timeout_s,
                  "Seconds without a message after which a frame under way ends its stream (DEADLINE_EXCEEDED)")
       ->capture_default_str();
+  app.add_option("--self-check", o.limits.self_check_s,
+                 "Seconds between checks that the server still accepts connections on its port (0: none); "
+                 "stuck three times while descriptors are free, it exits with status 3 for its supervisor")
+      ->capture_default_str();
   app.add_option("--max-connection-idle", o.limits.max_connection_idle_s,
                  "Seconds after which a connection with no call is closed")
       ->capture_default_str();

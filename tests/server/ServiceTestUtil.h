@@ -12,6 +12,7 @@
 
 #include <csignal>
 #include <cstdio>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <condition_variable>
@@ -135,11 +136,16 @@ inline grpc::Status HealthCheck(const std::shared_ptr<grpc::Channel>& channel, c
 struct ServerProcess {
   pid_t pid = -1;
   int port = 0;
-  explicit ServerProcess(const std::vector<std::string>& extra = {}) {
+  /// `nofile` > 0: the child's descriptor limit (RLIMIT_NOFILE).
+  explicit ServerProcess(const std::vector<std::string>& extra = {}, int nofile = 0) {
     int fds[2];
     if (pipe(fds) != 0) return;
     pid = fork();
     if (pid == 0) {
+      if (nofile > 0) {
+        rlimit r{rlim_t(nofile), rlim_t(nofile)};
+        setrlimit(RLIMIT_NOFILE, &r);
+      }
       dup2(fds[1], 1);
       close(fds[0]);
       std::vector<std::string> args = {SHARDMESH_SERVER_BIN, "--listen", "127.0.0.1:0", "--threads", "2",
@@ -161,6 +167,14 @@ struct ServerProcess {
     kill(pid, SIGTERM);
     int status = 0;
     waitpid(pid, &status, 0);
+    pid = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  /// The exit status if the process has ended by now (-1 while it runs).
+  int Exited() {
+    if (pid <= 0) return -1;
+    int status = 0;
+    if (waitpid(pid, &status, WNOHANG) != pid) return -1;
     pid = -1;
     return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   }
