@@ -99,6 +99,7 @@ endif()
 include(cmake/ShardmeshHelpers.cmake)
 
 add_subdirectory(proto)
+add_subdirectory(wire)
 add_subdirectory(core)
 add_subdirectory(sim)
 add_subdirectory(server)

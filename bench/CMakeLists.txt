@@ -1,7 +1,7 @@
 # Benchmarks are programs (Google Benchmark), never timed tests.
 file(GLOB BENCHES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
 set(BENCH_LIBS shardmesh_core)
-foreach(t shardmesh_sim shardmesh_client)
+foreach(t shardmesh_sim shardmesh_client shardmesh_client_local)
   if(TARGET ${t})
     list(APPEND BENCH_LIBS ${t})
   endif()

@@ -1,11 +1,14 @@
-file(GLOB LIBSRC CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lib/*.cpp)
 set(CLI_LIBS shardmesh_core spdlog::spdlog nlohmann_json::nlohmann_json)
-if(LIBSRC)
-  add_library(shardmesh_client STATIC ${LIBSRC})
-  target_link_libraries(shardmesh_client PUBLIC shardmesh_core shardmesh_proto shardmesh_server shardmesh_sim gRPC::grpc++
-    PRIVATE shardmesh_warnings)
-  list(APPEND CLI_LIBS shardmesh_client)
-endif()
+# The client library, remote only: it links the wire helpers, never the server.
+add_library(shardmesh_client STATIC lib/Client.cpp)
+target_link_libraries(shardmesh_client PUBLIC shardmesh_core shardmesh_proto shardmesh_wire gRPC::grpc++
+  PRIVATE shardmesh_warnings)
+# One way to reach the service from a command (a remote server or one inside the process) and
+# the simulator's sink: these link the server and the simulator.
+add_library(shardmesh_client_local STATIC lib/Connection.cpp lib/ServiceSink.cpp)
+target_link_libraries(shardmesh_client_local PUBLIC shardmesh_client shardmesh_server shardmesh_sim
+  PRIVATE shardmesh_warnings)
+list(APPEND CLI_LIBS shardmesh_client shardmesh_client_local)
 if(TARGET shardmesh_sim)
   list(APPEND CLI_LIBS shardmesh_sim)
 endif()

@@ -2,8 +2,8 @@
 
 #include "core/io/Cache.h"
 #include "core/io/RestMeshFile.h"
-#include "server/StatusMap.h"
-#include "server/Wire.h"
+#include "wire/StatusMap.h"
+#include "wire/Wire.h"
 
 #include <spdlog/spdlog.h>
 
@@ -11,6 +11,9 @@
 #include <random>
 
 namespace shardmesh::server {
+
+using wire::ArrayAssembler;
+using wire::ToGrpc;
 
 namespace {
 using Clock = std::chrono::steady_clock;

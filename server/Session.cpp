@@ -1,7 +1,7 @@
 #include "server/Session.h"
 
 #include "core/extract/BreakInference.h"
-#include "server/Wire.h"
+#include "wire/Wire.h"
 
 #include <malloc.h>
 #include <openssl/evp.h>
@@ -9,6 +9,8 @@
 #include <cmath>
 
 namespace shardmesh::server {
+
+using wire::EmitChunks;
 
 namespace {
 using Clock = std::chrono::steady_clock;

@@ -1,7 +1,7 @@
 #include "client/lib/Client.h"
 
-#include "server/StatusMap.h"
-#include "server/Wire.h"
+#include "wire/StatusMap.h"
+#include "wire/Wire.h"
 
 #include <fstream>
 #include <numeric>
@@ -10,8 +10,8 @@
 
 namespace shardmesh::client {
 
-using server::EmitChunks;
-using server::FromGrpc;
+using wire::EmitChunks;
+using wire::FromGrpc;
 
 namespace {
 StatusOr<std::string> ReadPem(const std::string& path) {
@@ -322,18 +322,18 @@ Status DecodeSurface(const v1::SurfaceHeader& h, const std::function<bool(v1::Fr
     Dst* d = nullptr;
     for (auto& x : dst)
       if (x.id == c.array()) d = &x;
-    if (!d) return InvalidArgument("surface of frame {}: unexpected array {}", h.frame(), server::ArrayName(c.array()));
+    if (!d) return InvalidArgument("surface of frame {}: unexpected array {}", h.frame(), wire::ArrayName(c.array()));
     const int64_t n = int64_t(c.data().size());
     if (int64_t(c.offset()) != d->got || d->got + n > d->size)
       return InvalidArgument("surface of frame {}: chunk of {} at offset {} does not fit", h.frame(),
-                             server::ArrayName(c.array()), c.offset());
+                             wire::ArrayName(c.array()), c.offset());
     std::memcpy(d->p + d->got, c.data().data(), size_t(n));
     d->got += n;
     total += n;
   }
   for (const auto& x : dst)
     if (x.required && x.got != x.size)
-      return InvalidArgument("surface of frame {}: {} has {} of {} bytes", h.frame(), server::ArrayName(x.id), x.got,
+      return InvalidArgument("surface of frame {}: {} has {} of {} bytes", h.frame(), wire::ArrayName(x.id), x.got,
                              x.size);
   if (soup) {
     out->indices.resize(size_t(3 * T));

@@ -2,7 +2,7 @@
 //
 // core/ returns absl::Status / absl::StatusOr values; it never throws across its API and
 // never logs an error it also returns. server/ maps these codes to gRPC codes in one place
-// (server/StatusMap.cpp). Messages name the element that was wrong ("tet 17: vertex 3 out of
+// (wire/StatusMap.cpp). Messages name the element that was wrong ("tet 17: vertex 3 out of
 // range [0, 12)"), so that a user can find it in their input.
 #pragma once
 

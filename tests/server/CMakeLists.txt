@@ -1,6 +1,6 @@
 shardmesh_test(server_test SOURCES service_test.cpp bad_input_test.cpp process_test.cpp security_test.cpp session_options_test.cpp
   delivery_test.cpp persistence_test.cpp limits_test.cpp
-  LIBS shardmesh_client shardmesh_server shardmesh_scenes TIMEOUT 120)
+  LIBS shardmesh_client_local shardmesh_server shardmesh_scenes TIMEOUT 120)
 target_compile_definitions(server_test PRIVATE SHARDMESH_SERVER_BIN="$<TARGET_FILE:shardmesh-server>")
 add_dependencies(server_test shardmesh-server)
 shardmesh_test(server_lammps_test SOURCES lammps_replay_test.cpp rigid_pieces_replay_test.cpp

@@ -3,7 +3,7 @@
 // flight and reconnects gets every surface once, in order (the resend buffer); a resume
 // point outside the buffer is refused naming the frames.
 #include "ServiceTestUtil.h"
-#include "server/Wire.h"
+#include "wire/Wire.h"
 
 #include <gmock/gmock.h>
 
@@ -37,7 +37,7 @@ struct RawStream {
   }
   void Frame(int64_t frame, const std::vector<float>& x) {
     Header(frame, int64_t(x.size() / 3));
-    server::EmitChunks(v1::ARRAY_POSITIONS, x, 1 << 20, [&](v1::Chunk&& c) {
+    wire::EmitChunks(v1::ARRAY_POSITIONS, x, 1 << 20, [&](v1::Chunk&& c) {
       v1::FrameIn m;
       *m.mutable_chunk() = std::move(c);
       rw->Write(m);

@@ -3,7 +3,7 @@
 // dropped mid-stream and resumed, a server restarted with --state-dir.
 #include "ServiceTestUtil.h"
 
-#include "server/Wire.h"
+#include "wire/Wire.h"
 
 #include <filesystem>
 #include <thread>
@@ -248,7 +248,7 @@ TEST(ServiceInProcess, BreakInferenceFromPositionsOnly) {
 
 TEST(Wire, AssemblerChecksOffsetsSizesAndArrays) {
   std::vector<float> dst(4);
-  server::ArrayAssembler a(8);
+  wire::ArrayAssembler a(8);
   a.Expect(v1::ARRAY_POSITIONS, dst.data(), 16);
   v1::Chunk c;
   c.set_array(v1::ARRAY_POSITIONS);

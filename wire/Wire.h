@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-namespace shardmesh::server {
+namespace shardmesh::wire {
 
 inline constexpr int64_t kDefaultChunkBytes = 1 << 20;  ///< 1 MiB: what senders use
 inline constexpr int64_t kMaxChunkBytes = 4 << 20;      ///< what receivers accept by default
@@ -65,4 +65,4 @@ void EmitChunks(v1::ArrayId id, const std::vector<T>& v, int64_t chunk,
   EmitChunks(id, v.data(), int64_t(v.size() * sizeof(T)), chunk, emit);
 }
 
-}  // namespace shardmesh::server
+}  // namespace shardmesh::wire

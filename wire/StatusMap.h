@@ -8,11 +8,11 @@
 
 #include <grpcpp/support/status.h>
 
-namespace shardmesh::server {
+namespace shardmesh::wire {
 
 /// Core status -> gRPC status (same code, same message). OK stays OK.
 grpc::Status ToGrpc(const Status& s);
 /// gRPC status -> core status (used by the client library).
 Status FromGrpc(const grpc::Status& s);
 
-}  // namespace shardmesh::server
+}  // namespace shardmesh::wire

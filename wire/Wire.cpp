@@ -1,6 +1,6 @@
-#include "server/Wire.h"
+#include "wire/Wire.h"
 
-namespace shardmesh::server {
+namespace shardmesh::wire {
 
 const char* ArrayName(v1::ArrayId id) {
   const std::string& n = v1::ArrayId_Name(id);
@@ -56,4 +56,4 @@ void EmitChunks(v1::ArrayId id, const void* src, int64_t bytes, int64_t chunk,
   }
 }
 
-}  // namespace shardmesh::server
+}  // namespace shardmesh::wire

@@ -1,6 +1,6 @@
-#include "server/StatusMap.h"
+#include "wire/StatusMap.h"
 
-namespace shardmesh::server {
+namespace shardmesh::wire {
 
 grpc::Status ToGrpc(const Status& s) {
   if (s.ok()) return grpc::Status::OK;
@@ -19,4 +19,4 @@ Status FromGrpc(const grpc::Status& s) {
   return Status(acode, s.error_message());
 }
 
-}  // namespace shardmesh::server
+}  // namespace shardmesh::wire
