@@ -30,6 +30,7 @@ grpc::ServerUnaryReactor* Respond(grpc::CallbackServerContext* ctx, const grpc::
   r->Finish(s);
   return r;
 }
+}  // namespace
 
 // ------------------------------------------------------------------------------------------
 // CreateSession: a client-streaming reactor. Chunks are copied into the announced buffers; the
@@ -42,7 +43,7 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
       Fail(a);
       return;
     }
-    if (Status p = svc->BeginPendingCreate(); !p.ok()) {
+    if (Status p = svc->BeginPendingCreate(this); !p.ok()) {
       Fail(p);
       return;
     }
@@ -50,9 +51,32 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
     StartRead(&msg_);
   }
   ~CreateReactor() override {
-    if (counted_) svc_->EndPendingCreate(pending_bytes_);
+    if (counted_) svc_->EndPendingCreate(this, pending_bytes_);
+  }
+  /// A create with no message for longer than `limit_s` (a client that announced a session and
+  /// stopped): takes the call's end for FailStalled and returns true. Nothing else ends it
+  /// then, so it stays alive until FailStalled (called by the reaper without its lock).
+  bool TakeStall(double limit_s) {
+    std::lock_guard<std::mutex> l(mu_);
+    if (finished_ || building_) return false;
+    stalled_s_ = std::chrono::duration<double>(Clock::now() - t_last_).count();
+    if (stalled_s_ <= limit_s) return false;
+    finished_ = true;
+    return true;
+  }
+  void FailStalled() {
+    const Status s = absl::DeadlineExceededError(
+        fmt::format("create stream: no message for {:.0f} s before its CreateEnd", stalled_s_));
+    svc_->CountRejected();
+    spdlog::warn("CreateSession from {} rejected: {}", ctx_->peer(), s.ToString());
+    Finish(ToGrpc(s));
   }
   void OnReadDone(bool ok) override {
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      if (finished_) return;  // failed meanwhile (a stall): this read ended with the call
+      t_last_ = Clock::now();
+    }
     if (!ok) return Fail(InvalidArgument("create stream ended before its CreateEnd message"));
     Status s = Consume();
     if (!s.ok()) return Fail(s);
@@ -62,6 +86,10 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
   void OnDone() override { delete this; }
 
  private:
+  std::mutex mu_;              // finished_, building_, t_last_: reads and the stall check race
+  bool finished_ = false, building_ = false;
+  double stalled_s_ = 0;
+  Clock::time_point t_last_ = Clock::now();
   bool counted_ = false;       // counted among the server's unfinished creates
   int64_t pending_bytes_ = 0;  // the arrays' bytes, counted against the memory bound until done
   Status Consume() {
@@ -133,11 +161,22 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
     return absl::OkStatus();
   }
   void Build() {
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      building_ = true;
+    }
     svc_->pool()->Post([this] {
       Status s = DoBuild();
       if (!s.ok()) return Fail(s);
-      Finish(grpc::Status::OK);
+      if (TakeFinish()) Finish(grpc::Status::OK);
     });
+  }
+  // Whether this call may finish now (once only: a stall and a read can both end it).
+  bool TakeFinish() {
+    std::lock_guard<std::mutex> l(mu_);
+    if (finished_) return false;
+    finished_ = true;
+    return true;
   }
   Status DoBuild() {
     CacheRest rest;
@@ -192,6 +231,7 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
     return absl::OkStatus();
   }
   void Fail(const Status& s) {
+    if (!TakeFinish()) return;
     svc_->CountRejected();
     spdlog::warn("CreateSession from {} rejected: {}", ctx_->peer(), s.ToString());
     Finish(ToGrpc(s));
@@ -210,7 +250,6 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
   std::vector<float> cut_t_;
   std::string file_;
 };
-}  // namespace
 
 // ------------------------------------------------------------------------------------------
 // Stream: the frame pipeline of one session.
@@ -573,6 +612,7 @@ void Service::ReaperLoop() {
     reaper_cv_.wait_for(l, std::chrono::milliseconds(200));
     if (stop_reaper_) break;
     std::vector<std::string> expired;
+    std::vector<CreateReactor*> stalled;
     {
       std::lock_guard<std::mutex> sl(mu_);
       for (auto it = sessions_.begin(); it != sessions_.end();) {
@@ -587,7 +627,17 @@ void Service::ReaperLoop() {
     {
       std::lock_guard<std::mutex> sl(mu_);
       for (StreamReactor* r : streams_) r->CheckStall(limits_.stall_timeout_s);
+      for (auto it = creates_.begin(); it != creates_.end();) {
+        if ((*it)->TakeStall(limits_.stall_timeout_s)) {
+          stalled.push_back(*it);  // its place is free from now on
+          it = creates_.erase(it);
+        } else {
+          ++it;
+        }
+      }
     }
+    for (CreateReactor* r : stalled) r->FailStalled();
+    stalled.clear();
     for (const auto& id : expired) {
       stats_.sessions_expired++;
       if (store_) store_->Remove(id);
@@ -624,19 +674,19 @@ Status Service::CheckCapacity(int64_t particles, int64_t tets, int64_t bonds) {
   return absl::OkStatus();
 }
 
-Status Service::BeginPendingCreate() {
+Status Service::BeginPendingCreate(CreateReactor* r) {
   std::lock_guard<std::mutex> l(mu_);
-  if (pending_creates_ >= limits_.max_pending_creates)
+  if (int64_t(creates_.size()) >= limits_.max_pending_creates)
     return ResourceExhausted("{} sessions are being created already, the server's limit (--max-pending-creates)",
-                             pending_creates_);
-  ++pending_creates_;
+                             creates_.size());
+  creates_.insert(r);
   return absl::OkStatus();
 }
 
-void Service::EndPendingCreate(int64_t bytes) {
+void Service::EndPendingCreate(CreateReactor* r, int64_t bytes) {
   pending_create_bytes_ -= bytes;
   std::lock_guard<std::mutex> l(mu_);
-  --pending_creates_;
+  creates_.erase(r);
 }
 
 Status Service::CheckPendingCreates() {

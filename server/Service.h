@@ -20,6 +20,7 @@
 namespace shardmesh::server {
 
 class StreamReactor;
+class CreateReactor;
 
 /// Counters shown by GetStats.
 struct GlobalStats {
@@ -73,8 +74,8 @@ class Service final : public v1::Shardmesh::CallbackService {
   /// Unfinished creates: one more (RESOURCE_EXHAUSTED past max_pending_creates), one done
   /// (with the bytes it held), its arrays grown by `bytes`, and whether their bytes and the
   /// sessions' still fit the memory bound.
-  Status BeginPendingCreate();
-  void EndPendingCreate(int64_t bytes);
+  Status BeginPendingCreate(CreateReactor* r);
+  void EndPendingCreate(CreateReactor* r, int64_t bytes);
   void AddPendingCreateBytes(int64_t bytes) { pending_create_bytes_ += bytes; }
   Status CheckPendingCreates();
   std::string NewId();
@@ -97,7 +98,7 @@ class Service final : public v1::Shardmesh::CallbackService {
   std::set<StreamReactor*> streams_;
   std::mutex active_mu_;
   int64_t active_streams_ = 0;
-  int64_t pending_creates_ = 0;                 // under mu_
+  std::set<CreateReactor*> creates_;            // under mu_: the creates under way
   std::atomic<int64_t> pending_create_bytes_{0};
   std::condition_variable streams_cv_;
   GlobalStats stats_;

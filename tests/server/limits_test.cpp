@@ -218,6 +218,25 @@ TEST(Limits, AFrameThatStallsMidwayEndsItsStream) {
   EXPECT_EQ(info->next_frame(), 0);
 }
 
+TEST(Limits, ACreateThatStallsEndsAndFreesItsPlace) {
+  server::Limits lim;
+  lim.stall_timeout_s = 1;
+  lim.max_pending_creates = 1;
+  lim.max_memory_bytes = int64_t(64) << 30;
+  auto srv = InProcessServer(lim);
+  client::Client c(srv->InProcessChannel());
+  RawCreate stuck(c, 5'000'000);  // a header, then nothing
+  stuck.ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  const auto t0 = std::chrono::steady_clock::now();
+  const grpc::Status st = stuck.w->Finish();
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << st.error_message();
+  EXPECT_THAT(st.error_message(), ::testing::HasSubstr("create stream: no message for"));
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 5.0);
+  // its place (the only one) is free again
+  auto s = c.CreateSession(SpecOf(*SmallScene().mesh));
+  EXPECT_TRUE(s.ok()) << s.status();
+}
+
 // Sessions that close give their memory back: after four sessions of 59k particles have
 // streamed and closed, the process's resident memory is back near where it was before them.
 TEST(Limits, ClosedSessionsReturnTheirMemory) {
