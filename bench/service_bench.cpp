@@ -2,7 +2,9 @@
 // (FragmentedBlock), in-process and over TCP loopback, indexed and soup output, frames
 // pipelined by a sender thread. Prints the TCP loopback bandwidth measured in the same run
 // and the frame rate it bounds (bytes in + out per frame), and the share reached.
-//   service_bench [--n 58] [--frames 12]
+//   service_bench [--n 58] [--frames 12] [--resend-frames K]
+// --resend-frames: the server's resend buffer (surfaces kept per session for a resume; 8 by
+// default, 0 keeps none), to see what keeping them costs a frame.
 #include "client/lib/Client.h"
 #include "core/extract/Extractor.h"
 #include "core/scenes/Synthetic.h"
@@ -119,9 +121,11 @@ Result Run(client::Client& c, const SyntheticScene& sc, const std::vector<std::v
 
 int main(int argc, char** argv) {
   int n = 58, frames = 12;
+  int64_t resend = server::Limits{}.resend_frames;
   for (int i = 1; i + 1 < argc; ++i) {
     if (!std::strcmp(argv[i], "--n")) n = std::atoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--resend-frames")) resend = std::atoll(argv[i + 1]);
   }
   spdlog::set_level(spdlog::level::warn);
   auto sc = FragmentedBlock(n, 8, frames, 3, 1);
@@ -139,6 +143,8 @@ int main(int argc, char** argv) {
 
   server::ServerOptions so;
   so.listen = "127.0.0.1:0";
+  so.limits.resend_frames = resend;
+  std::printf("resend buffer: %lld surfaces a session\n", (long long)resend);
   auto srv = server::Server::Start(so);
   if (!srv.ok()) return 1;
   client::Client inproc((*srv)->InProcessChannel());
