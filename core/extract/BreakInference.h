@@ -37,6 +37,7 @@
 #pragma once
 
 #include "core/common/Status.h"
+#include "core/extract/BreakCertificate.h"
 #include "core/mesh/RestMesh.h"
 
 #include <cstdint>
@@ -54,16 +55,24 @@ Status CheckBreakThreshold(double threshold, std::string_view option);
 
 /// Per-frame scratch of InferBreaks (one flag per bond list entry, the frame's finds), kept
 /// by a caller that infers every frame, so that a frame allocates nothing once it is sized.
+/// It also holds the rigid-body fast path's state (BreakCertificate.h): `certify` false takes
+/// every particle through the full criterion (the same breaks, slower; for tests and
+/// benchmarks).
 struct BreakInferenceScratch {
   std::vector<uint8_t> flags;
+  std::vector<uint8_t> hit;  ///< per chunk of BreakCertificate::kChunk particles: a flag
   std::vector<int32_t> found;
+  BreakCertificate certificate;
+  bool certify = true;
 };
 
 /// Appends to `newly_broken` (ascending among themselves) the ids of the bonds not yet marked
 /// in `broken` that break in this frame (the criterion above) and marks them. OpenMP over the
 /// particles. `scratch` may be null (then the call allocates its own). Errors (nothing
 /// changed): threshold not in (0, kMaxBreakThreshold] or NaN, `broken.size() != bonds`,
-/// `num_floats != 3 N`, a non-finite coordinate (naming the particle).
+/// `num_floats != 3 N`, a non-finite coordinate (naming the particle). With a scratch kept
+/// from frame to frame, particles of pieces that move rigidly are proven unbroken by the
+/// certificate and skipped; without one every particle takes the full criterion.
 Status InferBreaks(const RestMesh& mesh, const float* positions, size_t num_floats, double threshold,
                    std::vector<uint8_t>& broken, std::vector<int32_t>* newly_broken,
                    BreakInferenceScratch* scratch = nullptr);

@@ -298,6 +298,77 @@ TEST(BreakInference, DriverEqualsThePortableBody) {
   EXPECT_GT(total, 100);
 }
 
+// The rigid-body fast path (BreakCertificate.h) only skips particles the full criterion would
+// leave unflagged: frame by frame, with it and without it, the same bonds break, on fragments
+// flying apart with spin, under noise swept from far below to above what it certifies, and
+// under uniform deformations near the threshold. On rigid pieces it does skip: once the
+// pieces have parted, nearly every particle is certified.
+TEST(BreakInference, RigidCertificateNeverChangesTheResult) {
+  auto scene = FragmentedBlock(14, 8, 10, 17);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  const RestMesh& m = *scene->mesh;
+  const int64_t n = m.num_particles();
+  std::vector<std::vector<float>> frames(size_t(scene->num_frames));
+  for (int f = 0; f < scene->num_frames; ++f) {
+    std::vector<int32_t> unused;
+    scene->frame(f, frames[size_t(f)], unused);
+  }
+  double spacing = 0;  // the mean bond length
+  for (const Edge& e : m.bonds) spacing += std::sqrt(Dot(m.X[size_t(e[1])] - m.X[size_t(e[0])], m.X[size_t(e[1])] - m.X[size_t(e[0])]));
+  spacing /= double(m.num_bonds());
+  int64_t compared = 0;
+  for (double s : {0.02, 0.05, 0.2}) {
+    for (double noise : {0.0, 1e-5, 1e-3, 0.01, 0.1, 0.4}) {  // in units of S x spacing
+      std::mt19937 rng(uint32_t(1000 * s + 7));
+      std::uniform_real_distribution<double> u(-1, 1);
+      std::vector<uint8_t> fast_broken(size_t(m.num_bonds()), 0), full_broken = fast_broken;
+      BreakInferenceScratch fast, full;
+      full.certify = false;
+      int64_t certified_late = 0;
+      for (int f = 0; f < scene->num_frames; ++f) {
+        std::vector<float> x = frames[size_t(f)];
+        for (float& v : x) v += float(noise * s * spacing * u(rng));
+        std::vector<int32_t> a, b;
+        ASSERT_TRUE(InferBreaks(m, x.data(), x.size(), s, fast_broken, &a, &fast).ok());
+        ASSERT_TRUE(InferBreaks(m, x.data(), x.size(), s, full_broken, &b, &full).ok());
+        ASSERT_EQ(a, b) << "S " << s << " noise " << noise << " frame " << f;
+        compared += int64_t(a.size());
+        if (f >= 5) certified_late += fast.certificate.last_certified();
+      }
+      EXPECT_EQ(fast_broken, full_broken);
+      // Rigid pieces with little noise: nearly every particle skips the full criterion.
+      if (noise <= 1e-3) {
+        EXPECT_GT(certified_late, int64_t(0.9 * double(n) * (scene->num_frames - 5))) << s;
+      }
+    }
+  }
+  EXPECT_GT(compared, 1000);
+}
+
+TEST(BreakInference, RigidCertificateUnderUniformDeformation) {
+  const RestMesh m = Block(10, 9);
+  const Vec3d c = Centre(m);
+  for (double s : {0.02, 0.1}) {
+    for (double k : {0.01, 0.1, 0.5, 0.8, 0.95, 1.05, 1.5}) {  // |U - I| = k S, stretch and shear
+      std::vector<uint8_t> fast_broken(size_t(m.num_bonds()), 0), full_broken = fast_broken;
+      BreakInferenceScratch fast, full;
+      full.certify = false;
+      for (int f = 0; f < 6; ++f) {
+        const Rigid r = RigidAbout(c, Vec3d{0.6, 0.0, 0.8}, 1.3 * f, Vec3d{0.5 * f, 0, 0});
+        const double e = k * s * f / 5.0;
+        const double U[9] = {1 + e, 0.5 * e, 0, 0.5 * e, 1, 0, 0, 0, 1 - 0.5 * e};
+        double F[9];
+        Mul(r.R, U, F);
+        const std::vector<float> x = Affine(m, F, c, Vec3d{r.t[0], r.t[1], r.t[2]});
+        std::vector<int32_t> a, b;
+        ASSERT_TRUE(InferBreaks(m, x.data(), x.size(), s, fast_broken, &a, &fast).ok());
+        ASSERT_TRUE(InferBreaks(m, x.data(), x.size(), s, full_broken, &b, &full).ok());
+        ASSERT_EQ(a, b) << "S " << s << " k " << k << " frame " << f;
+      }
+    }
+  }
+}
+
 // ResidualBound (the one-pass test that lets most particles skip the rotation) is never below
 // the largest residual against the fit's rotation: deformed, turned and noisy neighbourhoods,
 // and a cut through some of them.
