@@ -273,8 +273,9 @@ Status LammpsDump::ParseRows(const Snapshot& s, std::vector<double>* xyz, std::v
 
 int64_t LammpsDump::IndexOf(int64_t id) const {
   if (dense_) {
-    const int64_t i = id - dense_base_;
-    return i >= 0 && i < int64_t(ids_.size()) ? i : -1;
+    if (id < dense_base_) return -1;
+    const uint64_t i = uint64_t(id) - uint64_t(dense_base_);  // id - base may not fit in int64
+    return i < uint64_t(ids_.size()) ? int64_t(i) : -1;
   }
   auto it = index_.find(id);
   return it == index_.end() ? -1 : it->second;
@@ -339,7 +340,9 @@ StatusOr<std::unique_ptr<LammpsDump>> LammpsDump::Open(const std::vector<std::st
     d->first_[size_t(i)] = Vec3d{xyz[size_t(3 * k)], xyz[size_t(3 * k + 1)], xyz[size_t(3 * k + 2)]};
   }
   d->dense_base_ = d->ids_.front();
-  d->dense_ = d->ids_.back() - d->ids_.front() == n - 1;
+  // In unsigned arithmetic: ids may span all of int64 (the difference is exact modulo 2^64,
+  // and ids are ascending).
+  d->dense_ = uint64_t(d->ids_.back()) - uint64_t(d->ids_.front()) == uint64_t(n - 1);
   if (!d->dense_)
     for (int64_t i = 0; i < n; ++i) d->index_.emplace(d->ids_[size_t(i)], i);
   return d;

@@ -104,6 +104,39 @@ TEST(LammpsDump, DenseIdsTimeItemAndUnwrappedColumns) {
   EXPECT_EQ(x, (std::vector<float>{3, 3, 3, 4, 4, 4}));
 }
 
+// Ids anywhere in int64, far apart or dense at either end (the span of ids is taken in
+// unsigned arithmetic: INT64_MAX - (-5) does not fit in int64; found by tests/fuzz).
+TEST(LammpsDump, IdsAtTheEndsOfInt64) {
+  TempDir t("lmp_extreme_ids");
+  const std::vector<std::vector<int64_t>> sets = {
+      {-5, INT64_MAX}, {INT64_MIN, INT64_MAX}, {INT64_MAX - 1, INT64_MAX}, {INT64_MIN, INT64_MIN + 1}};
+  for (const auto& ids : sets) {
+    std::vector<DumpFrame> fr(2);
+    for (int k = 0; k < 2; ++k) {
+      fr[size_t(k)].timestep = k;
+      fr[size_t(k)].x = {Vec3d{0, 0, double(k)}, Vec3d{1, 1, double(k)}};
+    }
+    WriteText(t / "e.dump", DumpText(fr, ids, {"id", "x", "y", "z"}, 3));
+    auto d = LammpsDump::Open({t / "e.dump"});
+    ASSERT_TRUE(d.ok()) << d.status();
+    EXPECT_EQ((*d)->ids(), ids);
+    std::vector<float> x;
+    ASSERT_TRUE((*d)->ReadFrame(1, &x).ok()) << ids[0] << " " << ids[1];
+    EXPECT_EQ(x, (std::vector<float>{0, 0, 1, 1, 1, 1}));
+  }
+  // An id of a later snapshot outside the first one's dense range is refused, not wrapped.
+  std::vector<DumpFrame> fr(2);
+  fr[0].x = fr[1].x = {Vec3d{0, 0, 0}, Vec3d{1, 1, 1}};
+  fr[1].timestep = 1;
+  std::string s = DumpText({fr[0]}, {INT64_MAX - 1, INT64_MAX}, {"id", "x", "y", "z"}, 1) +
+                  DumpText({fr[1]}, {INT64_MIN, INT64_MAX}, {"id", "x", "y", "z"}, 1);
+  WriteText(t / "f.dump", s);
+  auto d = LammpsDump::Open({t / "f.dump"});
+  ASSERT_TRUE(d.ok()) << d.status();
+  std::vector<float> x;
+  EXPECT_THAT(std::string((*d)->ReadFrame(1, &x).message()), HasSubstr("is not in the first snapshot"));
+}
+
 TEST(LammpsDump, SetOfFilesOrderedByTimestepFromListGlobOrFolder) {
   TempDir t("lmp_files");
   const auto fr = Frames();
