@@ -177,13 +177,16 @@ StatusOr<Scene> ParseJson(json j, const std::string& base_dir) {
   SHARDMESH_RETURN_IF_ERROR(GetString(j, "scene", "description", &sc.description));
   double frames = double(sc.frames), substeps = 0, seed = 1;
   SHARDMESH_RETURN_IF_ERROR(GetNumber(j, "scene", "frames", &frames));
-  if (!(frames >= 1) || frames != std::floor(frames)) return InvalidArgument("scene.frames: expected an integer >= 1");
+  // The bounds keep the conversions to integers defined (a double past them does not convert).
+  constexpr double kMaxCount = 2147483647.0;  // 2^31 - 1
+  if (!(frames >= 1 && frames <= kMaxCount) || frames != std::floor(frames))
+    return InvalidArgument("scene.frames: expected an integer in [1, 2^31)");
   sc.frames = int64_t(frames);
   SHARDMESH_RETURN_IF_ERROR(GetNumber(j, "scene", "fps", &sc.sim.fps));
   if (j.contains("substeps") && !(j["substeps"].is_string() && j["substeps"] == "auto")) {
     SHARDMESH_RETURN_IF_ERROR(GetNumber(j, "scene", "substeps", &substeps));
-    if (!(substeps >= 1) || substeps != std::floor(substeps))
-      return InvalidArgument("scene.substeps: expected an integer >= 1 or \"auto\"");
+    if (!(substeps >= 1 && substeps <= kMaxCount) || substeps != std::floor(substeps))
+      return InvalidArgument("scene.substeps: expected an integer in [1, 2^31) or \"auto\"");
   }
   sc.sim.substeps = int32_t(substeps);
   SHARDMESH_RETURN_IF_ERROR(GetVec(j, "scene", "gravity", &sc.sim.gravity));
@@ -192,6 +195,7 @@ StatusOr<Scene> ParseJson(json j, const std::string& base_dir) {
   SHARDMESH_RETURN_IF_ERROR(GetNumber(j, "scene", "spacing_scale", &sc.spacing_scale));
   if (!(sc.spacing_scale > 0)) return InvalidArgument("scene.spacing_scale: must be positive");
   SHARDMESH_RETURN_IF_ERROR(GetNumber(j, "scene", "seed", &seed));
+  if (!(seed < 18446744073709551616.0)) return InvalidArgument("scene.seed: expected a number below 2^64");
   sc.seed = uint64_t(std::max(0.0, seed));
   if (j.contains("contact")) {
     const auto& c = j["contact"];

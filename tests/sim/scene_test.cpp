@@ -67,6 +67,23 @@ TEST(SimScenes, ErrorsNameTheKey) {
   EXPECT_NE(std::string(s.status().message()).find("bodies[0].colour: unknown key"), std::string::npos) << s.status();
 }
 
+// Counts past what the integers they become hold are refused (converting them was undefined;
+// found by tests/fuzz).
+TEST(SimScenes, HugeCountsAndSeedsAreRefused) {
+  const std::string rest = R"("materials": {"m": {}}, "bodies": [{"shape": {"type": "sphere"}, "material": "m"}]})";
+  for (const char* bad : {R"({"frames": 1e300, )", R"({"frames": 2147483648, )", R"({"substeps": 1e19, )",
+                          R"({"seed": 1e30, )"}) {
+    auto s = ParseScene(bad + rest, ".");
+    ASSERT_FALSE(s.ok()) << bad;
+    EXPECT_EQ(s.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+  }
+  auto ok = ParseScene(R"({"frames": 2147483647, "substeps": 2147483647, "seed": 1e19, )" + rest, ".");
+  ASSERT_TRUE(ok.ok()) << ok.status();
+  EXPECT_EQ(ok->frames, 2147483647);
+  EXPECT_EQ(ok->sim.substeps, 2147483647);
+  EXPECT_EQ(ok->seed, uint64_t(1e19));
+}
+
 TEST(SimScenes, ContactSkinIsASceneParameter) {
   const char* body = R"("materials": {"m": {}}, "bodies": [{"shape": {"type": "sphere", "radius": 0.05}, "material": "m"}])";
   auto plain = ParseScene(std::string("{") + body + "}", ".");
