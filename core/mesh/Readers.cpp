@@ -70,6 +70,9 @@ class Lines {
   }
 
   bool done() const { return cur_ >= lines_.size(); }
+  /// Lines not read yet: what a count a header announces (an item a line) may reserve at most,
+  /// so that a large count in a short file allocates nothing big.
+  int64_t remaining() const { return int64_t(lines_.size() - cur_); }
   const Line& peek() const { return lines_[cur_]; }
   const Line& next() { return lines_[cur_++]; }
   int last_line() const { return lines_.empty() ? 0 : lines_.back().no; }
@@ -171,7 +174,7 @@ StatusOr<TetMeshData> GmshV2(Lines& L) {
       int64_t n;
       SHARDMESH_RETURN_IF_ERROR(Get(L, *c, 0, n, "node count"));
       if (n < 0) return L.Error(c->no, "negative node count {}", n);
-      m.X.reserve(size_t(n));
+      m.X.reserve(size_t(std::min(n, L.remaining())));
       for (int64_t i = 0; i < n; ++i) {
         SHARDMESH_ASSIGN_OR_RETURN(const Line* l, L.Need("a node"));
         int64_t tag;
@@ -196,6 +199,8 @@ StatusOr<TetMeshData> GmshV2(Lines& L) {
         if (type != 4) continue;
         SHARDMESH_RETURN_IF_ERROR(Get(L, *l, 2, ntags, fmt::format("element {} tag count", tag)));
         if (ntags < 0) return L.Error(l->no, "element {}: negative tag count", tag);
+        if (ntags > int64_t(l->tok.size()))
+          return L.Error(l->no, "element {}: {} tags on a line of {} fields", tag, ntags, l->tok.size());
         if (l->tok.size() != size_t(3 + ntags + 4))
           return L.Error(l->no, "element {}: a 4-node tet with {} tags needs {} fields, found {}", tag, ntags, 3 + ntags + 4,
                          l->tok.size());
@@ -228,19 +233,22 @@ StatusOr<TetMeshData> GmshV4(Lines& L) {
       SHARDMESH_RETURN_IF_ERROR(Get(L, *c, 0, blocks, "number of node blocks"));
       SHARDMESH_RETURN_IF_ERROR(Get(L, *c, 1, n, "number of nodes"));
       if (c->tok.size() != 4) return L.Error(c->no, "node header needs 4 fields (blocks, nodes, min tag, max tag)");
-      m.X.reserve(size_t(std::max<int64_t>(n, 0)));
+      m.X.reserve(size_t(std::clamp<int64_t>(n, 0, L.remaining())));
       for (int64_t b = 0; b < blocks; ++b) {
         SHARDMESH_ASSIGN_OR_RETURN(const Line* bh, L.Need("node block"));
         int64_t parametric, count;
         if (bh->tok.size() != 4) return L.Error(bh->no, "node block header needs 4 fields (dim, tag, parametric, count)");
         SHARDMESH_RETURN_IF_ERROR(Get(L, *bh, 2, parametric, "parametric flag"));
         SHARDMESH_RETURN_IF_ERROR(Get(L, *bh, 3, count, "nodes in block"));
-        std::vector<int64_t> block_tags(size_t(std::max<int64_t>(count, 0)));
+        std::vector<int64_t> block_tags;
+        block_tags.reserve(size_t(std::clamp<int64_t>(count, 0, L.remaining())));
         for (int64_t i = 0; i < count; ++i) {
           SHARDMESH_ASSIGN_OR_RETURN(const Line* l, L.Need("a node tag"));
-          SHARDMESH_RETURN_IF_ERROR(Get(L, *l, 0, block_tags[size_t(i)], "node tag"));
-          if (tags.Has(block_tags[size_t(i)])) return L.Error(l->no, "node {} defined twice", block_tags[size_t(i)]);
-          tags.Add(block_tags[size_t(i)]);
+          int64_t tag;
+          SHARDMESH_RETURN_IF_ERROR(Get(L, *l, 0, tag, "node tag"));
+          if (tags.Has(tag)) return L.Error(l->no, "node {} defined twice", tag);
+          tags.Add(tag);
+          block_tags.push_back(tag);
         }
         for (int64_t i = 0; i < count; ++i) {
           SHARDMESH_ASSIGN_OR_RETURN(const Line* l, L.Need("node coordinates"));
@@ -301,17 +309,21 @@ StatusOr<TetMeshData> ReadTetGen(const std::string& path) {
     if (h->tok.size() > 1) SHARDMESH_RETURN_IF_ERROR(Get(L, *h, 1, dim, "dimension"));
     if (dim != 3) return L.Error(h->no, "dimension {} (only 3 is supported)", dim);
     if (n < 0) return L.Error(h->no, "negative node count {}", n);
-    m.X.resize(size_t(n));
+    m.X.reserve(size_t(std::min(n, L.remaining())));
     for (int64_t i = 0; i < n; ++i) {
       SHARDMESH_ASSIGN_OR_RETURN(const Line* l, L.Need("a node"));
       int64_t idx;
       SHARDMESH_RETURN_IF_ERROR(Get(L, *l, 0, idx, "node index"));
-      if (i == 0) base = idx;
+      if (i == 0) {
+        base = idx;
+        if (base != 0 && base != 1) return InvalidArgument("{}: first node index is {} (expected 0 or 1)", node, base);
+      }
       if (idx != base + i)
         return L.Error(l->no, "node index {} out of sequence (expected {})", idx, base + i);
-      SHARDMESH_RETURN_IF_ERROR(GetXyz(L, *l, 1, m.X[size_t(i)], fmt::format("node {}", idx)));
+      Vec3d p;
+      SHARDMESH_RETURN_IF_ERROR(GetXyz(L, *l, 1, p, fmt::format("node {}", idx)));
+      m.X.push_back(p);
     }
-    if (base != 0 && base != 1) return InvalidArgument("{}: first node index is {} (expected 0 or 1)", node, base);
   }
   {
     SHARDMESH_ASSIGN_OR_RETURN(Lines L, Lines::Read(ele, '#'));
@@ -321,20 +333,22 @@ StatusOr<TetMeshData> ReadTetGen(const std::string& path) {
     if (h->tok.size() > 1) SHARDMESH_RETURN_IF_ERROR(Get(L, *h, 1, per, "nodes per tet"));
     if (per != 4 && per != 10) return L.Error(h->no, "{} nodes per tet (expected 4 or 10)", per);
     if (n < 0) return L.Error(h->no, "negative tet count {}", n);
-    m.tets.resize(size_t(n));
+    m.tets.reserve(size_t(std::min(n, L.remaining())));
     const int64_t N = int64_t(m.X.size());
     for (int64_t i = 0; i < n; ++i) {
       SHARDMESH_ASSIGN_OR_RETURN(const Line* l, L.Need("a tet"));
       int64_t idx;
       SHARDMESH_RETURN_IF_ERROR(Get(L, *l, 0, idx, "tet index"));
       if (l->tok.size() < size_t(1 + per)) return L.Error(l->no, "tet {}: needs {} node indices, found {}", idx, per, l->tok.size() - 1);
+      Tet t;
       for (int k = 0; k < 4; ++k) {
         int64_t v;
         SHARDMESH_RETURN_IF_ERROR(Get(L, *l, size_t(1 + k), v, fmt::format("tet {} node {}", idx, k)));
-        if (v - base < 0 || v - base >= N)
+        if (v < base || v - base >= N)
           return L.Error(l->no, "tet {}: node {} out of range [{}, {})", idx, v, base, base + N);
-        m.tets[size_t(i)][size_t(k)] = int32_t(v - base);
+        t[size_t(k)] = int32_t(v - base);
       }
+      m.tets.push_back(t);
     }
   }
   return m;
@@ -402,11 +416,14 @@ StatusOr<TetMeshData> ReadMedit(const std::string& path) {
       int64_t n;
       SHARDMESH_RETURN_IF_ERROR(integer("vertex count", n));
       if (n < 0) return L.Error(line, "negative vertex count {}", n);
-      m.X.resize(size_t(n));
+      m.X.clear();
+      m.X.reserve(size_t(std::min<uint64_t>(uint64_t(n), (tok.size() - i) / 4)));  // 4 tokens a vertex
       for (int64_t v = 0; v < n; ++v) {
-        for (int c = 0; c < 3; ++c) SHARDMESH_RETURN_IF_ERROR(real(fmt::format("vertex {} {}", v + 1, "xyz"[c]), m.X[size_t(v)][c]));
+        Vec3d p;
+        for (int c = 0; c < 3; ++c) SHARDMESH_RETURN_IF_ERROR(real(fmt::format("vertex {} {}", v + 1, "xyz"[c]), p[c]));
         int64_t ref;
         SHARDMESH_RETURN_IF_ERROR(integer("vertex reference", ref));
+        m.X.push_back(p);
       }
       have_vertices = true;
     } else if (kw == "Tetrahedra") {
@@ -437,9 +454,8 @@ StatusOr<TetMeshData> ReadMedit(const std::string& path) {
       int64_t n;
       SHARDMESH_RETURN_IF_ERROR(integer("item count", n));
       if (n < 0) return L.Error(line, "negative item count {}", n);
-      const size_t skip = size_t(n) * size_t(per);
-      if (i + skip > tok.size()) return L.Eof(std::string(kw).c_str());
-      i += skip;
+      if (uint64_t(n) > (tok.size() - i) / size_t(per)) return L.Eof(std::string(kw).c_str());
+      i += size_t(n) * size_t(per);
     }
   }
   if (!have_vertices) return L.Eof("Vertices");

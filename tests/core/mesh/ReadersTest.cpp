@@ -124,6 +124,35 @@ TEST(ReadPoints, HeaderCommasComments) {
   EXPECT_EQ(Message(ReadPoints(p).status()), p + ":2: particle 1: expected 3 coordinates, found 2");
 }
 
+// What a file announces is not trusted beyond what it holds: counts far past the file's lines
+// reserve nothing big (they end at the end of the file as before), and indices at the ends of
+// int64 are refused without overflowing (found by tests/fuzz).
+TEST(ReadTetMesh, HugeCountsAndIndicesInShortFiles) {
+  const std::string dir = testing::TempDir() + "/shardmesh_readers_";
+  Write("h.node", "4611686018427387904 3 0 0\n0 0 0 0\n");
+  EXPECT_EQ(Message(ReadTetGen(dir + "h.node").status()), dir + "h.node:2: unexpected end of file, expected a node");
+  Write("i.node", "2 3 0 0\n9223372036854775807 0 0 0\n1 1 0 0\n");
+  EXPECT_EQ(Message(ReadTetGen(dir + "i.node").status()),
+            dir + "i.node: first node index is 9223372036854775807 (expected 0 or 1)");
+  Write("j.node", "5 3 0 0\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n5 1 1 1\n");
+  Write("j.ele", "1152921504606846976 4 0\n1 -9223372036854775808 2 3 4\n");
+  EXPECT_EQ(Message(ReadTetGen(dir + "j.ele").status()),
+            dir + "j.ele:2: tet 1: node -9223372036854775808 out of range [1, 6)");
+  const std::string g2 = Write("h.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4611686018427387904\n1 0 0 0\n");
+  EXPECT_EQ(Message(ReadGmsh(g2).status()), g2 + ":6: unexpected end of file, expected a node");
+  const std::string g2t = Write("i.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n1\n1 0 0 0\n$EndNodes\n"
+                                         "$Elements\n1\n1 4 9223372036854775805 1 1 1 1\n$EndElements\n");
+  EXPECT_EQ(Message(ReadGmsh(g2t).status()), g2t + ":10: element 1: 9223372036854775805 tags on a line of 7 fields");
+  const std::string g4 = Write("j.msh", "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 4611686018427387904 1 2\n"
+                                        "0 1 0 4611686018427387904\n1\n");
+  EXPECT_EQ(Message(ReadGmsh(g4).status()), g4 + ":7: unexpected end of file, expected a node tag");
+  const std::string m = Write("h.mesh", "MeshVersionFormatted 1\nDimension 3\nVertices\n4611686018427387904\n0 0 0 0\n");
+  EXPECT_EQ(Message(ReadMedit(m).status()), m + ":5: unexpected end of file, expected vertex 2 x");
+  // 4 entries a triangle: the count times 4 wraps to 4 in 64 bits.
+  const std::string t = Write("i.mesh", "MeshVersionFormatted 1\nDimension 3\nTriangles\n4611686018427387905\n1 2 3 0\n");
+  EXPECT_EQ(Message(ReadMedit(t).status()), t + ":5: unexpected end of file, expected Triangles");
+}
+
 TEST(ReadTetMesh, UnknownExtension) {
   EXPECT_EQ(Message(ReadTetMesh("mesh.vtk").status()),
             "mesh.vtk: unknown tet-mesh format '.vtk' (expected .node/.ele, .msh or .mesh)");
