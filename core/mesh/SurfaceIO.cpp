@@ -10,8 +10,57 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <sstream>
 
 namespace shardmesh {
+
+namespace {
+// CGAL 5.5's PLY reader (CGAL/IO/PLY/PLY_reader.h, CGAL/IO/PLY.h) trusts the header in ways a
+// damaged or hostile file breaks, so the header is checked first:
+//   - a property must follow an element line (the reader adds it to the last element, and
+//     reads past the end of an empty list of elements);
+//   - a vertex's x, y and z must be float or double (it reads any other type through a null
+//     pointer);
+//   - a list's length must be an unsigned 8- or 16-bit integer (a length of a signed or wider
+//     type, -1 or 4e9, is one allocation of that many entries);
+//   - no "halfedge" element (the reader expects its fields' types without checking them; no
+//     closed surface needs it).
+// The first two were found by tests/fuzz/surface_fuzz; the others are the same unchecked
+// assumptions, seen in the reader's code.
+Status CheckPlyHeader(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line, element;
+  bool have_element = false;
+  for (int no = 1; std::getline(in, line); ++no) {
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    if (keyword == "end_header") break;
+    if (keyword == "element") {
+      words >> element;
+      have_element = true;
+      if (element == "halfedge") return InvalidArgument("{}:{}: PLY halfedge elements are not read", path, no);
+    } else if (keyword == "property") {
+      if (!have_element) return InvalidArgument("{}:{}: PLY property before any element", path, no);
+      std::string type, name;
+      words >> type >> name;
+      if (type == "list") {
+        const std::string length_type = name;
+        std::string index_type;
+        words >> index_type >> name;
+        if (length_type != "uchar" && length_type != "uint8" && length_type != "ushort" && length_type != "uint16")
+          return InvalidArgument("{}:{}: PLY list length of type '{}' (uchar or ushort expected)", path, no,
+                                 length_type);
+      }
+      const bool coordinate = (element == "vertex" || element == "vertices") && (name == "x" || name == "y" || name == "z");
+      if (coordinate && type != "float" && type != "float32" && type != "double" && type != "float64")
+        return InvalidArgument("{}:{}: PLY vertex coordinate {} of type '{}' (float or double expected)", path, no, name,
+                               type);
+    }
+  }
+  return absl::OkStatus();
+}
+}  // namespace
 
 StatusOr<ClosedSurface> ReadClosedSurface(const std::string& path) {
   std::string ext = path.substr(path.find_last_of('.') == std::string::npos ? path.size() : path.find_last_of('.'));
@@ -19,6 +68,7 @@ StatusOr<ClosedSurface> ReadClosedSurface(const std::string& path) {
   if (ext != ".off" && ext != ".obj" && ext != ".ply")
     return InvalidArgument("{}: unknown surface format '{}' (expected .off, .obj or .ply)", path, ext);
   if (!std::ifstream(path).good()) return NotFound("{}: cannot open", path);
+  if (ext == ".ply") SHARDMESH_RETURN_IF_ERROR(CheckPlyHeader(path));
   using Point = CGAL::Exact_predicates_inexact_constructions_kernel::Point_3;
   std::vector<Point> pts;
   std::vector<std::vector<std::size_t>> polys;

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <map>
 #include <random>
 
@@ -258,6 +259,40 @@ TEST(Surface, OpenSurfaceRejected) {
   EXPECT_TRUE(ValidateClosedSurface(s).ok());
   EXPECT_DOUBLE_EQ(SurfaceVolume(s), 1.0 / 6.0);
   EXPECT_EQ(ReadClosedSurface("/nonexistent/x.off").status().code(), absl::StatusCode::kNotFound);
+}
+
+// PLY headers that CGAL's reader would misread (a property before any element: found by
+// tests/fuzz; an integer vertex coordinate: found by tests/fuzz, read through a null pointer;
+// a signed list length; a halfedge element) are refused first, naming the line; a plain PLY
+// still reads.
+TEST(Surface, PlyHeadersTheReaderWouldMisreadAreRefused) {
+  const std::string dir = ::testing::TempDir() + "/shardmesh_ply_";
+  const std::string tail =
+      "element face 4\nproperty list uchar int vertex_indices\nend_header\n"
+      "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
+  auto read = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + name) << text;
+    return ReadClosedSurface(dir + name);
+  };
+  auto good = read("good.ply", "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+                               "property double z\n" + tail);
+  ASSERT_TRUE(good.ok()) << good.status();
+  EXPECT_EQ(good->F.size(), 4u);
+  EXPECT_EQ(Message(read("a.ply", "ply\nformat ascii 1.0\nproperty float w\nelement vertex 4\nproperty float x\n"
+                                  "property float y\nproperty float z\n" + tail).status()),
+            dir + "a.ply:3: PLY property before any element");
+  EXPECT_EQ(Message(read("b.ply", "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+                                  "property uchar z\n" + tail).status()),
+            dir + "b.ply:6: PLY vertex coordinate z of type 'uchar' (float or double expected)");
+  EXPECT_EQ(Message(read("c.ply", "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+                                  "property list uchar float z\n" + tail).status()),
+            dir + "c.ply:6: PLY vertex coordinate z of type 'list' (float or double expected)");
+  std::string d = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n" + tail;
+  d.replace(d.find("list uchar int"), 14, "list int int");
+  EXPECT_EQ(Message(read("d.ply", d).status()), dir + "d.ply:8: PLY list length of type 'int' (uchar or ushort expected)");
+  EXPECT_EQ(Message(read("e.ply", "ply\nformat ascii 1.0\nelement halfedge 0\nproperty float source\n"
+                                  "element vertex 4\nproperty float x\nproperty float y\nproperty float z\n" + tail).status()),
+            dir + "e.ply:3: PLY halfedge elements are not read");
 }
 
 // The acceptance test of the surface builder.
