@@ -127,6 +127,33 @@ Id MakeDcpl(const std::vector<hsize_t>& chunk, int deflate) {
   return dcpl;
 }
 
+// A dataset's shape is read from the file, and a damaged or forged one over a few bytes can
+// announce terabytes. What a dataset may hold is bounded by the file's size: deflate, the
+// strongest filter these files use, stores at best about 1032 bytes in one, so a shape of more
+// than kMaxExpansion bytes per byte of the file (plus kExpansionSlack, for a dataset whose
+// chunks are not all written) cannot be the file's data and is refused before anything is
+// allocated for it. (Found by tests/fuzz.)
+constexpr int64_t kMaxExpansion = 1100;
+constexpr int64_t kExpansionSlack = 1 << 20;
+
+// The element count of `dims`, checked against the file's size as above; errors name the
+// dataset.
+StatusOr<int64_t> CheckedElements(hid_t file, const std::string& fname, const std::string& path,
+                                  const std::vector<int64_t>& dims, size_t elem) {
+  int64_t total = 1;
+  for (int64_t d : dims)
+    if (d < 0 || __builtin_mul_overflow(total, d, &total))
+      return InvalidArgument("{}: dataset {}: shape {} out of range", fname, path, Join(dims));
+  hsize_t file_bytes = 0;
+  if (H5Fget_filesize(file, &file_bytes) < 0) return Internal("{}: cannot size the file{}", fname, Why());
+  int64_t bytes = 0;
+  if (__builtin_mul_overflow(total, int64_t(elem), &bytes) ||
+      double(bytes) > double(kMaxExpansion) * double(file_bytes) + double(kExpansionSlack))
+    return InvalidArgument("{}: dataset {}: shape {} is more data than a file of {} bytes holds", fname, path,
+                           Join(dims), file_bytes);
+  return total;
+}
+
 Id LinkCreateProps() {
   Id lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose);
   if (lcpl.ok()) H5Pset_create_intermediate_group(lcpl.get(), 1);
@@ -361,8 +388,7 @@ StatusOr<std::vector<T>> File::Read(const std::string& path, std::vector<int64_t
         return InvalidArgument("{}: dataset {}: dimension {} is {}, expected {}", name_, path, i + 1,
                                info.dims[i + 1], expect_trailing[i]);
   }
-  int64_t total = 1;
-  for (int64_t d : info.dims) total *= d;
+  SHARDMESH_ASSIGN_OR_RETURN(const int64_t total, CheckedElements(id_, name_, path, info.dims, sizeof(T)));
   std::vector<T> out(static_cast<size_t>(total));
   if (total > 0) {
     Id ds(H5Dopen2(id_, path.c_str(), H5P_DEFAULT), H5Dclose);
@@ -379,13 +405,12 @@ StatusOr<std::vector<T>> File::ReadRows(const std::string& path, int64_t first, 
   Guard g;
   SHARDMESH_ASSIGN_OR_RETURN(DatasetInfo info, Info(path));
   if (info.dims.empty()) return InvalidArgument("{}: dataset {}: scalar, has no rows", name_, path);
-  if (first < 0 || count < 0 || first + count > info.dims[0])
-    return InvalidArgument("{}: dataset {}: rows [{}, {}) outside [0, {})", name_, path, first, first + count,
-                           info.dims[0]);
+  if (first < 0 || count < 0 || info.dims[0] < 0 || first > info.dims[0] || count > info.dims[0] - first)
+    return InvalidArgument("{}: dataset {}: rows [{}, {}) outside [0, {})", name_, path, first,
+                           __int128(first) + count, info.dims[0]);
   std::vector<int64_t> d = info.dims;
   d[0] = count;
-  int64_t total = 1;
-  for (int64_t x : d) total *= x;
+  SHARDMESH_ASSIGN_OR_RETURN(const int64_t total, CheckedElements(id_, name_, path, d, sizeof(T)));
   std::vector<T> out(static_cast<size_t>(total));
   if (total > 0) {
     Id ds(H5Dopen2(id_, path.c_str(), H5P_DEFAULT), H5Dclose);
@@ -509,6 +534,10 @@ StatusOr<std::string> File::ReadStringAttr(const std::string& obj, const std::st
     return out;
   }
   size_t n = H5Tget_size(type.get());
+  hsize_t file_bytes = 0;
+  if (H5Fget_filesize(id_, &file_bytes) < 0) return Internal("{}: cannot size the file{}", name_, Why());
+  if (n > file_bytes)  // a fixed-length string is stored whole in the file
+    return InvalidArgument("{}: attribute {} of {}: a string of {} bytes in a file of {}", name_, attr, obj, n, file_bytes);
   std::string buf(n, '\0');
   if (H5Aread(a.get(), type.get(), buf.data()) < 0)
     return InvalidArgument("{}: cannot read attribute {} of {}{}", name_, attr, obj, Why());

@@ -101,11 +101,13 @@ class File {
                                const std::vector<int64_t>& row_dims, const WriteOptions& opt = {});
 
   /// Reads a whole dataset, converting to T. When `expect_rank` >= 0 the rank must match, and
-  /// each entry of `expect_trailing` (dims 1..rank-1, -1 = any) must match.
+  /// each entry of `expect_trailing` (dims 1..rank-1, -1 = any) must match. A shape of more
+  /// than 1100 bytes per byte of the file (deflate stores at best about 1032), plus 1 MiB, is
+  /// refused before anything is allocated: no file holds that much (a damaged or forged shape).
   template <class T>
   StatusOr<std::vector<T>> Read(const std::string& path, std::vector<int64_t>* dims = nullptr,
                                 int expect_rank = -1, const std::vector<int64_t>& expect_trailing = {}) const;
-  /// Reads rows [first, first + count) along the first dimension.
+  /// Reads rows [first, first + count) along the first dimension (the same bound on its size).
   template <class T>
   StatusOr<std::vector<T>> ReadRows(const std::string& path, int64_t first, int64_t count,
                                     std::vector<int64_t>* dims = nullptr) const;

@@ -2,6 +2,7 @@
 #include "core/io/H5.h"
 
 #include <gtest/gtest.h>
+#include <hdf5.h>
 
 namespace shardmesh::h5 {
 namespace {
@@ -56,6 +57,32 @@ TEST(H5, AppendAndReadRows) {
   uint8_t two[2] = {1, 2};
   EXPECT_EQ(Message(f->AppendRows<uint8_t>("/frames/flags", two, 1, {2}).status()),
             "rows.h5: dataset /frames/flags: rows of shape 2 do not match the stored rows");
+}
+
+// A dataset's shape is checked against the file's size before anything is allocated for it:
+// a damaged or forged header of a few bytes asked for terabytes (found by tests/fuzz).
+TEST(H5, ShapesPastWhatTheFileHoldsAreRefused) {
+  auto f = File::CreateInMemory("big.h5");
+  ASSERT_TRUE(f.ok());
+  {  // a chunked dataset of 2^40 x 3 doubles with no chunk written (HDF5 reads its fill value)
+    hsize_t dims[2] = {hsize_t(1) << 40, 3}, chunk[2] = {1024, 3};
+    const hid_t space = H5Screate_simple(2, dims, nullptr), dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(dcpl, 2, chunk);
+    const hid_t ds = H5Dcreate2(f->id(), "/x", H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    ASSERT_GE(ds, 0);
+    H5Dclose(ds);
+    H5Pclose(dcpl);
+    H5Sclose(space);
+  }
+  const std::string m = Message(f->Read<double>("/x").status());
+  EXPECT_EQ(m.rfind("big.h5: dataset /x: shape 1099511627776 x 3 is more data than a file of ", 0), 0u) << m;
+  EXPECT_NE(Message(f->ReadRows<double>("/x", 0, int64_t(1) << 30).status()).find("is more data than a file of"),
+            std::string::npos);
+  auto rows = f->ReadRows<double>("/x", 5, 2);  // a few rows are fine: the fill value
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  EXPECT_EQ(*rows, std::vector<double>(6, 0.0));
+  EXPECT_EQ(Message(f->ReadRows<double>("/x", INT64_MAX, 2).status()),
+            "big.h5: dataset /x: rows [9223372036854775807, 9223372036854775809) outside [0, 1099511627776)");
 }
 
 TEST(H5, AttributesAndImages) {
