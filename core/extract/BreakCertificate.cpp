@@ -193,7 +193,7 @@ void BreakCertificate::RefreshChunks() {
 
 void BreakCertificate::FitGroups(const RestMesh& m, const float* x) {
   const int64_t groups = num_groups();
-#pragma omp parallel for schedule(dynamic, 16)
+#pragma omp parallel for schedule(dynamic, 16) if (groups > 64)
   for (int64_t g = 0; g < groups; ++g) {
     const int32_t b = group_off_[size_t(g)], e = group_off_[size_t(g) + 1];
     const int32_t stride = std::max(1, (e - b) / kSample);
@@ -216,7 +216,8 @@ void BreakCertificate::FitGroups(const RestMesh& m, const float* x) {
     }
     float* qf = &rot_[4 * size_t(g)];
     const Quatf q = ExtractRotation(H, Quatf{qf[0], qf[1], qf[2], qf[3]});
-    qf[0] = q.w, qf[1] = q.x, qf[2] = q.y, qf[3] = q.z;
+    if (std::isfinite(q.w) && std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z))
+      qf[0] = q.w, qf[1] = q.x, qf[2] = q.y, qf[3] = q.z;  // a warm start for the next frame
     const double qn = std::sqrt(double(q.w) * q.w + double(q.x) * q.x + double(q.y) * q.y + double(q.z) * q.z);
     const double w = q.w / qn, qx = q.x / qn, qy = q.y / qn, qz = q.z / qn;
     double* R = &rmat_[9 * size_t(g)];
@@ -234,14 +235,16 @@ void BreakCertificate::FitGroups(const RestMesh& m, const float* x) {
   }
 }
 
-void BreakCertificate::Deviations(const float* x) {
+bool BreakCertificate::Deviations(const float* x) {
   // The largest |u_i|^2 = |x_i - c - R r_i|^2 of each group, r_i the float rest offset: one
-  // pass in particle order, each thread keeping its own maxima.
+  // pass in particle order, each thread keeping its own maxima. A coordinate that is not
+  // finite makes its u^2 so.
   const int64_t n = int64_t(n_);
   const int32_t groups = num_groups();
   const int threads = omp_get_max_threads();
   dev_.assign(size_t(threads) * size_t(groups), 0);
-#pragma omp parallel
+  int bad = 0;
+#pragma omp parallel reduction(| : bad)
   {
     double* dev = dev_.data() + size_t(omp_get_thread_num()) * size_t(groups);
 #pragma omp for schedule(static, 4096)
@@ -257,8 +260,10 @@ void BreakCertificate::Deviations(const float* x) {
       const double uz = double(p[2]) - c[2] - (R[6] * rx + R[7] * ry + R[8] * rz);
       const double u2 = ux * ux + uy * uy + uz * uz;
       dev[g] = u2 > dev[g] ? u2 : dev[g];
+      bad |= u2 <= std::numeric_limits<double>::max() ? 0 : 1;
     }
   }
+  if (bad) return false;
   for (int32_t g = 0; g < groups; ++g) {
     double& eta = eta_[size_t(g)];
     if (eta == kInf) continue;
@@ -274,19 +279,28 @@ void BreakCertificate::Deviations(const float* x) {
     eta = 2 * (u + 2 * kFloatEps * rmax + 1e-13 * scale) * (1 + 1e-12);
     whole_[size_t(g)] = eta <= tol_min_[size_t(g)] ? 1 : 0;
   }
+  return true;
 }
 
-void BreakCertificate::Prepare(const RestMesh& m, const std::vector<uint8_t>& broken, const float* x, double S) {
+bool BreakCertificate::Prepare(const RestMesh& m, const std::vector<uint8_t>& broken, const float* x, double S) {
   if (mesh_ != &m || n_ != m.X.size() || bonds_ != broken.size() || broken_.size() != broken.size()) {
     Reset(m, broken);
   } else {
-    // The bonds broken since the last frame (bytes compared a block at a time).
-    constexpr size_t kBlock = 4096;
+    // The bonds broken since the last frame: blocks compared in parallel, then the blocks
+    // that differ gone through in order.
+    constexpr int64_t kBlock = 4096;
+    const int64_t blocks = (int64_t(bonds_) + kBlock - 1) / kBlock;
+    changed_.assign(size_t(blocks), 0);
+#pragma omp parallel for schedule(static)
+    for (int64_t k = 0; k < blocks; ++k) {
+      const size_t b0 = size_t(k * kBlock), len = std::min(size_t(kBlock), bonds_ - b0);
+      changed_[size_t(k)] = std::memcmp(broken.data() + b0, broken_.data() + b0, len) != 0 ? 1 : 0;
+    }
     bool healed = false;
     std::vector<int32_t> touched;
-    for (size_t b0 = 0; b0 < bonds_ && !healed; b0 += kBlock) {
-      const size_t len = std::min(kBlock, bonds_ - b0);
-      if (std::memcmp(broken.data() + b0, broken_.data() + b0, len) == 0) continue;
+    for (int64_t k = 0; k < blocks && !healed; ++k) {
+      if (!changed_[size_t(k)]) continue;
+      const size_t b0 = size_t(k * kBlock), len = std::min(size_t(kBlock), bonds_ - b0);
       for (size_t b = b0; b < b0 + len; ++b) {
         if (broken[b] == broken_[b]) continue;
         if (!broken[b]) {
@@ -326,7 +340,7 @@ void BreakCertificate::Prepare(const RestMesh& m, const std::vector<uint8_t>& br
   }
   if (stale_chunks_) RefreshChunks();
   FitGroups(m, x);
-  Deviations(x);
+  return Deviations(x);
 }
 
 }  // namespace shardmesh

@@ -53,9 +53,10 @@ class BreakCertificate {
   static constexpr int32_t kChunk = 256;
 
   /// Brings the groups and per-particle numbers up to the intact set `broken` (B bytes) of
-  /// `mesh` and the threshold S, then computes the groups' eta for positions x (N x 3, finite).
+  /// `mesh` and the threshold S, then computes the groups' eta for positions x (N x 3).
   /// After it, Certified(i) tells whether particle i's bonds provably stay intact this frame.
-  void Prepare(const RestMesh& mesh, const std::vector<uint8_t>& broken, const float* x, double S);
+  /// Returns false where a coordinate of x is not finite (nothing is certified then).
+  bool Prepare(const RestMesh& mesh, const std::vector<uint8_t>& broken, const float* x, double S);
 
   /// Whether InferParticleBreaks(i) would flag nothing this frame (after Prepare).
   bool Certified(int32_t i) const { return eta_[size_t(group_[size_t(i)])] <= tol_[size_t(i)]; }
@@ -89,7 +90,7 @@ class BreakCertificate {
   void UpdateTolerance(int32_t i);
   void RefreshChunks();
   void FitGroups(const RestMesh& mesh, const float* x);
-  void Deviations(const float* x);
+  bool Deviations(const float* x);
 
   const RestMesh* mesh_ = nullptr;
   size_t n_ = 0, bonds_ = 0;
@@ -112,6 +113,7 @@ class BreakCertificate {
   // Per particle (the proof's numbers): L_min, q, h, slack, and tol for S_.
   std::vector<double> lmin_, q_, h_, slack_, tol_;
   std::vector<uint8_t> dirty_;
+  std::vector<uint8_t> changed_;     ///< per block of bonds: differs from broken_
 
   // Per driver chunk (RefreshChunks): the groups it holds, and its uncertifiable particles;
   // per group the smallest tolerance of its certifiable particles.

@@ -56,21 +56,24 @@ __attribute__((target("avx512f"), flatten)) bool InferRangeAvx512(int64_t c, int
 }
 
 /// The index of the first NaN or infinity among v[0, n), or n: blocks tested without branches
-/// (all exponent bits set), the first bad block searched.
+/// (all exponent bits set) in parallel, the first bad block searched.
 size_t FirstNonFinite(const float* v, size_t n) {
-  constexpr size_t kBlock = 1024;
-  for (size_t b = 0; b < n; b += kBlock) {
-    const size_t e = std::min(n, b + kBlock);
+  constexpr int64_t kBlock = 4096;
+  const int64_t blocks = (int64_t(n) + kBlock - 1) / kBlock;
+  int64_t first_bad = blocks;
+#pragma omp parallel for schedule(static) reduction(min : first_bad)
+  for (int64_t b = 0; b < blocks; ++b) {
+    const size_t e = std::min(n, size_t(b + 1) * size_t(kBlock));
     uint32_t bad = 0;
-    for (size_t i = b; i < e; ++i) {
+    for (size_t i = size_t(b) * size_t(kBlock); i < e; ++i) {
       uint32_t u;
       std::memcpy(&u, v + i, 4);
       bad |= (u & 0x7f800000u) == 0x7f800000u ? 1u : 0u;
     }
-    if (bad)
-      for (size_t i = b; i < e; ++i)
-        if (!std::isfinite(v[i])) return i;
+    if (bad) first_bad = std::min(first_bad, b);
   }
+  for (size_t i = size_t(first_bad) * size_t(kBlock); i < n; ++i)
+    if (!std::isfinite(v[i])) return i;
   return n;
 }
 }  // namespace
@@ -94,13 +97,17 @@ Status InferBreaks(const RestMesh& mesh, const float* positions, size_t num_floa
   if (broken.size() != mesh.bonds.size())
     return InvalidArgument("broken bits hold {} entries, expected {} bonds", broken.size(),
                            mesh.bonds.size());
-  if (const size_t bad = FirstNonFinite(positions, num_floats); bad < num_floats)
-    return InvalidArgument("particle {}: coordinate {} is not finite", bad / 3, "xyz"[bad % 3]);
   BreakInferenceScratch own;
   BreakInferenceScratch& s = scratch ? *scratch : own;
+  // The certificate pays off from frame to frame; its pass over the positions also tells
+  // whether they are all finite.
+  const bool certify = scratch && s.certify;
+  if (!(certify ? s.certificate.Prepare(mesh, broken, positions, threshold) : true) ||
+      (!certify && FirstNonFinite(positions, num_floats) < num_floats)) {
+    const size_t bad = FirstNonFinite(positions, num_floats);
+    return InvalidArgument("particle {}: coordinate {} is not finite", bad / 3, "xyz"[bad % 3]);
+  }
   s.flags.resize(mesh.bond_adj.size());
-  const bool certify = scratch && s.certify;  // the certificate pays off from frame to frame
-  if (certify) s.certificate.Prepare(mesh, broken, positions, threshold);
   const RangeArgs args{mesh.bond_adj_offsets.data(), mesh.bond_adj.data(), mesh.bond_adj_id.data(), broken.data(),
                        mesh.X.data(), positions, MakeBreakBounds(threshold), certify ? &s.certificate : nullptr,
                        s.flags.data()};

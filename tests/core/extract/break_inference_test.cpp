@@ -345,6 +345,36 @@ TEST(BreakInference, RigidCertificateNeverChangesTheResult) {
   EXPECT_GT(compared, 1000);
 }
 
+// A coordinate that is not finite is refused with the scratch warm (the certificate's pass
+// over the positions finds it), naming the particle; nothing changes, and the next frame is
+// served and certified as before.
+TEST(BreakInference, NonFinitePositionsAreRefusedWithTheCertificateWarm) {
+  auto scene = FragmentedBlock(10, 4, 6, 5);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  const RestMesh& m = *scene->mesh;
+  std::vector<uint8_t> broken(size_t(m.num_bonds()), 0);
+  BreakInferenceScratch scratch;
+  std::vector<int32_t> newly;
+  std::vector<float> x;
+  std::vector<int32_t> unused;
+  for (int f = 0; f < 4; ++f) {
+    scene->frame(f, x, unused);
+    ASSERT_TRUE(InferBreaks(m, x.data(), x.size(), 0.05, broken, &newly, &scratch).ok());
+  }
+  const std::vector<uint8_t> before = broken;
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    std::vector<float> y = x;
+    y[3 * 77 + 1] = bad;
+    const Status st = InferBreaks(m, y.data(), y.size(), 0.05, broken, &newly, &scratch);
+    EXPECT_EQ(st.code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_THAT(std::string(st.message()), ::testing::HasSubstr("particle 77: coordinate y"));
+    EXPECT_EQ(broken, before);
+  }
+  scene->frame(4, x, unused);
+  ASSERT_TRUE(InferBreaks(m, x.data(), x.size(), 0.05, broken, &newly, &scratch).ok());
+  EXPECT_GT(scratch.certificate.last_certified(), int64_t(0.9 * double(m.num_particles())));
+}
+
 TEST(BreakInference, RigidCertificateUnderUniformDeformation) {
   const RestMesh m = Block(10, 9);
   const Vec3d c = Centre(m);
