@@ -33,6 +33,21 @@ endif()
 
 option(SHARDMESH_TESTS "Build the tests" ON)
 option(SHARDMESH_BENCH "Build the benchmarks" ON)
+# libFuzzer targets (tests/fuzz, docs/testing.md): clang only. Everything this build compiles
+# is instrumented for ASan, UBSan and libFuzzer's coverage; use a build folder of its own
+# (tests/fuzz/run uses build-fuzz/).
+option(SHARDMESH_FUZZ "Build the libFuzzer targets of tests/fuzz, with ASan and UBSan (clang)" OFF)
+if(SHARDMESH_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SHARDMESH_FUZZ=ON needs clang: CC=clang CXX=clang++ cmake ... (found ${CMAKE_CXX_COMPILER_ID})")
+  endif()
+  # UBSan reports abort (so that libFuzzer keeps the input) instead of printing and going on;
+  # float-cast-overflow only with UBSAN_OPTIONS=halt_on_error=1 (tests/fuzz/run sets it), so
+  # that tests/fuzz/ubsan.supp can leave out one in CGAL's OFF reader (docs/testing.md).
+  add_compile_options(-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined
+                      -fsanitize-recover=float-cast-overflow -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # --- CUDA --------------------------------------------------------------------
 set(SHARDMESH_WITH_CUDA OFF)
@@ -75,8 +90,15 @@ find_package(TinyGLTF QUIET)
 # differently with and without AVX (the CPU rotation fit's lanes, core/extract/TransformImpl.h,
 # which never cross a library boundary).
 add_library(shardmesh_warnings INTERFACE)
+# (A fuzz build keeps the warnings but not as errors: clang warns of things GCC does not, and
+# the GCC build is the one that holds the line.)
+if(SHARDMESH_FUZZ)
+  set(SHARDMESH_WERROR "")
+else()
+  set(SHARDMESH_WERROR "-Werror")
+endif()
 target_compile_options(shardmesh_warnings INTERFACE
-  $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -Werror -Wno-unused-parameter -Wno-psabi>
+  $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra ${SHARDMESH_WERROR} -Wno-unused-parameter -Wno-psabi>
   $<$<COMPILE_LANGUAGE:CUDA>:-Werror=all-warnings -Xcompiler=-Wall,-Werror>)
 
 # Sample assets: the Stanford Armadillo, the hand, spheres and the bunny come from
@@ -113,4 +135,7 @@ endif()
 if(SHARDMESH_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+if(SHARDMESH_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
