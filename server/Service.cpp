@@ -35,10 +35,10 @@ grpc::ServerUnaryReactor* Respond(grpc::CallbackServerContext* ctx, const grpc::
 // ------------------------------------------------------------------------------------------
 // CreateSession: a client-streaming reactor. Chunks are copied into the announced buffers; the
 // mesh is built on the worker pool; Finish runs there.
-class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
+class CreateReactor final : public grpc::ServerReadReactor<grpc::ByteBuffer> {
  public:
-  CreateReactor(Service* svc, grpc::CallbackServerContext* ctx, v1::SessionCreated* resp)
-      : svc_(svc), ctx_(ctx), resp_(resp), asm_(svc->limits().max_chunk_bytes) {
+  CreateReactor(Service* svc, grpc::CallbackServerContext* ctx, grpc::ByteBuffer* resp)
+      : svc_(svc), ctx_(ctx), resp_bytes_(resp), asm_(svc->limits().max_chunk_bytes) {
     if (Status a = svc->CheckAuthKey(ctx); !a.ok()) {
       Fail(a);
       return;
@@ -48,7 +48,7 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
       return;
     }
     counted_ = true;
-    StartRead(&msg_);
+    StartRead(&bytes_);
   }
   ~CreateReactor() override {
     if (counted_) svc_->EndPendingCreate(this, pending_bytes_);
@@ -78,10 +78,12 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
       t_last_ = Clock::now();
     }
     if (!ok) return Fail(InvalidArgument("create stream ended before its CreateEnd message"));
-    Status s = Consume();
+    ++messages_;
+    Status s = wire::ParseMessage(&bytes_, &msg_, fmt::format("create stream message {}", messages_));
+    if (s.ok()) s = Consume();
     if (!s.ok()) return Fail(s);
     if (done_reading_) return Build();
-    StartRead(&msg_);
+    StartRead(&bytes_);
   }
   void OnDone() override { delete this; }
 
@@ -168,7 +170,9 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
     svc_->pool()->Post([this] {
       Status s = DoBuild();
       if (!s.ok()) return Fail(s);
-      if (TakeFinish()) Finish(grpc::Status::OK);
+      if (!TakeFinish()) return;
+      wire::SerializeMessage(resp_, resp_bytes_);
+      Finish(grpc::Status::OK);
     });
   }
   // Whether this call may finish now (once only: a stall and a read can both end it).
@@ -222,9 +226,9 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
     SHARDMESH_ASSIGN_OR_RETURN(std::shared_ptr<Session> s, Session::Create(std::move(spec), svc_->pool()));
     if (svc_->store()) SHARDMESH_RETURN_IF_ERROR(svc_->store()->SaveSpec(*s));
     SHARDMESH_RETURN_IF_ERROR(svc_->Register(s));
-    resp_->set_session_id(s->id());
-    resp_->set_token(s->token());
-    *resp_->mutable_info() = s->Info();
+    resp_.set_session_id(s->id());
+    resp_.set_token(s->token());
+    *resp_.mutable_info() = s->Info();
     spdlog::info("session {} created: {} particles, {} tets, {} bonds, method {}, output {}", s->id(),
                  s->spec().mesh->num_particles(), s->spec().mesh->num_tets(), s->spec().mesh->num_bonds(),
                  v1::TransformMethod_Name(s->spec().options.method()), v1::OutputForm_Name(s->spec().options.output()));
@@ -239,8 +243,11 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
 
   Service* svc_;
   grpc::CallbackServerContext* ctx_;
-  v1::SessionCreated* resp_;
+  grpc::ByteBuffer* resp_bytes_;  // the call's response, serialized from resp_ when OK
+  v1::SessionCreated resp_;
+  grpc::ByteBuffer bytes_;         // the message read, parsed into msg_
   v1::CreateMessage msg_;
+  int64_t messages_ = 0;
   v1::CreateHeader header_;
   bool have_header_ = false, done_reading_ = false;
   ArrayAssembler asm_;
@@ -253,7 +260,7 @@ class CreateReactor final : public grpc::ServerReadReactor<v1::CreateMessage> {
 
 // ------------------------------------------------------------------------------------------
 // Stream: the frame pipeline of one session.
-class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::FrameOut> {
+class StreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer> {
  public:
   StreamReactor(Service* svc, grpc::CallbackServerContext* ctx) : svc_(svc), ctx_(ctx) {
     auto s = svc->Authenticate(ctx);
@@ -295,7 +302,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
     }
     if (error_.ok()) {
       read_in_flight_ = true;
-      StartRead(&in_);
+      StartRead(&in_bytes_);
     } else {
       grpc::Status fs;
       if (DecideFinishLocked(&fs)) DoFinish(fs);
@@ -314,7 +321,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
           error_ = InvalidArgument("frame {}: stream ended before its FrameEnd", job_ ? job_->frame : -1);
       } else if (error_.ok() && !draining_) {
         t_last_ = Clock::now();
-        Status s = Consume();
+        ++messages_;
+        Status s = wire::ParseMessage(&in_bytes_, &in_, fmt::format("stream message {}", messages_));
+        if (s.ok()) s = Consume();
         if (!s.ok()) error_ = s;
       }
       if (error_.ok() && !client_done_ && !draining_) MaybeReadLocked();
@@ -527,14 +536,16 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
   void WriteNextLocked() {
     if (write_in_flight_ || out_.empty() || finished_ || cancelled_) return;
     write_in_flight_ = true;
-    StartWrite(&out_.front());
+    out_bytes_.Clear();
+    wire::SerializeMessage(out_.front(), &out_bytes_);
+    StartWrite(&out_bytes_);
   }
 
   void MaybeReadLocked() {
     if (read_in_flight_ || client_done_ || finished_ || draining_ || cancelled_ || !error_.ok()) return;
     if (unfinished_ >= svc_->limits().queue_depth) return;  // backpressure: resumed by OnWriteDone
     read_in_flight_ = true;
-    StartRead(&in_);
+    StartRead(&in_bytes_);
   }
 
   // Finish once: after an error (or cancel) when no job is in flight and no write pending; after
@@ -567,8 +578,11 @@ class StreamReactor final : public grpc::ServerBidiReactor<v1::FrameIn, v1::Fram
   std::shared_ptr<Session> session_;
   bool registered_ = false;
   std::recursive_mutex mu_;
+  grpc::ByteBuffer in_bytes_;   // the message read, parsed into in_
   v1::FrameIn in_;
+  int64_t messages_ = 0;         // messages read on this stream
   std::deque<v1::FrameOut> out_;
+  grpc::ByteBuffer out_bytes_;  // out_.front() serialized, while its write is in flight
   std::unique_ptr<FrameJob> job_;
   ArrayAssembler asm_;
   EncodeState enc_;  // touched only on the session's strand
@@ -763,47 +777,85 @@ bool Service::WaitStreamsEnded(double timeout_s) {
   return streams_cv_.wait_for(l, std::chrono::duration<double>(timeout_s), [&] { return active_streams_ == 0; });
 }
 
-grpc::ServerReadReactor<v1::CreateMessage>* Service::CreateSession(grpc::CallbackServerContext* ctx,
-                                                                   v1::SessionCreated* response) {
+grpc::ServerReadReactor<grpc::ByteBuffer>* Service::CreateSession(grpc::CallbackServerContext* ctx,
+                                                                  grpc::ByteBuffer* response) {
   return new CreateReactor(this, ctx, response);
 }
 
-grpc::ServerBidiReactor<v1::FrameIn, v1::FrameOut>* Service::Stream(grpc::CallbackServerContext* ctx) {
+grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* Service::Stream(grpc::CallbackServerContext* ctx) {
   return new StreamReactor(this, ctx);
 }
 
-grpc::ServerUnaryReactor* Service::ListSessions(grpc::CallbackServerContext* ctx, const v1::ListSessionsRequest*,
-                                                v1::ListSessionsResponse* resp) {
+namespace {
+// A unary method on raw bytes: the request parsed (INVALID_ARGUMENT naming the method where
+// it is not a valid Req), `body` run, the response serialized when it answers OK.
+template <class Req, class Resp, class Body>
+grpc::ServerUnaryReactor* Unary(grpc::CallbackServerContext* ctx, const grpc::ByteBuffer* in, grpc::ByteBuffer* out,
+                                const char* method, Body&& body) {
+  grpc::ByteBuffer bytes(*in);
+  Req req;
+  if (Status p = wire::ParseMessage(&bytes, &req, fmt::format("{} request", method)); !p.ok())
+    return Respond(ctx, ToGrpc(p));
+  Resp resp;
+  const grpc::Status st = body(req, &resp);
+  if (st.ok()) wire::SerializeMessage(resp, out);
+  return Respond(ctx, st);
+}
+}  // namespace
+
+grpc::ServerUnaryReactor* Service::ListSessions(grpc::CallbackServerContext* ctx, const grpc::ByteBuffer* req,
+                                                grpc::ByteBuffer* resp) {
+  return Unary<v1::ListSessionsRequest, v1::ListSessionsResponse>(
+      ctx, req, resp, "ListSessions", [&](const auto& q, auto* r) { return DoListSessions(ctx, q, r); });
+}
+grpc::ServerUnaryReactor* Service::GetSession(grpc::CallbackServerContext* ctx, const grpc::ByteBuffer* req,
+                                              grpc::ByteBuffer* resp) {
+  return Unary<v1::GetSessionRequest, v1::SessionInfo>(
+      ctx, req, resp, "GetSession", [&](const auto& q, auto* r) { return DoGetSession(ctx, q, r); });
+}
+grpc::ServerUnaryReactor* Service::CloseSession(grpc::CallbackServerContext* ctx, const grpc::ByteBuffer* req,
+                                                grpc::ByteBuffer* resp) {
+  return Unary<v1::CloseSessionRequest, v1::CloseSessionResponse>(
+      ctx, req, resp, "CloseSession", [&](const auto& q, auto* r) { return DoCloseSession(ctx, q, r); });
+}
+grpc::ServerUnaryReactor* Service::GetStats(grpc::CallbackServerContext* ctx, const grpc::ByteBuffer* req,
+                                            grpc::ByteBuffer* resp) {
+  return Unary<v1::GetStatsRequest, v1::ServerStats>(
+      ctx, req, resp, "GetStats", [&](const auto& q, auto* r) { return DoGetStats(ctx, q, r); });
+}
+
+grpc::Status Service::DoListSessions(grpc::CallbackServerContext* ctx, const v1::ListSessionsRequest&,
+                                     v1::ListSessionsResponse* resp) {
   if (Status a = CheckAuthKey(ctx); !a.ok()) {
     CountRejected();
-    return Respond(ctx, ToGrpc(a));
+    return ToGrpc(a);
   }
   std::lock_guard<std::mutex> l(mu_);
   for (const auto& [id, s] : sessions_) *resp->add_sessions() = s->Info();
-  return Respond(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
-grpc::ServerUnaryReactor* Service::GetSession(grpc::CallbackServerContext* ctx, const v1::GetSessionRequest*,
-                                              v1::SessionInfo* resp) {
+grpc::Status Service::DoGetSession(grpc::CallbackServerContext* ctx, const v1::GetSessionRequest&,
+                                   v1::SessionInfo* resp) {
   auto s = Authenticate(ctx);
   if (!s.ok()) {
     CountRejected();
-    return Respond(ctx, ToGrpc(s.status()));
+    return ToGrpc(s.status());
   }
   *resp = (*s)->Info();
-  return Respond(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
-grpc::ServerUnaryReactor* Service::CloseSession(grpc::CallbackServerContext* ctx, const v1::CloseSessionRequest*,
-                                                v1::CloseSessionResponse*) {
+grpc::Status Service::DoCloseSession(grpc::CallbackServerContext* ctx, const v1::CloseSessionRequest&,
+                                     v1::CloseSessionResponse*) {
   auto s = Authenticate(ctx);
   if (!s.ok()) {
     CountRejected();
-    return Respond(ctx, ToGrpc(s.status()));
+    return ToGrpc(s.status());
   }
   if ((*s)->attached()) {
     CountRejected();
-    return Respond(ctx, ToGrpc(FailedPrecondition("session {} has a stream attached; end it first", (*s)->id())));
+    return ToGrpc(FailedPrecondition("session {} has a stream attached; end it first", (*s)->id()));
   }
   {
     std::lock_guard<std::mutex> l(mu_);
@@ -811,11 +863,11 @@ grpc::ServerUnaryReactor* Service::CloseSession(grpc::CallbackServerContext* ctx
   }
   if (store_) store_->Remove((*s)->id());
   spdlog::info("session {} closed by {}", (*s)->id(), ctx->peer());
-  return Respond(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
-grpc::ServerUnaryReactor* Service::GetStats(grpc::CallbackServerContext* ctx, const v1::GetStatsRequest*,
-                                            v1::ServerStats* resp) {
+grpc::Status Service::DoGetStats(grpc::CallbackServerContext*, const v1::GetStatsRequest&,
+                                 v1::ServerStats* resp) {
   v1::ServerInfo* i = resp->mutable_info();
   i->set_version("shardmesh 0.1.0");
   i->set_max_chunk_bytes(limits_.max_chunk_bytes);
@@ -846,7 +898,7 @@ grpc::ServerUnaryReactor* Service::GetStats(grpc::CallbackServerContext* ctx, co
     *resp->mutable_total_times() = stats_.total_times;
   }
   resp->set_uptime_s(std::chrono::duration<double>(Clock::now() - started_).count());
-  return Respond(ctx, grpc::Status::OK);
+  return grpc::Status::OK;
 }
 
 }  // namespace shardmesh::server

@@ -2,7 +2,9 @@
 // assembled on gRPC's threads (memcpy of chunks only) and handed to the session's Strand on
 // the server's WorkerPool; surfaces come back as messages that the stream writes one at a
 // time (OnWriteDone is the backpressure signal). A stream reads a frame only while fewer than
-// Limits::queue_depth of its frames are unfinished (read, not yet fully written back).
+// Limits::queue_depth of its frames are unfinished (read, not yet fully written back). The
+// methods are registered raw: every message is parsed here (wire::ParseMessage), so bytes that
+// are not a valid message end the call with INVALID_ARGUMENT naming it.
 #pragma once
 
 #include "proto/shardmesh.grpc.pb.h"
@@ -29,7 +31,14 @@ struct GlobalStats {
   v1::StageTimes total_times;
 };
 
-class Service final : public v1::Shardmesh::CallbackService {
+/// The service's methods, registered raw (ByteBuffer in and out): each parses its messages
+/// itself (wire::ParseMessage), so malformed bytes get INVALID_ARGUMENT naming the message.
+using RawShardmeshService = v1::Shardmesh::WithRawCallbackMethod_CreateSession<
+    v1::Shardmesh::WithRawCallbackMethod_Stream<v1::Shardmesh::WithRawCallbackMethod_ListSessions<
+        v1::Shardmesh::WithRawCallbackMethod_GetSession<v1::Shardmesh::WithRawCallbackMethod_CloseSession<
+            v1::Shardmesh::WithRawCallbackMethod_GetStats<v1::Shardmesh::Service>>>>>>;
+
+class Service final : public RawShardmeshService {
  public:
   /// `store` may be null (no persistence). Loads persisted sessions from it.
   /// `backend` runs every session's extraction (auto: the GPU where there is one).
@@ -37,17 +46,17 @@ class Service final : public v1::Shardmesh::CallbackService {
           BackendChoice backend = BackendChoice::Auto);
   ~Service() override;
 
-  grpc::ServerReadReactor<v1::CreateMessage>* CreateSession(grpc::CallbackServerContext* ctx,
-                                                            v1::SessionCreated* response) override;
-  grpc::ServerBidiReactor<v1::FrameIn, v1::FrameOut>* Stream(grpc::CallbackServerContext* ctx) override;
-  grpc::ServerUnaryReactor* ListSessions(grpc::CallbackServerContext* ctx, const v1::ListSessionsRequest* req,
-                                         v1::ListSessionsResponse* resp) override;
-  grpc::ServerUnaryReactor* GetSession(grpc::CallbackServerContext* ctx, const v1::GetSessionRequest* req,
-                                       v1::SessionInfo* resp) override;
-  grpc::ServerUnaryReactor* CloseSession(grpc::CallbackServerContext* ctx, const v1::CloseSessionRequest* req,
-                                         v1::CloseSessionResponse* resp) override;
-  grpc::ServerUnaryReactor* GetStats(grpc::CallbackServerContext* ctx, const v1::GetStatsRequest* req,
-                                     v1::ServerStats* resp) override;
+  grpc::ServerReadReactor<grpc::ByteBuffer>* CreateSession(grpc::CallbackServerContext* ctx,
+                                                           grpc::ByteBuffer* response) override;
+  grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* Stream(grpc::CallbackServerContext* ctx) override;
+  grpc::ServerUnaryReactor* ListSessions(grpc::CallbackServerContext* ctx, const grpc::ByteBuffer* req,
+                                         grpc::ByteBuffer* resp) override;
+  grpc::ServerUnaryReactor* GetSession(grpc::CallbackServerContext* ctx, const grpc::ByteBuffer* req,
+                                       grpc::ByteBuffer* resp) override;
+  grpc::ServerUnaryReactor* CloseSession(grpc::CallbackServerContext* ctx, const grpc::ByteBuffer* req,
+                                         grpc::ByteBuffer* resp) override;
+  grpc::ServerUnaryReactor* GetStats(grpc::CallbackServerContext* ctx, const grpc::ByteBuffer* req,
+                                     grpc::ByteBuffer* resp) override;
 
   /// Graceful shutdown, step 1: streams stop reading, finish their in-flight frames and end
   /// with UNAVAILABLE ("server shutting down; resume at frame K"). Then Server::Shutdown.
@@ -87,6 +96,13 @@ class Service final : public v1::Shardmesh::CallbackService {
   void CountRejected() { stats_.rejected++; }
 
  private:
+  // The unary methods on parsed messages: the status to answer with, `resp` filled when OK.
+  grpc::Status DoListSessions(grpc::CallbackServerContext* ctx, const v1::ListSessionsRequest& req,
+                              v1::ListSessionsResponse* resp);
+  grpc::Status DoGetSession(grpc::CallbackServerContext* ctx, const v1::GetSessionRequest& req, v1::SessionInfo* resp);
+  grpc::Status DoCloseSession(grpc::CallbackServerContext* ctx, const v1::CloseSessionRequest& req,
+                              v1::CloseSessionResponse* resp);
+  grpc::Status DoGetStats(grpc::CallbackServerContext* ctx, const v1::GetStatsRequest& req, v1::ServerStats* resp);
   void ReaperLoop();
   Limits limits_;
   BackendChoice backend_ = BackendChoice::Auto;

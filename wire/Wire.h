@@ -9,16 +9,37 @@
 #include "core/common/Status.h"
 #include "proto/shardmesh.pb.h"
 
+#include <grpcpp/impl/codegen/proto_utils.h>
+#include <grpcpp/support/byte_buffer.h>
+
 #include <cstdint>
 #include <cstring>
 #include <functional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace shardmesh::wire {
 
 inline constexpr int64_t kDefaultChunkBytes = 1 << 20;  ///< 1 MiB: what senders use
 inline constexpr int64_t kMaxChunkBytes = 4 << 20;      ///< what receivers accept by default
+
+/// Parses a message that came as raw bytes: the server's methods take raw ByteBuffers, so that
+/// bytes that are not a valid message get INVALID_ARGUMENT naming `what` and the message type,
+/// rather than gRPC's UNIMPLEMENTED (unary) or a silent end of the stream. Consumes `bytes`.
+template <class M>
+Status ParseMessage(grpc::ByteBuffer* bytes, M* msg, std::string_view what) {
+  const size_t n = bytes->Length();
+  if (!grpc::SerializationTraits<M>::Deserialize(bytes, msg).ok())
+    return InvalidArgument("{}: {} bytes that are not a valid {} message", what, n, M::descriptor()->full_name());
+  return absl::OkStatus();
+}
+/// The bytes of `msg` to send on a raw method.
+template <class M>
+void SerializeMessage(const M& msg, grpc::ByteBuffer* bytes) {
+  bool own = false;
+  (void)grpc::SerializationTraits<M>::Serialize(msg, bytes, &own);
+}
 
 /// Name of an array id for messages ("ARRAY_POSITIONS").
 const char* ArrayName(v1::ArrayId id);

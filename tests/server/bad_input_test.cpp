@@ -3,6 +3,8 @@
 // exactly the library's output for the correct frame.
 #include "ServiceTestUtil.h"
 
+#include <gmock/gmock.h>
+
 #include <cmath>
 #include <thread>
 #include <limits>
@@ -61,6 +63,85 @@ struct Fixture {
 void ExpectStatus(const Status& st, absl::StatusCode code, const std::string& needle) {
   EXPECT_EQ(st.code(), code) << st;
   EXPECT_NE(std::string(st.message()).find(needle), std::string::npos) << "message: " << st.message();
+}
+
+/// Sends `messages` as raw bytes on one call to `method` (any kind: the framing is the same),
+/// half-closes, and returns the call's status (responses are read and dropped).
+grpc::Status RawCall(const std::shared_ptr<grpc::Channel>& ch, const std::string& method,
+                     const std::vector<std::string>& messages,
+                     const std::vector<std::pair<std::string, std::string>>& metadata = {}) {
+  grpc::GenericStub stub(ch);
+  grpc::CompletionQueue cq;
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
+  for (const auto& [k, v] : metadata) ctx.AddMetadata(k, v);
+  auto call = stub.PrepareCall(&ctx, method, &cq);
+  void* tag;
+  bool ok = false;
+  auto wait = [&](intptr_t want) { return cq.Next(&tag, &ok) && intptr_t(tag) == want && ok; };
+  call->StartCall(reinterpret_cast<void*>(1));
+  if (wait(1)) {
+    for (const std::string& m : messages) {
+      grpc::Slice slice(m);
+      grpc::ByteBuffer buf(&slice, 1);
+      call->Write(buf, reinterpret_cast<void*>(2));
+      if (!wait(2)) break;
+    }
+    call->WritesDone(reinterpret_cast<void*>(3));
+    (void)wait(3);
+  }
+  for (;;) {  // drain the responses until the call ends
+    grpc::ByteBuffer resp;
+    call->Read(&resp, reinterpret_cast<void*>(4));
+    if (!wait(4)) break;
+  }
+  grpc::Status st;
+  call->Finish(&st, reinterpret_cast<void*>(5));
+  (void)cq.Next(&tag, &ok);
+  return st;
+}
+
+// Bytes that are not a valid message (a length-delimited field announcing 127 bytes, then 3)
+// get INVALID_ARGUMENT naming the call, the message and its type on every method (gRPC itself
+// would answer UNIMPLEMENTED for a unary request, and end a stream with OK); the session stays
+// as it was.
+TEST(BadInput, GarbageBytesAreRefusedNamingTheMessage) {
+  Fixture fx;
+  fx.Advance(2);
+  ASSERT_TRUE(fx.s->CloseStream().ok());
+  for (int i = 0; i < 500 && fx.s->Info()->streaming(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  auto ch = fx.srv->InProcessChannel();
+  const std::string garbage = std::string("\x0a\x7f", 2) + "abc";
+  const std::vector<std::pair<std::string, std::string>> creds = {{"x-shardmesh-session", fx.s->id()},
+                                                                  {"x-shardmesh-token", fx.s->token()}};
+  auto expect = [](const grpc::Status& st, const std::string& what, const std::string& type) {
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << what << ": " << st.error_message();
+    EXPECT_THAT(st.error_message(), ::testing::HasSubstr(what));
+    EXPECT_THAT(st.error_message(), ::testing::HasSubstr("5 bytes that are not a valid shardmesh.v1." + type));
+  };
+  expect(RawCall(ch, "/shardmesh.v1.Shardmesh/GetStats", {garbage}), "GetStats request", "GetStatsRequest");
+  expect(RawCall(ch, "/shardmesh.v1.Shardmesh/ListSessions", {garbage}), "ListSessions request",
+         "ListSessionsRequest");
+  expect(RawCall(ch, "/shardmesh.v1.Shardmesh/GetSession", {garbage}, creds), "GetSession request",
+         "GetSessionRequest");
+  expect(RawCall(ch, "/shardmesh.v1.Shardmesh/CloseSession", {garbage}, creds), "CloseSession request",
+         "CloseSessionRequest");
+  expect(RawCall(ch, "/shardmesh.v1.Shardmesh/CreateSession", {garbage}), "create stream message 1",
+         "CreateMessage");
+  // On the frame stream: the first message, and a garbage one after an empty (valid) one.
+  expect(RawCall(ch, "/shardmesh.v1.Shardmesh/Stream", {garbage}, creds), "stream message 1", "FrameIn");
+  fx.ExpectUnchangedAt(2);
+  for (int i = 0; i < 500 && fx.s->Info()->streaming(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  v1::FrameIn header;
+  header.mutable_header()->set_frame(3);
+  header.mutable_header()->set_num_positions(int64_t(fx.f.x[3].size() / 3));
+  expect(RawCall(ch, "/shardmesh.v1.Shardmesh/Stream", {header.SerializeAsString(), garbage}, creds),
+         "stream message 2", "FrameIn");
+  fx.ExpectUnchangedAt(3);
+  // Valid requests still work.
+  auto stats = fx.c->GetStats();
+  ASSERT_TRUE(stats.ok()) << stats.status();
+  EXPECT_EQ(stats->sessions(), 1);
 }
 
 TEST(BadInput, WrongPositionCount) {
