@@ -14,3 +14,11 @@ if(NOT SHARDMESH_FUZZ)
   add_test(NAME fuzz.smoke COMMAND ${PROJECT_SOURCE_DIR}/tests/fuzz/run)
   set_tests_properties(fuzz.smoke PROPERTIES RUN_SERIAL TRUE TIMEOUT 1800 LABELS fuzz)
 endif()
+
+# The Python package (client/python) installed as docs/python.md says, then tests/python
+# against a real server: sessions, surfaces, bad input, resume, a live LAMMPS PERI run.
+if(TARGET shardmesh-server)
+  add_test(NAME python.package COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/run
+    $<TARGET_FILE:shardmesh-server> ${CMAKE_BINARY_DIR})
+  set_tests_properties(python.package PROPERTIES TIMEOUT 300 LABELS python)
+endif()
