@@ -46,6 +46,14 @@ DEFAULT_CHUNK_BYTES = 1 << 20
 #: Codes after which a stream is opened again and resumed (the server dropped or restarted).
 RETRYABLE = frozenset({grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.CANCELLED})
 
+
+
+def _retryable(e: Error) -> bool:
+    # A dropped stream that the server has not let go of yet looks like a second stream.
+    return e.code in RETRYABLE or (e.code == grpc.StatusCode.FAILED_PRECONDITION
+                                   and "already has a stream attached" in e.message)
+
+
 _METHODS = {"per_particle": pb.TRANSFORM_PER_PARTICLE, "per_component": pb.TRANSFORM_PER_COMPONENT,
             "translation": pb.TRANSFORM_TRANSLATION}
 _F3 = {"six": pb.F3_SIX, "three": pb.F3_THREE}
@@ -526,7 +534,7 @@ class Session:
                 try:
                     self._open_stream()
                 except Error as e:
-                    if e.code in RETRYABLE and attempts < self._retries:
+                    if _retryable(e) and attempts < self._retries:
                         attempts += 1
                         time.sleep(min(2.0, 0.1 * 2 ** attempts))
                         continue
@@ -556,7 +564,7 @@ class Session:
             self._stream = None
             err = value if kind == "error" else Unavailable(
                 f"session {self.id}: the stream ended before the surface of frame {self._pending[0].frame}")
-            if err.code in RETRYABLE and attempts < self._retries:
+            if _retryable(err) and attempts < self._retries:
                 attempts += 1
                 time.sleep(min(2.0, 0.05 * 2 ** attempts))
                 continue
@@ -607,8 +615,8 @@ class Session:
 
     def _open_stream(self) -> None:
         info = self.info()
-        # After a drop the server frees the session's stream asynchronously: wait for it (2 s).
-        for _ in range(400):
+        # After a drop the server frees the session's stream asynchronously: wait for it (5 s).
+        for _ in range(1000):
             if not info.streaming:
                 break
             time.sleep(0.005)
