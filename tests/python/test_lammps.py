@@ -123,6 +123,13 @@ class LammpsLiveTest(unittest.TestCase):
                 head = f.read(300).split(b"end_header")[0].decode()
             self.assertIn(f"element face {surfaces[-1].num_triangles}", head)
 
+    def test_a_bad_option_raises_the_servers_error(self):
+        lmp = self.new_lammps()
+        with self.assertRaises(shardmesh.InvalidArgument) as cm:
+            shardmesh.lammps.stream(lmp, STEPS, EVERY, self.server, break_stretch=-1)
+        self.assertIn("break_stretch", cm.exception.message)
+        self.assertEqual(lmp.extract_global("ntimestep"), 0)  # nothing ran
+
     @unittest.skipIf(shutil.which("lmp") is None, "no lmp program (Debian: apt-get install lammps)")
     def test_input_script_run_by_lmp(self):
         # The recipe of docs/python.md for `lmp -in in.file`, with a local server.

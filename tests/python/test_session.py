@@ -187,6 +187,39 @@ class SessionTest(unittest.TestCase):
             self.assertTrue(r.closure().two_manifold)
             self.assertEqual(r.owner.max() < N, True)
 
+    def test_explicit_tets_and_bonds_broken_by_the_client(self):
+        # A lattice cut into tets (6 per cube, Freudenthal), bonds = the tet edges; the client
+        # breaks the bonds across the middle itself (no inference).
+        import itertools
+        n = 5
+        g = np.arange(n, dtype=np.float64)
+        rest = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+        vid = lambda i, j, k: (i * n + j) * n + k  # noqa: E731
+        tets = []
+        for c in itertools.product(range(n - 1), repeat=3):
+            for perm in itertools.permutations(range(3)):
+                p = list(c)
+                t = [vid(*p)]
+                for a in perm:
+                    p[a] += 1
+                    t.append(vid(*p))
+                tets.append(t)
+        tets = np.array(tets)
+        e = np.concatenate([tets[:, [a, b]] for a, b in itertools.combinations(range(4), 2)])
+        bonds = np.unique(np.sort(e, 1), axis=0)
+        upper = rest[:, 2] > 2
+        across = np.flatnonzero(upper[bonds[:, 0]] != upper[bonds[:, 1]])
+        with shardmesh.Session(server, rest, tets, bonds) as s:
+            self.assertEqual(s.num_tets, len(tets))
+            r = s.frame(rest)
+            self.assertEqual((r.broken_total, int(r.interior.sum())), (0, 0))
+            x = rest.copy()
+            x[upper, 2] += 1.0
+            r = s.frame(x, newly_broken=across)
+            self.assertEqual(r.broken_total, len(across))
+            self.assertEqual(components(r.indices, r.num_vertices), 2)
+            self.assertTrue(r.closure().two_manifold)
+
     def test_options_soup_selection_and_rest(self):
         with shardmesh.Session(server, self.rest, break_stretch=0.1, output="soup", selection="interior",
                                send_rest=True) as s:
