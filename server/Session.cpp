@@ -79,6 +79,8 @@ void EncodeSurface(const Surface& s, const v1::SessionOptions& o, int64_t chunk,
     EmitChunks(v1::ARRAY_VERTICES, soup.positions, chunk, emit);
     EmitChunks(v1::ARRAY_NORMALS, soup.normals, chunk, emit);
     EmitChunks(v1::ARRAY_OWNER, soup.owner, chunk, emit);
+    EmitChunks(v1::ARRAY_PIECE, soup.piece, chunk, emit);
+    header.set_has_piece(true);
     EmitChunks(v1::ARRAY_FLAGS, soup.interior, chunk, emit);
     if (o.send_rest()) EmitChunks(v1::ARRAY_REST, soup.rest, chunk, emit);
   } else {
@@ -106,6 +108,11 @@ void EncodeSurface(const Surface& s, const v1::SessionOptions& o, int64_t chunk,
       }
       state->sent_topology = true;
       state->topology_version = s.topology_version;
+    }
+    if (topo || state->pieces_version != s.pieces_version) {
+      EmitChunks(v1::ARRAY_PIECE, s.piece, chunk, emit);
+      header.set_has_piece(true);
+      state->pieces_version = s.pieces_version;
     }
   }
   *(*out)[first].mutable_header() = std::move(header);
@@ -178,14 +185,17 @@ void Session::KeepForResend(const v1::SurfaceHeader& header, int64_t keep) {
   const Surface& s = ex_->surface();
   Kept k;
   k.header = header;
-  if (!kept_.empty() && kept_.back().topology->topology_version == s.topology_version) {
+  if (!kept_.empty() && kept_.back().topology->topology_version == s.topology_version &&
+      kept_.back().topology->pieces_version == s.pieces_version) {
     k.topology = kept_.back().topology;
   } else {
     auto t = std::make_shared<Surface>();
     t->topology_version = s.topology_version;
+    t->pieces_version = s.pieces_version;
     t->indices = s.indices;
     t->interior = s.interior;
     t->owner = s.owner;
+    t->piece = s.piece;
     t->rest = s.rest;
     k.topology = std::move(t);
   }
@@ -200,7 +210,8 @@ void Session::KeepForResend(const v1::SurfaceHeader& header, int64_t keep) {
     bytes += int64_t((e.positions.size() + e.normals.size()) * sizeof(float));
     if (e.topology.get() != last) {
       const Surface& t = *e.topology;
-      bytes += int64_t(t.indices.size() * 4 + t.interior.size() + t.owner.size() * 4 + t.rest.size() * 4);
+      bytes += int64_t(t.indices.size() * 4 + t.interior.size() + t.owner.size() * 4 + t.piece.size() * 4 +
+                       t.rest.size() * 4);
       last = e.topology.get();
     }
   }
@@ -226,6 +237,8 @@ Status Session::Resend(int64_t after, EncodeState* enc, int64_t out_chunk, std::
     s.indices = k.topology->indices;
     s.interior = k.topology->interior;
     s.owner = k.topology->owner;
+    s.pieces_version = k.topology->pieces_version;
+    s.piece = k.topology->piece;
     s.rest = k.topology->rest;
     s.positions = k.positions;
     s.normals = k.normals;

@@ -66,6 +66,7 @@ struct FrameJob {
 struct EncodeState {
   bool sent_topology = false;
   uint64_t topology_version = 0;
+  uint64_t pieces_version = 0;  ///< of the last piece ids sent
 };
 
 /// Expands proto options into core ones; InvalidArgument naming the field.
@@ -166,7 +167,7 @@ class Session {
   // version share its arrays.
   struct Kept {
     v1::SurfaceHeader header;
-    std::shared_ptr<const Surface> topology;  // indices, interior, owner, rest of its version
+    std::shared_ptr<const Surface> topology;  // indices, interior, owner, piece, rest of its versions
     std::vector<float> positions, normals;
   };
   std::deque<Kept> kept_;

@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <limits>
 
 namespace shardmesh::server {
 
@@ -82,6 +83,11 @@ Status StateStore::SaveState(const Session& s) const {
     SHARDMESH_RETURN_IF_ERROR(f.Write<uint8_t>("/broken", p.broken, {int64_t(p.broken.size())}, raw));
   if (!p.last_positions.empty())
     SHARDMESH_RETURN_IF_ERROR(f.Write<float>("/positions", p.last_positions, {n, 3}, raw));
+  if (!p.extractor.pieces.empty()) {
+    SHARDMESH_RETURN_IF_ERROR(
+        f.Write<int32_t>("/pieces", p.extractor.pieces, {int64_t(p.extractor.pieces.size())}, raw));
+    SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "next_piece", int64_t(p.extractor.next_piece)));
+  }
   SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "next_frame", p.next_frame));
   SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "extractor_frames", p.extractor.frames));
   SHARDMESH_ASSIGN_OR_RETURN(std::string bytes, f.Image());
@@ -156,6 +162,13 @@ StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, Worke
     }
     if (st.Has("/positions")) {
       SHARDMESH_ASSIGN_OR_RETURN(p.last_positions, st.Read<float>("/positions"));
+    }
+    if (st.Has("/pieces")) {  // state files written before pieces existed have none
+      SHARDMESH_ASSIGN_OR_RETURN(p.extractor.pieces, st.Read<int32_t>("/pieces"));
+      SHARDMESH_ASSIGN_OR_RETURN(const int64_t next_piece, st.ReadIntAttr("/", "next_piece"));
+      if (next_piece < 0 || next_piece > std::numeric_limits<int32_t>::max())
+        return InvalidArgument("{}: next_piece {} is out of range", (folder / "state.h5").string(), next_piece);
+      p.extractor.next_piece = int32_t(next_piece);
     }
     SHARDMESH_ASSIGN_OR_RETURN(p.next_frame, st.ReadIntAttr("/", "next_frame"));
     SHARDMESH_ASSIGN_OR_RETURN(p.extractor.frames, st.ReadIntAttr("/", "extractor_frames"));

@@ -29,7 +29,7 @@ namespace {
 struct ReplayArgs {
   std::vector<std::string> inputs;
   std::string server, out, format = "ply", method = "particle", f3 = "six", select = "both", backend = "auto";
-  bool in_process = false, tls = false, soup = false, quiet = false;
+  bool in_process = false, tls = false, soup = false, quiet = false, velocity = false;
   std::string ca, cert, key;
   double break_stretch = -1, max_edge = 0;
 };
@@ -86,7 +86,9 @@ void Run(const ReplayArgs& a) {
   fail(conn.status());
   client::Client* c = conn->client.get();
   const bool local = conn->local != nullptr;
-  auto writer = FrameSequenceWriter::Create(a.out, *format, select);
+  FrameSequenceOptions wo;
+  wo.velocity = a.velocity;
+  auto writer = FrameSequenceWriter::Create(a.out, *format, select, wo);
   fail(writer.status());
   const auto t0 = std::chrono::steady_clock::now();
   auto session = c->CreateSession(spec);
@@ -169,6 +171,8 @@ void Setup(CLI::App& app) {
   cmd->add_option("--f3", a->f3, "six|three")->capture_default_str();
   cmd->add_option("--select", a->select, "both|boundary|interior")->capture_default_str();
   cmd->add_flag("--soup", a->soup, "Ask for triangle soup instead of indexed output");
+  cmd->add_flag("--velocity", a->velocity,
+                "Write each vertex's velocity (length units per frame; PLY vx vy vz, glTF _VELOCITY, VTP velocity)");
   cmd->add_option("--backend", a->backend, "In-process server's extraction backend: auto|cpu|cuda")
       ->capture_default_str();
   AddRestOptions(cmd, &a->break_stretch, &a->max_edge);

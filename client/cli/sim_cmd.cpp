@@ -22,7 +22,7 @@ struct SimArgs {
   std::string scene, variant, out, format = "ply", cache, server, set, method = "particle", f3 = "six",
               backend = "auto";
   int64_t frames = 0;
-  bool in_process = false, direct = false, no_mesh = false, quiet = false;
+  bool in_process = false, direct = false, no_mesh = false, quiet = false, velocity = false;
 };
 
 
@@ -51,7 +51,10 @@ void Run(const SimArgs& a) {
   for (const auto& n : simulator->notes()) std::fprintf(stderr, "  %s\n", n.c_str());
 
   std::unique_ptr<FrameSequenceWriter> writer;
-  if (!a.out.empty()) writer = OrDie(FrameSequenceWriter::Create(a.out, OrDie(ParseSurfaceFormat(a.format))));
+  FrameSequenceOptions wo;
+  wo.velocity = a.velocity;
+  if (!a.out.empty())
+    writer = OrDie(FrameSequenceWriter::Create(a.out, OrDie(ParseSurfaceFormat(a.format)), SurfaceSelect::Both, wo));
   ExtractOptions eo;
   eo.method = OrDie(ParseTransformMethod(a.method));
   eo.f3 = OrDie(ParseF3Set(a.f3));
@@ -119,6 +122,8 @@ void Setup(CLI::App& app) {
   c->add_option("--out", args->out, "Folder for one surface file per frame");
   c->add_option("--format", args->format, "ply | obj | glb | vtp")->check(CLI::IsMember({"ply", "obj", "glb", "vtp"}));
   c->add_option("--frames", args->frames, "Override the scene's frame count")->check(CLI::PositiveNumber);
+  c->add_flag("--velocity", args->velocity,
+              "Write each vertex's velocity (length units per frame; PLY vx vy vz, glTF _VELOCITY, VTP velocity)");
   c->add_option("--set", args->set, "JSON merge patch applied to the scene, e.g. '{\"fps\": 120}'");
   c->add_option("--cache", args->cache, "Also write an HDF5 cache of the run (docs/cache-format.md)");
   c->add_option("--method", args->method, "Transform: particle | component | translation")->capture_default_str();

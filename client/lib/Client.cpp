@@ -307,6 +307,10 @@ Status DecodeSurface(const v1::SurfaceHeader& h, const std::function<bool(v1::Fr
       dst.push_back({v1::ARRAY_INDICES, reinterpret_cast<char*>(out->indices.data()), 12 * T, 0, true});
     }
   }
+  if (h.has_piece()) {
+    out->piece.resize(size_t(V));
+    dst.push_back({v1::ARRAY_PIECE, reinterpret_cast<char*>(out->piece.data()), 4 * V, 0, true});
+  }
   int64_t total = 0;
   v1::FrameOut m;
   for (;;) {
@@ -338,6 +342,11 @@ Status DecodeSurface(const v1::SurfaceHeader& h, const std::function<bool(v1::Fr
   if (soup) {
     out->indices.resize(size_t(3 * T));
     std::iota(out->indices.begin(), out->indices.end(), 0u);
+  }
+  if (h.has_piece()) {
+    if (!soup) last->piece = out->piece;
+  } else {
+    out->piece = last->piece;
   }
   if (!topo) {
     out->owner = last->owner;

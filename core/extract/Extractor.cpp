@@ -3,6 +3,7 @@
 #include "core/extract/Backend.h"
 #include "core/extract/BreakInference.h"
 #include "core/extract/FrameChecks.h"
+#include "core/extract/Pieces.h"
 #include "core/extract/ExtractorCUDA.h"
 #include "core/extract/Topology.h"
 #include "core/extract/Transform.h"
@@ -50,6 +51,8 @@ class CpuExtractor final : public Extractor {
         xf_(*mesh_, opt_.method), bond_broken_(mesh_->num_bonds(), 0) {
     SwapSurface();  // the surface holds them from now on
     surface_.topology_version = topo_.version();
+    pieces_.Reset(*mesh_, bond_broken_);
+    pieces_.Apply(&surface_, true);
   }
 
   Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken, const FeedInference& infer) override {
@@ -94,6 +97,8 @@ class CpuExtractor final : public Extractor {
                       topo_.vertex_rest_normal().data(), mesh_->num_particles(), topo_.owns_vertex().data(),
                       xf_.rotations().data(), xf_.anchors().data(), owner_frames_, surface_.positions.data(),
                       surface_.normals.data());
+    if (!new_bonds.empty()) pieces_.Update(*mesh_, bond_broken_, new_bonds);
+    pieces_.Apply(&surface_, false);
     surface_.frame = frames_++;
     const auto t4 = Clock::now();
     stats_.upload_ms = Ms(t0, t1);
@@ -116,11 +121,18 @@ class CpuExtractor final : public Extractor {
     s.vertex_keys = topo_.vertex_key();
     s.last_positions = xf_.last_positions();
     s.rotations = QuatsToFloats(xf_.rotations());
+    s.pieces = pieces_.piece();
+    s.next_piece = pieces_.next_id();
     return s;
   }
 
   Status RestoreState(const State& s) override {
     SHARDMESH_ASSIGN_OR_RETURN(std::vector<Quatf> q, CheckState(s, *mesh_, bond_broken_));
+    PieceTracker pieces;  // checked before anything changes
+    if (s.pieces.empty())
+      pieces.Reset(*mesh_, s.bond_broken);
+    else
+      SHARDMESH_RETURN_IF_ERROR(pieces.Restore(*mesh_, s.bond_broken, s.pieces, s.next_piece));
     const int32_t B = mesh_->num_bonds();
     std::vector<int32_t> edges;
     for (int32_t b = 0; b < B; ++b)
@@ -136,6 +148,8 @@ class CpuExtractor final : public Extractor {
     xf_.RestoreHistory(topo_.owns_vertex().data(), s.last_positions);
     frames_ = s.frames;
     surface_.topology_version = topo_.version();
+    pieces_ = std::move(pieces);
+    pieces_.Apply(&surface_, true);
     return absl::OkStatus();
   }
 
@@ -156,6 +170,7 @@ class CpuExtractor final : public Extractor {
   Topology topo_;
   Transformer xf_;
   std::vector<uint8_t> bond_broken_;
+  PieceTracker pieces_;
   Surface surface_;
   std::vector<OwnerFrame> owner_frames_;  // TransformVertices' per-particle scratch
   BreakInferenceScratch infer_scratch_;

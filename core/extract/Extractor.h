@@ -94,6 +94,10 @@ class Extractor {
     /// use (CPU); empty otherwise. Lets a restored session fit a particle a crack reaches
     /// next exactly as the uninterrupted session would (Transformer::Fit).
     std::vector<float> last_positions;
+    /// Piece ids (N) and the next unused id (PieceTracker); empty in states saved before
+    /// pieces existed (then numbered afresh from the broken bonds).
+    std::vector<int32_t> pieces;
+    int32_t next_piece = 0;
   };
   virtual State SaveState() const = 0;
   virtual Status RestoreState(const State& s) = 0;

@@ -7,6 +7,7 @@
 #include "core/extract/Topology.h"
 #include "core/extract/TopologyImpl.h"
 #include "core/extract/Transform.h"
+#include "core/extract/Pieces.h"
 
 #include <algorithm>
 #include <chrono>
@@ -98,7 +99,10 @@ class CudaExtractor final : public Extractor {
     std::string err;
     sess_.reset(cuda::Session::Create(a, max_bytes, &code, &err));
     if (!sess_) return FromCuda(code, err);
-    return CopyTopology();
+    SHARDMESH_RETURN_IF_ERROR(CopyTopology());
+    pieces_.Reset(m, bond_broken_);
+    pieces_.Apply(&surface_, true);
+    return absl::OkStatus();
   }
 
   Status Feed(const float* x, size_t n, const std::vector<int32_t>& broken, const FeedInference& infer) override {
@@ -135,12 +139,19 @@ class CudaExtractor final : public Extractor {
     sess_->DownloadTopology(nullptr, nullptr, nullptr, nullptr, s.vertex_keys.data());
     sess_->DownloadRotations(q.data());
     s.rotations = QuatsToFloats(q);
+    s.pieces = pieces_.piece();
+    s.next_piece = pieces_.next_id();
     return s;
   }
 
   Status RestoreState(const State& s) override {
     SHARDMESH_RETURN_IF_ERROR(sticky_);
     SHARDMESH_ASSIGN_OR_RETURN(std::vector<Quatf> q, CheckState(s, *mesh_, bond_broken_));
+    PieceTracker pieces;  // checked before anything changes
+    if (s.pieces.empty())
+      pieces.Reset(*mesh_, s.bond_broken);
+    else
+      SHARDMESH_RETURN_IF_ERROR(pieces.Restore(*mesh_, s.bond_broken, s.pieces, s.next_piece));
     const int32_t N = mesh_->num_particles(), B = mesh_->num_bonds();
     std::vector<int64_t> cur(size_t(sess_->num_vertices()));
     sess_->DownloadTopology(nullptr, nullptr, nullptr, nullptr, cur.data());
@@ -184,6 +195,10 @@ class CudaExtractor final : public Extractor {
     if (st.ok()) st = FromCuda(sess_->Sync(), sess_->error());
     if (!st.ok()) sticky_ = st;
     frames_ = s.frames;
+    if (st.ok()) {
+      pieces_ = std::move(pieces);
+      pieces_.Apply(&surface_, true);
+    }
     return st;
   }
 
@@ -235,7 +250,9 @@ class CudaExtractor final : public Extractor {
     pins_.Resize(surface_.positions, 3 * V);
     pins_.Resize(surface_.normals, 3 * V);
     SHARDMESH_RETURN_IF_ERROR(cu(sess_->DownloadFrame(surface_.positions.data(), surface_.normals.data())));
+    if (!new_bonds.empty()) pieces_.Update(*mesh_, bond_broken_, new_bonds);  // while the device works
     SHARDMESH_RETURN_IF_ERROR(cu(sess_->Sync()));
+    pieces_.Apply(&surface_, false);
     surface_.frame = frames_++;
     const cuda::StepTimes& tm = sess_->times();
     stats_.upload_ms = tm.upload_ms;
@@ -296,6 +313,7 @@ class CudaExtractor final : public Extractor {
   std::vector<int32_t> bfaces_, edge_em_off_, edge_em_;
   std::unique_ptr<cuda::Session> sess_;
   bool relabel_ = true;  // per-component: recompute the components at the next frame
+  PieceTracker pieces_;
   Surface surface_;
   Pins pins_;  // after surface_: destroyed first
   FeedStats stats_;

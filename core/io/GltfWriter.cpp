@@ -117,7 +117,7 @@ StatusOr<std::string> EncodeGlb(const Surface& s, SurfaceSelect select) {
 
   if (!group[0].empty() || !group[1].empty()) {
     m.buffers.emplace_back();
-    m.buffers[0].data.reserve(V * 40 + 4 * (group[0].size() + group[1].size()));
+    m.buffers[0].data.reserve(V * 44 + 4 * (group[0].size() + group[1].size()));
     const int pos = AddAccessor(m, AddView(m, s.positions.data(), 12 * V, kArrayBuffer),
                                 TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, V);
     tinygltf::Accessor& pa = m.accessors[pos];
@@ -133,15 +133,24 @@ StatusOr<std::string> EncodeGlb(const Surface& s, SurfaceSelect select) {
     const std::vector<float> owner(s.owner.begin(), s.owner.end());
     const int own = AddAccessor(m, AddView(m, owner.data(), 4 * V, kArrayBuffer),
                                 TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, V);
+    std::vector<float> piece(V, -1.f);  // -1 where the surface carries none
+    if (s.piece.size() == V) piece.assign(s.piece.begin(), s.piece.end());
+    const int pce = AddAccessor(m, AddView(m, piece.data(), 4 * V, kArrayBuffer),
+                                TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, V);
     const int rst = AddAccessor(m, AddView(m, s.rest.data(), 12 * V, kArrayBuffer),
                                 TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, V);
+    const int vel = s.velocity.size() == 3 * V  // only where the Surface carries one
+                        ? AddAccessor(m, AddView(m, s.velocity.data(), 12 * V, kArrayBuffer),
+                                      TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, V)
+                        : -1;
     for (int g = 0; g < 2; ++g) {
       if (group[g].empty()) continue;
       tinygltf::Primitive prim;
       prim.mode = TINYGLTF_MODE_TRIANGLES;
       m.materials.push_back(MakeMaterial(names[g], colors[g][0], colors[g][1], colors[g][2]));
       prim.material = int(m.materials.size()) - 1;
-      prim.attributes = {{"POSITION", pos}, {"NORMAL", nrm}, {"_OWNER", own}, {"_REST", rst}};
+      prim.attributes = {{"POSITION", pos}, {"NORMAL", nrm}, {"_OWNER", own}, {"_PIECE", pce}, {"_REST", rst}};
+      if (vel >= 0) prim.attributes["_VELOCITY"] = vel;
       prim.indices = AddAccessor(m, AddView(m, group[g].data(), 4 * group[g].size(), kElementArrayBuffer),
                                  TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, group[g].size());
       tinygltf::Mesh mesh;

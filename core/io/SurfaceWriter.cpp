@@ -52,6 +52,14 @@ Status ValidateSurface(const Surface& s) {
     if (a.have != 3 * a.rows)
       return InvalidArgument("surface frame {}: {} has {} values, expected {} ({} {} x 3)", s.frame,
                              a.name, a.have, 3 * a.rows, a.rows, a.what);
+  if (!s.piece.empty() && s.piece.size() != V)
+    return InvalidArgument("surface frame {}: piece has {} values, expected 0 or {} (one a vertex)", s.frame,
+                           s.piece.size(), V);
+  if (!s.velocity.empty() && s.velocity.size() != 3 * V)
+    return InvalidArgument("surface frame {}: velocity has {} values, expected 0 or {} ({} vertices x 3)", s.frame,
+                           s.velocity.size(), 3 * V, V);
+  for (float f : s.velocity)
+    if (!std::isfinite(f)) return InvalidArgument("surface frame {}: a velocity is not finite", s.frame);
   for (size_t v = 0; v < V; ++v) {
     if (s.owner[v] < 0)
       return InvalidArgument("surface frame {}: vertex {}: owner {} is negative", s.frame, v, s.owner[v]);
@@ -164,7 +172,16 @@ Status FrameSequenceWriter::Write(const Surface& s) {
   if (finished_) return FailedPrecondition("frame sequence '{}': Write(frame {}) after Finish", folder_, s.frame);
   if (s.frame < 0) return InvalidArgument("frame sequence '{}': frame {} is negative", folder_, s.frame);
   const std::string path = FramePath(s.frame);
-  SHARDMESH_RETURN_IF_ERROR(WriteSurface(s, format_, path, select_));
+  if (options_.velocity) {
+    Surface with = s;  // the surface and its velocity against the frame before
+    SetVelocity(have_last_ ? &last_ : nullptr, &with);
+    SHARDMESH_RETURN_IF_ERROR(WriteSurface(with, format_, path, select_));
+    last_.frame = s.frame;
+    last_.positions = s.positions;
+    have_last_ = true;
+  } else {
+    SHARDMESH_RETURN_IF_ERROR(WriteSurface(s, format_, path, select_));
+  }
   frames_[s.frame] = path.substr(folder_.size() + 1);
   if (format_ == SurfaceFormat::Vtp) return WriteSeries();
   return Status();

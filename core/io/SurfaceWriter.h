@@ -64,6 +64,9 @@ Status WriteFileAtomically(const std::string& path, const std::string& bytes, co
 struct FrameSequenceOptions {
   std::string prefix = "frame";  ///< files are <prefix>_<frame, zero-padded>.<ext>
   int digits = 6;                ///< zero padding of the frame number, 1..19
+  /// Writes each vertex's velocity (SetVelocity against the frame written before; 0 on the
+  /// first) where the format has a place for it: PLY vx vy vz, glTF _VELOCITY, VTP velocity.
+  bool velocity = false;
 };
 
 /// One file per frame in a folder: <folder>/<prefix>_000042.<ext> for frame 42. For Vtp it
@@ -106,6 +109,8 @@ class FrameSequenceWriter {
   FrameSequenceOptions options_;
   std::map<int64_t, std::string> frames_;
   bool finished_ = false;
+  Surface last_;  ///< frame and positions of the frame written before (velocity)
+  bool have_last_ = false;
 };
 
 }  // namespace shardmesh

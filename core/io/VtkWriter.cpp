@@ -51,7 +51,16 @@ std::string EncodeVtp(const Surface& in, SurfaceSelect select) {
   Appended a;
   const uint64_t o_normals = a.Add(s.normals.data(), s.normals.size());
   const uint64_t o_owner = a.Add(s.owner.data(), s.owner.size());
+  const std::vector<int32_t> piece = s.piece.size() == V ? s.piece : std::vector<int32_t>(V, -1);
+  const uint64_t o_piece = a.Add(piece.data(), piece.size());
   const uint64_t o_rest = a.Add(s.rest.data(), s.rest.size());
+  const bool velocity = V > 0 && s.velocity.size() == 3 * V;  // only where the Surface carries one
+  const uint64_t o_velocity = velocity ? a.Add(s.velocity.data(), s.velocity.size()) : 0;
+  const std::string velocity_array =
+      velocity ? fmt::format("        <DataArray type=\"Float32\" Name=\"velocity\" NumberOfComponents=\"3\" "
+                             "format=\"appended\" offset=\"{}\"/>\n",
+                             o_velocity)
+               : std::string();
   const uint64_t o_interior = a.Add(s.interior.data(), s.interior.size());
   const uint64_t o_points = a.Add(s.positions.data(), s.positions.size());
   const uint64_t o_conn = a.Add(connectivity.data(), connectivity.size());
@@ -69,7 +78,9 @@ std::string EncodeVtp(const Surface& in, SurfaceSelect select) {
       "      <PointData Normals=\"Normals\">\n"
       "        <DataArray type=\"Float32\" Name=\"Normals\" NumberOfComponents=\"3\" format=\"appended\" offset=\"{}\"/>\n"
       "        <DataArray type=\"Int32\" Name=\"owner\" format=\"appended\" offset=\"{}\"/>\n"
+      "        <DataArray type=\"Int32\" Name=\"piece\" format=\"appended\" offset=\"{}\"/>\n"
       "        <DataArray type=\"Float32\" Name=\"rest\" NumberOfComponents=\"3\" format=\"appended\" offset=\"{}\"/>\n"
+      "{}"
       "      </PointData>\n"
       "      <CellData Scalars=\"interior\">\n"
       "        <DataArray type=\"UInt8\" Name=\"interior\" format=\"appended\" offset=\"{}\"/>\n"
@@ -85,7 +96,7 @@ std::string EncodeVtp(const Surface& in, SurfaceSelect select) {
       "  </PolyData>\n"
       "  <AppendedData encoding=\"raw\">\n"
       "   _",
-      s.frame, s.topology_version, V, T, o_normals, o_owner, o_rest, o_interior, o_points, o_conn, o_offsets);
+      s.frame, s.topology_version, V, T, o_normals, o_owner, o_piece, o_rest, velocity_array, o_interior, o_points, o_conn, o_offsets);
   out.reserve(out.size() + a.data.size() + 32);
   out += a.data;
   out += "\n  </AppendedData>\n</VTKFile>\n";

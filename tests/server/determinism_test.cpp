@@ -172,6 +172,7 @@ void ExpectSameBits(const Surface& want, const Surface& got, const std::string& 
   EXPECT_EQ(want.indices, got.indices) << what << ": indices";
   EXPECT_EQ(want.interior, got.interior) << what << ": interior flags";
   EXPECT_EQ(want.owner, got.owner) << what << ": owners";
+  EXPECT_EQ(want.piece, got.piece) << what << ": pieces";
   EXPECT_EQ(want.rest, got.rest) << what << ": rest points";
   EXPECT_EQ(want.normals, got.normals) << what << ": normals";
   EXPECT_EQ(want.positions, got.positions) << what << ": positions";

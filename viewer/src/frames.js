@@ -70,10 +70,11 @@ export function parseGlb(buffer, name) {
           f.normal = a.normal ? toArray(a.normal, Float32Array) : null;
           f.rest = a._rest ? toArray(a._rest, Float32Array) : null;
           f.owner = a._owner ? toArray(a._owner, Int32Array) : null;
+          f.piece = a._piece ? toArray(a._piece, Int32Array) : null;  // the server's piece ids
         } else {
           f.position = new Float32Array(0);
           f.normal = f.rest = null;
-          f.owner = null;
+          f.owner = f.piece = null;
         }
         f.particles = null;
         resolve(f);

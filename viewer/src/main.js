@@ -10,7 +10,7 @@
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 import { FrameCache, fetchIndex, loadFrame } from './frames.js';
-import { hashId, labelPieces, ownerCentroids, paletteColor } from './pieces.js';
+import { hashId, labelPieces, labelsFromPieces, ownerCentroids, paletteColor } from './pieces.js';
 import './style.css';
 
 const q = new URLSearchParams(location.search);
@@ -34,7 +34,7 @@ const state = {
   triangles: 0,          // boundary + interior triangles of the shown frame
   boundaryTriangles: 0,
   interiorTriangles: 0,
-  pieces: 0,             // connected components of the shown frame's triangles
+  pieces: 0,             // pieces of the shown frame (the file's piece ids, else triangle components)
   particles: 0,          // points drawn for particles
   particleSource: 'none',  // 'file' (particles_NNNNNN.bin) or 'owners' (owner centroids)
   boundaryVisible: flag('boundary', true),
@@ -194,7 +194,9 @@ function buildPoints(f, labels, pos) {
 
 function showFrame(f) {
   const t0 = performance.now();
-  const labels = labelPieces(f.numVertices, [f.boundary, f.interior]);
+  const labels = f.piece && f.piece.length === f.numVertices && f.piece.some((p) => p >= 0)
+    ? labelsFromPieces(f.numVertices, [f.boundary, f.interior], f.piece)
+    : labelPieces(f.numVertices, [f.boundary, f.interior]);
   shown = f;
   shownLabels = labels;
   const rest = state.space === 'rest' && f.rest;

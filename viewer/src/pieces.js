@@ -1,8 +1,22 @@
-// Pieces and colours, computed in the page from one frame's triangles.
-//
-// A piece is a connected component of the frame's triangles (boundary and interior together)
-// through shared vertex ids. Surfaces from shardmesh keep fragments apart by giving each side
-// of a crack its own vertices, so the pieces are the fragments the viewer shows.
+// Pieces and colours of one frame. Files that carry the server's piece ids (`_PIECE`,
+// docs/output-formats.md) are coloured by them: the same ids in every tool, stable across
+// frames. For files without them the page computes pieces from the triangles: a connected
+// component of the frame's triangles (boundary and interior together) through shared vertex
+// ids. Surfaces from shardmesh keep fragments apart by giving each side of a crack its own
+// vertices, so those are the fragments the viewer shows.
+
+/**
+ * labelsFromPieces(numVertices, indexArrays, piece) -> {label: Int32Array #V (-1 = unused
+ * vertex or no id), count}: the file's piece ids on the vertices some triangle uses.
+ */
+export function labelsFromPieces(numVertices, indexArrays, piece) {
+  const label = new Int32Array(numVertices).fill(-1);
+  for (const idx of indexArrays)
+    for (let t = 0; t < idx.length; ++t) label[idx[t]] = piece[idx[t]];
+  const ids = new Set();
+  for (let v = 0; v < numVertices; ++v) if (label[v] >= 0) ids.add(label[v]);
+  return { label, count: ids.size };
+}
 
 /**
  * labelPieces(numVertices, indexArrays) -> {label: Int32Array #V (-1 = unused vertex), count}

@@ -54,6 +54,7 @@ void ExpectSame(const Surface& ref, const Surface& got, double tol, const std::s
   EXPECT_TRUE(ref.indices == got.indices) << what << ": triangles differ";
   EXPECT_TRUE(ref.interior == got.interior) << what << ": interior flags differ";
   EXPECT_TRUE(ref.owner == got.owner) << what << ": owners differ";
+  EXPECT_TRUE(ref.piece == got.piece) << what << ": pieces differ";
   double ep = 0, en = 0, er = 0;
   for (size_t k = 0; k < ref.positions.size(); ++k) {
     ep = std::max(ep, double(std::abs(ref.positions[k] - got.positions[k])));

@@ -54,8 +54,8 @@ TEST(GltfWriter, GlbHeaderAndChunksAreValid) {
   const size_t bin = 20 + json_len;
   const uint32_t bin_len = ReadAt<uint32_t>(b, bin);
   EXPECT_EQ(ReadAt<uint32_t>(b, bin + 4), 0x004E4942u);  // "BIN\0"
-  // 4 vertices x (3 + 3 + 1 + 3) floats + 2 triangles x 3 indices, 4 bytes each.
-  EXPECT_EQ(bin_len, 4u * 40 + 2 * 12);
+  // 4 vertices x (3 + 3 + 1 + 1 + 3) floats + 2 triangles x 3 indices, 4 bytes each.
+  EXPECT_EQ(bin_len, 4u * 44 + 2 * 12);
   EXPECT_EQ(bin + 8 + bin_len, b.size());
 }
 
@@ -78,7 +78,7 @@ TEST(GltfWriter, NamesAttributesAndExtrasReadBack) {
   ASSERT_EQ(m.meshes.size(), 2u);
   const char* names[2] = {"boundary", "interior"};
   const std::vector<uint32_t> tris[2] = {{0, 1, 2}, {1, 3, 2}};
-  int shared[4] = {-1, -1, -1, -1};
+  int shared[5] = {-1, -1, -1, -1, -1};
   for (int g = 0; g < 2; ++g) {
     SCOPED_TRACE(names[g]);
     EXPECT_EQ(m.nodes[size_t(g)].name, names[g]);
@@ -90,9 +90,9 @@ TEST(GltfWriter, NamesAttributesAndExtrasReadBack) {
     EXPECT_EQ(p.mode, TINYGLTF_MODE_TRIANGLES);
     ASSERT_GE(p.material, 0);
     EXPECT_EQ(m.materials[size_t(p.material)].name, names[g]);
-    ASSERT_EQ(p.attributes.size(), 4u);
-    const char* attrs[4] = {"POSITION", "NORMAL", "_OWNER", "_REST"};
-    for (int k = 0; k < 4; ++k) {
+    ASSERT_EQ(p.attributes.size(), 5u);
+    const char* attrs[5] = {"POSITION", "NORMAL", "_OWNER", "_PIECE", "_REST"};
+    for (int k = 0; k < 5; ++k) {
       ASSERT_EQ(p.attributes.count(attrs[k]), 1u) << attrs[k];
       const int acc = p.attributes.at(attrs[k]);
       if (g == 0) shared[k] = acc;
@@ -109,6 +109,7 @@ TEST(GltfWriter, NamesAttributesAndExtrasReadBack) {
   EXPECT_EQ(Read<float>(m, p.attributes.at("POSITION")), s.positions);
   EXPECT_EQ(Read<float>(m, p.attributes.at("NORMAL")), s.normals);
   EXPECT_EQ(Read<float>(m, p.attributes.at("_OWNER")), (std::vector<float>{5, 9, 11, 3}));
+  EXPECT_EQ(Read<float>(m, p.attributes.at("_PIECE")), (std::vector<float>{0, 2, 2, 1}));
   EXPECT_EQ(Read<float>(m, p.attributes.at("_REST")), s.rest);
   const tinygltf::Accessor& pos = m.accessors[size_t(p.attributes.at("POSITION"))];
   EXPECT_EQ(pos.type, TINYGLTF_TYPE_VEC3);

@@ -35,6 +35,7 @@ std::vector<std::string> ExpectedHeader(int64_t frame, uint64_t version, size_t 
           "property float x", "property float y", "property float z",
           "property float nx", "property float ny", "property float nz",
           "property int owner",
+          "property int piece",
           "property float rx", "property float ry", "property float rz",
           "element face " + std::to_string(T),
           "property list uchar int vertex_indices",
@@ -51,13 +52,14 @@ TEST(PlyWriter, HeaderAndBinaryRecordsReadBack) {
   std::vector<std::string> header;
   size_t at = ParseHeader(bytes, &header);
   EXPECT_EQ(header, ExpectedHeader(42, 7, 4, 2));
-  ASSERT_EQ(bytes.size(), at + 4 * 40 + 2 * 14);
+  ASSERT_EQ(bytes.size(), at + 4 * 44 + 2 * 14);
   for (size_t v = 0; v < 4; ++v) {
     for (int c = 0; c < 3; ++c) EXPECT_EQ(ReadAt<float>(bytes, at + 4 * c), s.positions[3 * v + c]) << v;
     for (int c = 0; c < 3; ++c) EXPECT_EQ(ReadAt<float>(bytes, at + 12 + 4 * c), s.normals[3 * v + c]) << v;
     EXPECT_EQ(ReadAt<int32_t>(bytes, at + 24), s.owner[v]) << v;
-    for (int c = 0; c < 3; ++c) EXPECT_EQ(ReadAt<float>(bytes, at + 28 + 4 * c), s.rest[3 * v + c]) << v;
-    at += 40;
+    EXPECT_EQ(ReadAt<int32_t>(bytes, at + 28), s.piece[v]) << v;
+    for (int c = 0; c < 3; ++c) EXPECT_EQ(ReadAt<float>(bytes, at + 32 + 4 * c), s.rest[3 * v + c]) << v;
+    at += 44;
   }
   const int32_t tris[2][3] = {{0, 1, 2}, {1, 3, 2}};
   for (int t = 0; t < 2; ++t) {
@@ -73,8 +75,8 @@ TEST(PlyWriter, InteriorOnlyKeepsEveryVertexAndOneFace) {
   std::vector<std::string> header;
   const size_t at = ParseHeader(bytes, &header);
   EXPECT_EQ(header, ExpectedHeader(42, 7, 4, 1));
-  ASSERT_EQ(bytes.size(), at + 4 * 40 + 14);
-  const size_t f = at + 4 * 40;
+  ASSERT_EQ(bytes.size(), at + 4 * 44 + 14);
+  const size_t f = at + 4 * 44;
   EXPECT_EQ(ReadAt<int32_t>(bytes, f + 1), 1);
   EXPECT_EQ(ReadAt<int32_t>(bytes, f + 5), 3);
   EXPECT_EQ(ReadAt<int32_t>(bytes, f + 9), 2);

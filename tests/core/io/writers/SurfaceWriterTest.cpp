@@ -1,10 +1,15 @@
 #include "core/io/SurfaceWriter.h"
+#include "core/io/GltfWriter.h"
+#include "core/io/VtkWriter.h"
+#include "core/io/PlyWriter.h"
 #include "WritersTestUtil.h"
 
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <cstring>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 namespace shardmesh {
@@ -132,6 +137,52 @@ TEST(FrameSequenceWriter, OtherFormatsWriteOneFilePerFrameAndNoSeries) {
   EXPECT_EQ(std::distance(fs::directory_iterator(dir.path()), fs::directory_iterator()), 2);
   // The sequence's select applies: one (interior) face.
   EXPECT_NE(ReadFile(dir / "crack_042.ply").find("element face 1\n"), std::string::npos);
+}
+
+// With velocity on, each frame's file carries the vertices' motion since the frame written
+// before (per frame): 0 on the first; PLY vx vy vz after rx ry rz, glTF _VELOCITY, VTP velocity.
+TEST(FrameSequenceWriter, VelocityIsTheMotionSinceTheFrameBefore) {
+  TempDir dir;
+  FrameSequenceOptions o;
+  o.velocity = true;
+  auto w = FrameSequenceWriter::Create(dir / "ply", SurfaceFormat::Ply, SurfaceSelect::Both, o);
+  ASSERT_TRUE(w.ok()) << w.status();
+  Surface a = TwoTriangles();
+  Surface b = a;
+  b.frame = a.frame + 2;  // two frames later: the velocity is per frame
+  for (size_t v = 0; v < b.num_vertices(); ++v)
+    for (int c = 0; c < 3; ++c) b.positions[3 * v + size_t(c)] += float(2 * (c + 1));
+  ASSERT_TRUE((*w)->Write(a).ok());
+  ASSERT_TRUE((*w)->Write(b).ok());
+  auto velocities = [&](int64_t frame) {
+    std::ifstream in((*w)->FramePath(frame), std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_NE(bytes.find("property float vx\nproperty float vy\nproperty float vz\n"), std::string::npos);
+    const size_t body = bytes.find("end_header\n") + 11;
+    std::vector<float> out;
+    for (size_t v = 0; v < a.num_vertices(); ++v)
+      for (int c = 0; c < 3; ++c) {
+        float f;
+        std::memcpy(&f, bytes.data() + body + 56 * v + 44 + 4 * size_t(c), 4);
+        out.push_back(f);
+      }
+    return out;
+  };
+  for (float f : velocities(a.frame)) EXPECT_EQ(f, 0.f);
+  const std::vector<float> vb = velocities(b.frame);
+  for (size_t v = 0; v < a.num_vertices(); ++v)
+    for (int c = 0; c < 3; ++c) EXPECT_FLOAT_EQ(vb[3 * v + size_t(c)], float(c + 1)) << v;
+  // The other formats with a place for it.
+  Surface with = b;
+  SetVelocity(&a, &with);
+  const std::string vtp = EncodeVtp(with, SurfaceSelect::Both);
+  EXPECT_NE(vtp.find("Name=\"velocity\" NumberOfComponents=\"3\""), std::string::npos);
+  auto glb = EncodeGlb(with, SurfaceSelect::Both);
+  ASSERT_TRUE(glb.ok());
+  EXPECT_NE(glb->find("_VELOCITY"), std::string::npos);
+  // Without velocity, none is written.
+  EXPECT_EQ(EncodeVtp(b, SurfaceSelect::Both).find("velocity"), std::string::npos);
+  EXPECT_EQ(EncodePly(b, SurfaceSelect::Both).find("vx"), std::string::npos);
 }
 
 TEST(FrameSequenceWriter, ErrorsNameTheFolderOrFrame) {

@@ -71,7 +71,7 @@ TEST(VtkWriter, VtpArraysReadBack) {
             0u);
   EXPECT_EQ(Attr(v.piece, "NumberOfPoints"), "4");
   EXPECT_EQ(Attr(v.piece, "NumberOfPolys"), "2");
-  EXPECT_EQ(v.arrays.size(), 9u);
+  EXPECT_EQ(v.arrays.size(), 10u);
   EXPECT_NE(v.xml.find("<DataArray type=\"Int64\" Name=\"frame\" NumberOfTuples=\"1\" format=\"ascii\">42</DataArray>"),
             std::string::npos);
   EXPECT_NE(v.xml.find("Name=\"topology_version\" NumberOfTuples=\"1\" format=\"ascii\">7</DataArray>"),
@@ -82,6 +82,8 @@ TEST(VtkWriter, VtpArraysReadBack) {
   EXPECT_EQ(v.Array<float>("Normals"), s.normals);
   EXPECT_EQ(Attr(v.arrays.at("owner"), "type"), "Int32");
   EXPECT_EQ(v.Array<int32_t>("owner"), s.owner);
+  EXPECT_EQ(Attr(v.arrays.at("piece"), "type"), "Int32");
+  EXPECT_EQ(v.Array<int32_t>("piece"), s.piece);
   EXPECT_EQ(v.Array<float>("rest"), s.rest);
   EXPECT_EQ(Attr(v.arrays.at("interior"), "type"), "UInt8");
   EXPECT_EQ(v.Array<uint8_t>("interior"), s.interior);
@@ -107,7 +109,7 @@ TEST(VtkWriter, BoundaryOnlyAndEmpty) {
   EXPECT_EQ(Attr(e.piece, "NumberOfPolys"), "0");
   EXPECT_EQ(e.Array<float>("Points").size(), 0u);
   EXPECT_EQ(e.Array<int32_t>("offsets").size(), 0u);
-  EXPECT_EQ(e.raw.size(), 7u * 8);  // seven empty arrays, a byte count each
+  EXPECT_EQ(e.raw.size(), 8u * 8);  // eight empty arrays, a byte count each
 }
 
 TEST(VtkWriter, PvdListsFramesAscending) {

@@ -26,6 +26,7 @@ inline Surface TwoTriangles() {
   s.normals = {0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 1.0f, 0.6f, 0.0f, 0.8f, 0.0f, -1.0f, 0.0f};
   s.rest = {0.1f, 0.2f, 0.3f, 1.1f, 0.2f, 0.3f, 0.1f, 1.2f, 0.3f, 1.6f, 1.45f, -1.7f};
   s.owner = {5, 9, 11, 3};
+  s.piece = {0, 2, 2, 1};
   s.indices = {0, 1, 2, 1, 3, 2};
   s.interior = {0, 1};
   return s;
