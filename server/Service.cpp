@@ -491,7 +491,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grp
       if (st.ok() && svc_->store()) {
         // Not persisted, not final: the stream ends with DATA_LOSS instead of this surface (the
         // session keeps it for a resume; a restarted server resumes before this frame).
-        Status ps = svc_->store()->SaveState(*s);
+        Status ps = svc_->store()->SaveKept(*s);
+        if (ps.ok()) ps = svc_->store()->SaveState(*s);
         if (!ps.ok()) {
           spdlog::error("session {}: persisting frame {} failed: {}", s->id(), j->frame, ps.ToString());
           st = DataLoss("frame {}: its state could not be persisted: {}", j->frame, std::string(ps.message()));

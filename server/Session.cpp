@@ -203,6 +203,15 @@ void Session::KeepForResend(const v1::SurfaceHeader& header, int64_t keep) {
   k.normals = s.normals;
   kept_.push_back(std::move(k));
   while (int64_t(kept_.size()) > keep) kept_.pop_front();
+  CountKeptBytes();
+}
+
+void Session::RestoreKept(std::deque<Kept> kept) {
+  kept_ = std::move(kept);
+  CountKeptBytes();
+}
+
+void Session::CountKeptBytes() {
   // the per-frame arrays, and each topology version's once
   int64_t bytes = 0;
   const Surface* last = nullptr;

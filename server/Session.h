@@ -143,6 +143,19 @@ class Session {
   Persisted SaveState() const;     ///< call on the strand (or with no stream attached)
   Status RestoreState(const Persisted& p);
 
+  /// Resend buffer: the last surfaces served, oldest first. Consecutive frames of one topology
+  /// and pieces version share those arrays. Persisted by StateStore::SaveKept, so that a
+  /// restarted server can still send a surface the killed one had served but the client had
+  /// not received.
+  struct Kept {
+    v1::SurfaceHeader header;
+    std::shared_ptr<const Surface> topology;  // indices, interior, owner, piece, rest of its versions
+    std::vector<float> positions, normals;
+  };
+  const std::deque<Kept>& kept() const { return kept_; }  ///< call on the strand
+  /// Replaces the resend buffer (at load, before any stream), oldest first.
+  void RestoreKept(std::deque<Kept> kept);
+
  private:
   Session(Spec spec, WorkerPool* pool) : spec_(std::move(spec)), strand_(pool) {}
   // Declared first, so destroyed last: once every other member has freed its memory, the
@@ -163,13 +176,7 @@ class Session {
   std::atomic<int64_t> last_touch_ns_{0};
   mutable std::mutex stats_mu_;
   v1::SessionStats stats_;
-  // Resend buffer: the last surfaces served, oldest first. Consecutive frames of one topology
-  // version share its arrays.
-  struct Kept {
-    v1::SurfaceHeader header;
-    std::shared_ptr<const Surface> topology;  // indices, interior, owner, piece, rest of its versions
-    std::vector<float> positions, normals;
-  };
+  void CountKeptBytes();
   std::deque<Kept> kept_;
   std::atomic<int64_t> kept_bytes_{0};
 };

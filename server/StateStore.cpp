@@ -4,7 +4,13 @@
 #include "core/io/H5.h"
 #include "core/io/SurfaceWriter.h"
 
+#include <spdlog/spdlog.h>
+
 #include <chrono>
+#include <cstdio>
+#include <deque>
+#include <map>
+#include <set>
 #include <filesystem>
 #include <limits>
 
@@ -94,6 +100,110 @@ Status StateStore::SaveState(const Session& s) const {
   return WriteFileAtomically((fs::path(dir_) / s.id() / "state.h5").string(), bytes, kStateFile);
 }
 
+namespace {
+std::string TopologyName(const Surface& t) {
+  return fmt::format("topology_{}_{}.h5", t.topology_version, t.pieces_version);
+}
+}  // namespace
+
+Status StateStore::SaveKept(const Session& s) const {
+  const auto& kept = s.kept();
+  const fs::path folder = fs::path(dir_) / s.id() / "kept";
+  std::error_code ec;
+  if (kept.empty()) {
+    fs::remove_all(folder, ec);
+    return absl::OkStatus();
+  }
+  fs::create_directories(folder, ec);
+  if (ec) return Unavailable("{}: cannot create: {}", folder.string(), ec.message());
+  fs::permissions(folder, fs::perms::owner_all, ec);
+  const h5::WriteOptions raw{0, 0};
+  const Session::Kept& k = kept.back();
+  const Surface& t = *k.topology;
+  const fs::path topo = folder / TopologyName(t);
+  if (!fs::exists(topo)) {
+    SHARDMESH_ASSIGN_OR_RETURN(h5::File f, h5::File::CreateInMemory(topo.string()));
+    const int64_t V = int64_t(t.owner.size()), T = int64_t(t.interior.size());
+    SHARDMESH_RETURN_IF_ERROR(f.Write<uint32_t>("/indices", t.indices, {T, 3}, raw));
+    SHARDMESH_RETURN_IF_ERROR(f.Write<uint8_t>("/interior", t.interior, {T}, raw));
+    SHARDMESH_RETURN_IF_ERROR(f.Write<int32_t>("/owner", t.owner, {V}, raw));
+    SHARDMESH_RETURN_IF_ERROR(f.Write<int32_t>("/piece", t.piece, {int64_t(t.piece.size())}, raw));
+    SHARDMESH_RETURN_IF_ERROR(f.Write<float>("/rest", t.rest, {int64_t(t.rest.size() / 3), 3}, raw));
+    SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "topology_version", int64_t(t.topology_version)));
+    SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "pieces_version", int64_t(t.pieces_version)));
+    SHARDMESH_ASSIGN_OR_RETURN(std::string bytes, f.Image());
+    SHARDMESH_RETURN_IF_ERROR(WriteFileAtomically(topo.string(), bytes, kStateFile));
+  }
+  {
+    const fs::path path = folder / fmt::format("frame_{}.h5", k.header.frame());
+    SHARDMESH_ASSIGN_OR_RETURN(h5::File f, h5::File::CreateInMemory(path.string()));
+    const std::string header = k.header.SerializeAsString();
+    SHARDMESH_RETURN_IF_ERROR(
+        f.Write<uint8_t>("/header", std::vector<uint8_t>(header.begin(), header.end()), {int64_t(header.size())}, raw));
+    SHARDMESH_RETURN_IF_ERROR(f.Write<float>("/positions", k.positions, {int64_t(k.positions.size() / 3), 3}, raw));
+    SHARDMESH_RETURN_IF_ERROR(f.Write<float>("/normals", k.normals, {int64_t(k.normals.size() / 3), 3}, raw));
+    SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "topology_version", int64_t(t.topology_version)));
+    SHARDMESH_RETURN_IF_ERROR(f.WriteAttr("/", "pieces_version", int64_t(t.pieces_version)));
+    SHARDMESH_ASSIGN_OR_RETURN(std::string bytes, f.Image());
+    SHARDMESH_RETURN_IF_ERROR(WriteFileAtomically(path.string(), bytes, kStateFile));
+  }
+  // Files the buffer no longer holds.
+  std::set<std::string> keep;
+  for (const Session::Kept& e : kept) {
+    keep.insert(fmt::format("frame_{}.h5", e.header.frame()));
+    keep.insert(TopologyName(*e.topology));
+  }
+  for (const auto& entry : fs::directory_iterator(folder, ec))
+    if (!keep.count(entry.path().filename().string())) fs::remove(entry.path(), ec);
+  return absl::OkStatus();
+}
+
+namespace {
+// The resend buffer saved by SaveKept, for the frames before `next_frame`, oldest first.
+StatusOr<std::deque<Session::Kept>> LoadKept(const fs::path& folder, int64_t next_frame) {
+  std::deque<Session::Kept> out;
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec)) return out;
+  std::map<int64_t, fs::path> frames;
+  for (const auto& entry : fs::directory_iterator(folder, ec)) {
+    const std::string name = entry.path().filename().string();
+    long long f = -1;
+    if (std::sscanf(name.c_str(), "frame_%lld.h5", &f) == 1 && f >= 0 && f < next_frame) frames[f] = entry.path();
+  }
+  std::map<std::string, std::shared_ptr<const Surface>> topologies;
+  for (const auto& [frame, path] : frames) {
+    SHARDMESH_ASSIGN_OR_RETURN(h5::File f, h5::File::Open(path.string()));
+    Session::Kept k;
+    SHARDMESH_ASSIGN_OR_RETURN(std::vector<uint8_t> header, f.Read<uint8_t>("/header"));
+    if (!k.header.ParseFromArray(header.data(), int(header.size())) || k.header.frame() != frame)
+      return InvalidArgument("{}: the surface header does not read back", path.string());
+    SHARDMESH_ASSIGN_OR_RETURN(k.positions, f.Read<float>("/positions"));
+    SHARDMESH_ASSIGN_OR_RETURN(k.normals, f.Read<float>("/normals"));
+    SHARDMESH_ASSIGN_OR_RETURN(const int64_t tv, f.ReadIntAttr("/", "topology_version"));
+    SHARDMESH_ASSIGN_OR_RETURN(const int64_t pv, f.ReadIntAttr("/", "pieces_version"));
+    const std::string tname = fmt::format("topology_{}_{}.h5", tv, pv);
+    auto it = topologies.find(tname);
+    if (it == topologies.end()) {
+      SHARDMESH_ASSIGN_OR_RETURN(h5::File tf, h5::File::Open((folder / tname).string()));
+      auto t = std::make_shared<Surface>();
+      t->topology_version = uint64_t(tv);
+      t->pieces_version = uint64_t(pv);
+      SHARDMESH_ASSIGN_OR_RETURN(t->indices, tf.Read<uint32_t>("/indices"));
+      SHARDMESH_ASSIGN_OR_RETURN(t->interior, tf.Read<uint8_t>("/interior"));
+      SHARDMESH_ASSIGN_OR_RETURN(t->owner, tf.Read<int32_t>("/owner"));
+      SHARDMESH_ASSIGN_OR_RETURN(t->piece, tf.Read<int32_t>("/piece"));
+      SHARDMESH_ASSIGN_OR_RETURN(t->rest, tf.Read<float>("/rest"));
+      it = topologies.emplace(tname, std::move(t)).first;
+    }
+    if (k.positions.size() != 3 * it->second->owner.size() || k.normals.size() != k.positions.size())
+      return InvalidArgument("{}: its arrays do not match the topology {}", path.string(), tname);
+    k.topology = it->second;
+    out.push_back(std::move(k));
+  }
+  return out;
+}
+}  // namespace
+
 void StateStore::Remove(const std::string& id) const {
   std::error_code ec;
   fs::remove_all(fs::path(dir_) / id, ec);
@@ -173,6 +283,13 @@ StatusOr<std::shared_ptr<Session>> StateStore::Load(const std::string& id, Worke
     SHARDMESH_ASSIGN_OR_RETURN(p.next_frame, st.ReadIntAttr("/", "next_frame"));
     SHARDMESH_ASSIGN_OR_RETURN(p.extractor.frames, st.ReadIntAttr("/", "extractor_frames"));
     SHARDMESH_RETURN_IF_ERROR(s->RestoreState(p));
+    // The surfaces a client may not have received yet; without them the session still loads,
+    // and a resume before them is refused (OUT_OF_RANGE) as for any surface no longer kept.
+    auto kept = LoadKept(folder / "kept", p.next_frame);
+    if (kept.ok())
+      s->RestoreKept(*std::move(kept));
+    else
+      spdlog::warn("session {}: the surfaces kept for a resume did not load: {}", id, kept.status().ToString());
   }
   return s;
 }

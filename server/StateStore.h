@@ -38,6 +38,12 @@ class StateStore {
   Status SaveSpec(const Session& s) const;
   /// Rewrites state.h5 (call on the session's strand, after a frame).
   Status SaveState(const Session& s) const;
+  /// Writes the resend buffer's newest surface (kept/frame_<F>.h5, its topology in
+  /// kept/topology_<version>_<pieces>.h5 once) and removes the files the buffer no longer
+  /// holds. Call on the strand after a frame, before SaveState: a kill between the two leaves
+  /// a surface of a frame the state does not have yet, which the load ignores (the frame runs
+  /// again, with the same result).
+  Status SaveKept(const Session& s) const;
   /// Removes a session's folder.
   void Remove(const std::string& id) const;
   /// Loads every session folder; a folder that fails to load is reported in `errors` (with

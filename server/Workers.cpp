@@ -48,25 +48,26 @@ void Strand::Post(std::function<void()> fn) {
 }
 
 void Strand::Drain() {
-  // A job may hold the last reference to the strand's owner: each finished job is destroyed
-  // only after the strand's own state was last touched.
+  // One job, then the strand goes to the back of the pool's queue again while it has more: a
+  // session with frames always queued must not keep a worker from the other sessions. The
+  // queued jobs hold references to the strand's owner, so it lives until the next Drain; the
+  // finished job (which may hold the last one) is destroyed only after the strand's own state
+  // was last touched.
   std::function<void()> fn;
   {
     std::lock_guard<std::mutex> l(mu_);
     fn = std::move(q_.front());
     q_.pop_front();
   }
-  for (;;) {
-    fn();
-    std::function<void()> done = std::move(fn);
+  fn();
+  std::function<void()> done = std::move(fn);
+  bool more = false;
+  {
     std::lock_guard<std::mutex> l(mu_);
-    if (q_.empty()) {
-      running_ = false;
-      break;  // `done` is destroyed after the lock is released (reverse order of declaration)
-    }
-    fn = std::move(q_.front());
-    q_.pop_front();
+    more = !q_.empty();
+    if (!more) running_ = false;
   }
+  if (more) pool_->Post([this] { Drain(); });
 }
 
 }  // namespace shardmesh::server

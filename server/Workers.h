@@ -1,6 +1,7 @@
 // shardmesh: the server's own worker threads. Extraction never runs on gRPC's threads: a
 // reactor hands each frame to its session's Strand, which runs the session's jobs one at a
-// time, in order, on the shared WorkerPool (sessions run in parallel with each other).
+// time, in order, on the shared WorkerPool (sessions run in parallel with each other). A
+// strand gives its worker back after each job, so the sessions take turns.
 #pragma once
 
 #include <condition_variable>

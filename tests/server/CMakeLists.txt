@@ -1,4 +1,4 @@
-shardmesh_test(server_test SOURCES service_test.cpp bad_input_test.cpp process_test.cpp security_test.cpp session_options_test.cpp
+shardmesh_test(server_test SOURCES service_test.cpp bad_input_test.cpp process_test.cpp security_test.cpp session_options_test.cpp workers_test.cpp
   delivery_test.cpp persistence_test.cpp limits_test.cpp
   LIBS shardmesh_client_local shardmesh_server shardmesh_scenes TIMEOUT 120)
 target_compile_definitions(server_test PRIVATE SHARDMESH_SERVER_BIN="$<TARGET_FILE:shardmesh-server>")

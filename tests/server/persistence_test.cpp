@@ -119,10 +119,10 @@ TEST(Persistence, AFrameThatCannotBePersistedEndsTheStreamWithDataLoss) {
 
 // Streams the small scene through a server process with a state dir and kills it (SIGKILL)
 // after a random number of surfaces, twice a trial; after each restart the client attaches
-// and resumes at next_frame. The state always loads (never half written), is never behind
-// the surfaces received, and every surface equals the uninterrupted run's. Surfaces served
-// but not received before a kill are counted: the resend buffer does not survive a restart
-// (docs/protocol.md, "Delivery", known limit).
+// and resumes after the last surface it received. The state always loads (never half
+// written), is never behind the surfaces received, and the client gets every surface once, in
+// order, each equal to the uninterrupted run's: those the killed server served but the client
+// never received come from the persisted resend buffer.
 TEST(Persistence, KilledAtAnyMomentTheStateIsWholeAndNeverBehind) {
   TempDir t("persist_kill");
   const std::string dir = t / "state";
@@ -131,6 +131,7 @@ TEST(Persistence, KilledAtAnyMomentTheStateIsWholeAndNeverBehind) {
   const std::vector<Surface> ref = Reference(sc, f);
   const int64_t n = int64_t(f.x.size());
   std::mt19937 rng(5);
+  int64_t resent = 0;
   for (int trial = 0; trial < 6; ++trial) {
     fs::remove_all(dir);
     std::string id, token;
@@ -153,6 +154,7 @@ TEST(Persistence, KilledAtAnyMomentTheStateIsWholeAndNeverBehind) {
         token = s->token();
       } else {
         s = (*c)->Attach(id, token);
+        s->set_last_received(received - 1);  // resume: the surfaces after it again first
       }
       auto next = s->OpenStream();
       ASSERT_TRUE(next.ok()) << next.status();
@@ -160,8 +162,7 @@ TEST(Persistence, KilledAtAnyMomentTheStateIsWholeAndNeverBehind) {
       // never ahead by more than the frames it served unreceived (at most the queue)
       ASSERT_GE(*next, received) << "trial " << trial << ": a surface the client holds was lost";
       ASSERT_LE(*next, received + 8) << "trial " << trial;
-      unreceived += *next - received;
-      received = *next;
+      unreceived += *next - received;  // served by the killed server; the restarted one resends them
       const int64_t kill_after = kills < 2 ? received + int64_t(rng() % 3) : n;  // two kills a trial
       bool killed = false;
       std::thread sender([&, from = *next] {
@@ -177,6 +178,8 @@ TEST(Persistence, KilledAtAnyMomentTheStateIsWholeAndNeverBehind) {
         EXPECT_EQ(g.frame, received);
         received = g.frame + 1;
         if (received >= kill_after && received < n) {
+          // Let the frames in flight be served (and persisted) unread, then kill.
+          std::this_thread::sleep_for(std::chrono::milliseconds(40));
           p.Kill();
           killed = true;
           ++kills;
@@ -186,10 +189,14 @@ TEST(Persistence, KilledAtAnyMomentTheStateIsWholeAndNeverBehind) {
       sender.join();
       if (!killed) break;
     }
-    EXPECT_EQ(received, n) << "trial " << trial;
+    EXPECT_EQ(received, n) << "trial " << trial << ": every surface, each once and in order";
     EXPECT_EQ(kills, 2) << "trial " << trial;
-    if (unreceived) std::printf("trial %d: %lld surface(s) served but not received before a kill\n", trial, (long long)unreceived);
+    resent += unreceived;
+    if (unreceived)
+      std::printf("trial %d: %lld surface(s) served but not received before a kill, resent after the restart\n",
+                  trial, (long long)unreceived);
   }
+  EXPECT_GT(resent, 0) << "no kill caught a surface served but unread: the resend path went untested";
 }
 
 }  // namespace
