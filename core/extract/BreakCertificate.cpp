@@ -1,6 +1,7 @@
 #include "core/extract/BreakCertificate.h"
 
 #include "core/extract/BreakInferenceImpl.h"
+#include "core/extract/Pieces.h"
 #include "core/extract/TransformImpl.h"
 
 #include <omp.h>
@@ -9,7 +10,6 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
-#include <numeric>
 
 namespace shardmesh {
 
@@ -101,27 +101,9 @@ void BreakCertificate::UpdateTolerance(int32_t i) {
 
 void BreakCertificate::Regroup(const RestMesh& m) {
   const int32_t n = int32_t(n_);
-  std::vector<int32_t> parent(static_cast<size_t>(n));
-  std::iota(parent.begin(), parent.end(), 0);
-  auto find = [&](int32_t a) {
-    while (parent[size_t(a)] != a) {
-      parent[size_t(a)] = parent[size_t(parent[size_t(a)])];
-      a = parent[size_t(a)];
-    }
-    return a;
-  };
-  for (size_t b = 0; b < bonds_; ++b) {
-    if (broken_[b]) continue;
-    const int32_t ra = find(m.bonds[b][0]), rb = find(m.bonds[b][1]);
-    if (ra != rb) parent[size_t(std::max(ra, rb))] = std::min(ra, rb);
-  }
-  // Groups numbered by their smallest particle; order_ by group, ascending within.
-  group_.assign(size_t(n), -1);
+  // Groups: the components (numbered by their smallest particle); order_ by group, ascending.
   int32_t groups = 0;
-  for (int32_t i = 0; i < n; ++i) {
-    const int32_t r = find(i);
-    group_[size_t(i)] = r == i ? groups++ : group_[size_t(r)];
-  }
+  group_ = BondComponents(m, broken_, &groups);
   group_off_.assign(size_t(groups) + 1, 0);
   for (int32_t i = 0; i < n; ++i) ++group_off_[size_t(group_[size_t(i)]) + 1];
   for (int32_t g = 0; g < groups; ++g) group_off_[size_t(g) + 1] += group_off_[size_t(g)];

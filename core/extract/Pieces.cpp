@@ -5,7 +5,7 @@
 
 namespace shardmesh {
 
-void PieceTracker::Reset(const RestMesh& m, const std::vector<uint8_t>& broken) {
+std::vector<int32_t> BondComponents(const RestMesh& m, const std::vector<uint8_t>& broken, int32_t* count) {
   const int32_t n = m.num_particles();
   std::vector<int32_t> parent(static_cast<size_t>(n));
   std::iota(parent.begin(), parent.end(), 0);
@@ -19,19 +19,24 @@ void PieceTracker::Reset(const RestMesh& m, const std::vector<uint8_t>& broken) 
   for (size_t b = 0; b < m.bonds.size(); ++b) {
     if (broken[b]) continue;
     const int32_t ra = find(m.bonds[b][0]), rb = find(m.bonds[b][1]);
-    if (ra != rb) parent[size_t(std::max(ra, rb))] = std::min(ra, rb);
+    if (ra != rb) parent[size_t(std::max(ra, rb))] = std::min(ra, rb);  // a root is its tree's smallest
   }
-  piece_.assign(size_t(n), -1);
-  piece_min_.clear();
-  for (int32_t i = 0; i < n; ++i) {  // a root is its component's smallest particle
+  std::vector<int32_t> label(static_cast<size_t>(n));
+  int32_t next = 0;
+  for (int32_t i = 0; i < n; ++i) {
     const int32_t r = find(i);
-    if (r == i) {
-      piece_[size_t(i)] = int32_t(piece_min_.size());
-      piece_min_.push_back(i);
-    } else {
-      piece_[size_t(i)] = piece_[size_t(r)];
-    }
+    label[size_t(i)] = r == i ? next++ : label[size_t(r)];
   }
+  *count = next;
+  return label;
+}
+
+void PieceTracker::Reset(const RestMesh& m, const std::vector<uint8_t>& broken) {
+  const int32_t n = m.num_particles();
+  int32_t count = 0;
+  piece_ = BondComponents(m, broken, &count);
+  piece_min_.assign(size_t(count), -1);
+  for (int32_t i = n; i-- > 0;) piece_min_[size_t(piece_[size_t(i)])] = i;
   mark_a_.assign(size_t(n), 0);
   mark_b_.assign(size_t(n), 0);
   mark_t_.assign(size_t(n), 0);

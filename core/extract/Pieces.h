@@ -28,6 +28,11 @@
 
 namespace shardmesh {
 
+/// The connected components of the particles by their intact bonds (`broken`: B bytes,
+/// nonzero = broken), numbered 0, 1, ... in ascending order of their smallest particle: one
+/// label per particle (N); `count` gets the number of components.
+std::vector<int32_t> BondComponents(const RestMesh& mesh, const std::vector<uint8_t>& broken, int32_t* count);
+
 class PieceTracker {
  public:
   /// Numbers the components of the intact bonds (`broken`: B bytes, nonzero = broken).
