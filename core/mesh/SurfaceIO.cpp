@@ -24,23 +24,40 @@ namespace {
 //   - a list's length must be an unsigned 8- or 16-bit integer (a length of a signed or wider
 //     type, -1 or 4e9, is one allocation of that many entries);
 //   - no "halfedge" element (the reader expects its fields' types without checking them; no
-//     closed surface needs it).
-// The first two were found by tests/fuzz/surface_fuzz; the others are the same unchecked
-// assumptions, seen in the reader's code.
-Status CheckPlyHeader(const std::string& path) {
+//     closed surface needs it);
+//   - an element's count is at most the file's size in bytes, and an element with items has a
+//     property (the reader loops over the count reading the properties: with none it never
+//     reaches the end of the file, and "element vertex -1" is 2^64 - 1 items).
+// The first two and the last were found by tests/fuzz/surface_fuzz; the others are the same
+// unchecked assumptions, seen in the reader's code.
+Status CheckPlyHeader(const std::string& path, size_t file_bytes) {
   std::ifstream in(path, std::ios::binary);
   std::string line, element;
   bool have_element = false;
+  size_t items = 0, properties = 0;
+  int element_line = 0;
+  auto element_done = [&] {
+    if (have_element && items > 0 && properties == 0)
+      return InvalidArgument("{}:{}: PLY element {} has {} items and no property", path, element_line, element, items);
+    return absl::OkStatus();
+  };
   for (int no = 1; std::getline(in, line); ++no) {
     std::istringstream words(line);
     std::string keyword;
     words >> keyword;
     if (keyword == "end_header") break;
     if (keyword == "element") {
-      words >> element;
+      SHARDMESH_RETURN_IF_ERROR(element_done());
+      words >> element >> items;  // as the reader reads it: "-1" is 2^64 - 1
       have_element = true;
+      properties = 0;
+      element_line = no;
       if (element == "halfedge") return InvalidArgument("{}:{}: PLY halfedge elements are not read", path, no);
+      if (items > file_bytes)
+        return InvalidArgument("{}:{}: PLY element {} of {} items in a file of {} bytes", path, no, element, items,
+                               file_bytes);
     } else if (keyword == "property") {
+      ++properties;
       if (!have_element) return InvalidArgument("{}:{}: PLY property before any element", path, no);
       std::string type, name;
       words >> type >> name;
@@ -58,8 +75,31 @@ Status CheckPlyHeader(const std::string& path) {
                                type);
     }
   }
-  return absl::OkStatus();
+  return element_done();
 }
+
+// The containers CGAL's readers fill, with a bound on what a count read from the file may
+// make them hold: an OFF header's vertex and facet counts and a facet's vertex count are
+// resized to as read: a facet of 2^62 vertices threw std::length_error out of the reader
+// (found by tests/fuzz/surface_fuzz), and 10^9 vertices would take 24 GB. A file of S
+// bytes holds at most S points, S polygons and S vertices in a polygon, so resizing past S
+// throws TooLarge, which ReadClosedSurface turns into an error.
+struct TooLarge {
+  size_t n;
+};
+thread_local size_t g_bound = 0;
+template <class T>
+struct BoundedVector : std::vector<T> {
+  using std::vector<T>::vector;
+  void resize(size_t n) {
+    if (n > g_bound) throw TooLarge{n};
+    std::vector<T>::resize(n);
+  }
+  void reserve(size_t n) {
+    if (n > g_bound) throw TooLarge{n};
+    std::vector<T>::reserve(n);
+  }
+};
 }  // namespace
 
 StatusOr<ClosedSurface> ReadClosedSurface(const std::string& path) {
@@ -67,13 +107,23 @@ StatusOr<ClosedSurface> ReadClosedSurface(const std::string& path) {
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
   if (ext != ".off" && ext != ".obj" && ext != ".ply")
     return InvalidArgument("{}: unknown surface format '{}' (expected .off, .obj or .ply)", path, ext);
-  if (!std::ifstream(path).good()) return NotFound("{}: cannot open", path);
-  if (ext == ".ply") SHARDMESH_RETURN_IF_ERROR(CheckPlyHeader(path));
+  std::ifstream probe(path, std::ios::binary | std::ios::ate);
+  if (!probe.good()) return NotFound("{}: cannot open", path);
+  const size_t file_bytes = size_t(std::max<std::streamoff>(probe.tellg(), 0));
+  probe.close();
+  if (ext == ".ply") SHARDMESH_RETURN_IF_ERROR(CheckPlyHeader(path, file_bytes));
   using Point = CGAL::Exact_predicates_inexact_constructions_kernel::Point_3;
-  std::vector<Point> pts;
-  std::vector<std::vector<std::size_t>> polys;
-  if (!CGAL::IO::read_polygon_soup(path, pts, polys, CGAL::parameters::verbose(false)))
-    return InvalidArgument("{}: not a readable {} surface", path, ext.substr(1));
+  BoundedVector<Point> pts;
+  BoundedVector<BoundedVector<std::size_t>> polys;
+  g_bound = file_bytes;
+  try {
+    if (!CGAL::IO::read_polygon_soup(path, pts, polys, CGAL::parameters::verbose(false)))
+      return InvalidArgument("{}: not a readable {} surface", path, ext.substr(1));
+  } catch (const TooLarge& e) {
+    return InvalidArgument("{}: a count of {} in a file of {} bytes", path, e.n, file_bytes);
+  } catch (const std::exception& e) {  // CGAL's readers may throw on what they cannot parse
+    return InvalidArgument("{}: not a readable {} surface ({})", path, ext.substr(1), e.what());
+  }
   ClosedSurface s;
   s.V.reserve(pts.size());
   for (const Point& p : pts) s.V.push_back({p.x(), p.y(), p.z()});

@@ -293,6 +293,30 @@ TEST(Surface, PlyHeadersTheReaderWouldMisreadAreRefused) {
   EXPECT_EQ(Message(read("e.ply", "ply\nformat ascii 1.0\nelement halfedge 0\nproperty float source\n"
                                   "element vertex 4\nproperty float x\nproperty float y\nproperty float z\n" + tail).status()),
             dir + "e.ply:3: PLY halfedge elements are not read");
+  // Counts: "-1" items, and items without a property (the reader would loop forever).
+  EXPECT_EQ(Message(read("f.ply", "ply\nformat ascii 1.0\nelement vertex -1\nproperty float x\nproperty float y\n"
+                                  "property float z\n" + tail).status()),
+            dir + "f.ply:3: PLY element vertex of 18446744073709551615 items in a file of 211 bytes");
+  EXPECT_EQ(Message(read("g.ply", "ply\nformat ascii 1.0\nelement junk 3\nelement vertex 4\nproperty float x\n"
+                                  "property float y\nproperty float z\n" + tail).status()),
+            dir + "g.ply:3: PLY element junk has 3 items and no property");
+}
+
+// OFF counts past what the file can hold (the reader resizes to them as read: a facet of 2^62
+// vertices threw out of it, found by tests/fuzz; 10^9 vertices would take 24 GB) are refused.
+TEST(Surface, OffCountsPastTheFileAreRefused) {
+  const std::string dir = ::testing::TempDir() + "/shardmesh_off_";
+  auto read = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + name) << text;
+    return ReadClosedSurface(dir + name);
+  };
+  const std::string faces = "3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
+  auto good = read("good.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n" + faces);
+  ASSERT_TRUE(good.ok()) << good.status();
+  EXPECT_EQ(Message(read("a.off", "OFF\n1000000000 4 0\n0 0 0\n").status()),
+            dir + "a.off: a count of 1000000000 in a file of 25 bytes");
+  EXPECT_EQ(Message(read("b.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n1000000000 0 2 1\n").status()),
+            dir + "b.off: a count of 1000000000 in a file of 51 bytes");
 }
 
 // The acceptance test of the surface builder.
