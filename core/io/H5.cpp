@@ -154,6 +154,25 @@ StatusOr<int64_t> CheckedElements(hid_t file, const std::string& fname, const st
   return total;
 }
 
+// The same bound on what reading a dataset makes HDF5 allocate on its own, from the stored
+// element size (a numeric element is 1 to 16 bytes) and, for a chunked dataset, one chunk (a
+// chunk is read whole). Found by tests/fuzz: a damaged chunk shape (27 x 13434883 doubles in
+// a 12 kB file) had HDF5 allocate 2.9 GB, and "doubles" of 40 or 155 bytes led HDF5's own
+// reading out of its buffers.
+Status CheckStorage(hid_t file, hid_t ds, const std::string& fname, const std::string& path, int64_t element_size) {
+  if (element_size < 1 || element_size > 16)
+    return InvalidArgument("{}: dataset {}: elements of {} bytes are not numbers", fname, path, element_size);
+  Id dcpl(H5Dget_create_plist(ds), H5Pclose);
+  if (!dcpl.ok()) return InvalidArgument("{}: dataset {}: no creation properties{}", fname, path, Why());
+  if (H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return absl::OkStatus();
+  const int rank = H5Pget_chunk(dcpl.get(), 0, nullptr);
+  if (rank < 0 || rank > 32) return InvalidArgument("{}: dataset {}: cannot read its chunk shape{}", fname, path, Why());
+  std::vector<hsize_t> chunk(size_t(rank) + 1);
+  H5Pget_chunk(dcpl.get(), rank, chunk.data());
+  std::vector<int64_t> dims(chunk.begin(), chunk.begin() + rank);
+  return CheckedElements(file, fname, path + " (one chunk)", dims, size_t(element_size)).status();
+}
+
 Id LinkCreateProps() {
   Id lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose);
   if (lcpl.ok()) H5Pset_create_intermediate_group(lcpl.get(), 1);
@@ -392,6 +411,7 @@ StatusOr<std::vector<T>> File::Read(const std::string& path, std::vector<int64_t
   std::vector<T> out(static_cast<size_t>(total));
   if (total > 0) {
     Id ds(H5Dopen2(id_, path.c_str(), H5P_DEFAULT), H5Dclose);
+    SHARDMESH_RETURN_IF_ERROR(CheckStorage(id_, ds.get(), name_, path, info.element_size));
     if (H5Dread(ds.get(), NativeType<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
       return InvalidArgument("{}: cannot read dataset {}{}", name_, path, Why());
   }
@@ -414,6 +434,7 @@ StatusOr<std::vector<T>> File::ReadRows(const std::string& path, int64_t first, 
   std::vector<T> out(static_cast<size_t>(total));
   if (total > 0) {
     Id ds(H5Dopen2(id_, path.c_str(), H5P_DEFAULT), H5Dclose);
+    SHARDMESH_RETURN_IF_ERROR(CheckStorage(id_, ds.get(), name_, path, info.element_size));
     Id fspace(H5Dget_space(ds.get()), H5Sclose);
     std::vector<hsize_t> start(d.size(), 0), cnt(d.begin(), d.end());
     start[0] = hsize_t(first);

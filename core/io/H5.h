@@ -104,6 +104,8 @@ class File {
   /// each entry of `expect_trailing` (dims 1..rank-1, -1 = any) must match. A shape of more
   /// than 1100 bytes per byte of the file (deflate stores at best about 1032), plus 1 MiB, is
   /// refused before anything is allocated: no file holds that much (a damaged or forged shape).
+  /// So is a chunk past the same bound, or a stored element of more than 16 bytes, which HDF5
+  /// would allocate for or read on its own.
   template <class T>
   StatusOr<std::vector<T>> Read(const std::string& path, std::vector<int64_t>* dims = nullptr,
                                 int expect_rank = -1, const std::vector<int64_t>& expect_trailing = {}) const;

@@ -190,6 +190,30 @@ void RestMeshes(const RestMesh& cube) {
     Check(img.status(), "image");
     WriteFile(d + "/regress-huge-shape.h5", *img);
   }
+  // regression: particles stored in chunks of 65536 x 1024, and as integers of 40 bytes
+  for (const char* name : {"regress-huge-chunk.h5", "regress-wide-elements.h5"}) {
+    auto f = h5::File::CreateInMemory();
+    Check(f.status(), "h5");
+    Check(f->WriteAttr("/", "format", kRestMeshFormat), "attr");
+    Check(f->WriteAttr("/", "version", int64_t(1)), "attr");
+    hsize_t dims[2] = {4, 3}, maxd[2] = {H5S_UNLIMITED, H5S_UNLIMITED}, chunk[2] = {65536, 1024};
+    const bool wide = name[8] == 'w';
+    const hid_t type = H5Tcopy(wide ? H5T_STD_I64LE : H5T_NATIVE_DOUBLE);
+    if (wide) H5Tset_size(type, 40);
+    const hid_t space = H5Screate_simple(2, dims, wide ? nullptr : maxd), dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    if (!wide) H5Pset_chunk(dcpl, 2, chunk);
+    const hid_t ds = H5Dcreate2(f->id(), "/particles", type, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    if (ds < 0) Check(Internal("cannot create {}", name), "dataset");
+    H5Dclose(ds);
+    H5Pclose(dcpl);
+    H5Sclose(space);
+    H5Tclose(type);
+    std::vector<int32_t> tet = {0, 1, 3, 2};
+    Check(f->Write<int32_t>("/tets", tet, {1, 4}), "tets");
+    auto img = f->Image();
+    Check(img.status(), "image");
+    WriteFile(d + "/" + name, *img);
+  }
   by_hand("one-tet.h5", 1, true, 2);
   by_hand("near-id.h5", 1, true, 4);
   by_hand("near-notets.h5", 1, false, 2);

@@ -85,6 +85,41 @@ TEST(H5, ShapesPastWhatTheFileHoldsAreRefused) {
             "big.h5: dataset /x: rows [9223372036854775807, 9223372036854775809) outside [0, 1099511627776)");
 }
 
+// The same for what HDF5 would allocate itself: a chunk past the bound, elements that are no
+// numbers' size (found by tests/fuzz).
+TEST(H5, ChunksAndElementSizesPastTheBoundAreRefused) {
+  auto f = File::CreateInMemory("odd.h5");
+  ASSERT_TRUE(f.ok());
+  std::vector<double> x(12, 1.0);
+  {  // 4 x 3 doubles in chunks of 65536 x 1024 (512 MB)
+    hsize_t dims[2] = {4, 3}, maxd[2] = {H5S_UNLIMITED, H5S_UNLIMITED}, chunk[2] = {65536, 1024};
+    const hid_t space = H5Screate_simple(2, dims, maxd), dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(dcpl, 2, chunk);
+    const hid_t ds = H5Dcreate2(f->id(), "/chunky", H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    ASSERT_GE(ds, 0);
+    H5Dclose(ds);
+    H5Pclose(dcpl);
+    H5Sclose(space);
+  }
+  {  // 4 x 3 integers of 40 bytes each
+    hsize_t dims[2] = {4, 3};
+    const hid_t type = H5Tcopy(H5T_STD_I64LE);
+    ASSERT_GE(H5Tset_size(type, 40), 0);
+    const hid_t space = H5Screate_simple(2, dims, nullptr);
+    const hid_t ds = H5Dcreate2(f->id(), "/wide", type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    ASSERT_GE(ds, 0);
+    H5Dclose(ds);
+    H5Sclose(space);
+    H5Tclose(type);
+  }
+  const std::string chunky = Message(f->Read<double>("/chunky", nullptr, 2, {3}).status());
+  EXPECT_EQ(chunky.rfind("odd.h5: dataset /chunky (one chunk): shape 65536 x 1024 is more data than a file of ", 0), 0u)
+      << chunky;
+  EXPECT_EQ(Message(f->ReadRows<double>("/wide", 0, 1).status()), "odd.h5: dataset /wide: elements of 40 bytes are not numbers");
+  ASSERT_TRUE(f->Write<double>("/fine", x, {4, 3}).ok());  // what the helper writes reads back
+  EXPECT_TRUE(f->Read<double>("/fine", nullptr, 2, {3}).ok());
+}
+
 TEST(H5, AttributesAndImages) {
   auto f = File::CreateInMemory("attr.h5");
   ASSERT_TRUE(f.ok());
