@@ -5,6 +5,8 @@
 // input into the several files some readers take (a TetGen .node and .ele, dump files).
 #pragma once
 
+#include "core/common/Status.h"
+
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -61,6 +63,13 @@ inline std::vector<std::string_view> SplitNul(const uint8_t* data, size_t size, 
   }
   parts.push_back(s);
   return parts;
+}
+
+/// With SHARDMESH_FUZZ_VERBOSE set, prints what a decoder said (to see why an input is
+/// refused when replaying it: SHARDMESH_FUZZ_VERBOSE=1 build-fuzz/fuzz/X_fuzz FILE).
+inline void Say(const char* what, const Status& s) {
+  static const bool verbose = std::getenv("SHARDMESH_FUZZ_VERBOSE") != nullptr;
+  if (verbose) std::fprintf(stderr, "%s: %s\n", what, s.ok() ? "OK" : s.ToString().c_str());
 }
 
 inline std::string_view AsText(const uint8_t* data, size_t size) {

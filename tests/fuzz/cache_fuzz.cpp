@@ -13,15 +13,16 @@ using namespace shardmesh;
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string path = fuzz::WriteTemp("cache.h5", fuzz::AsText(data, size));
   auto r = CacheReader::Open(path);
+  fuzz::Say("CacheReader::Open", r.status());
   if (!r.ok()) return 0;
   const CacheReader& c = **r;
   std::vector<float> positions;
   std::vector<int32_t> broken;
   double time = 0;
   const int64_t frames = std::min<int64_t>(c.num_frames(), 16);
-  for (int64_t f = 0; f < frames; ++f) (void)c.ReadFrame(f, &positions, &broken, &time);
+  for (int64_t f = 0; f < frames; ++f) fuzz::Say("ReadFrame", c.ReadFrame(f, &positions, &broken, &time));
   (void)c.ReadFrame(-1, &positions, &broken, &time);  // out of range: refused
   // The rest mesh: cheap with tets; a Delaunay only for a few particles (fuzzing speed).
-  if (!c.rest().tets.empty() || c.rest().X.size() <= 64) (void)BuildRestMesh(c.rest());
+  if (!c.rest().tets.empty() || c.rest().X.size() <= 64) fuzz::Say("BuildRestMesh", BuildRestMesh(c.rest()).status());
   return 0;
 }

@@ -17,6 +17,7 @@
 #include "core/io/Cache.h"
 #include "core/io/RestMeshFile.h"
 #include "tests/fuzz/Delimited.h"
+#include "tests/fuzz/FuzzUtil.h"
 #include "wire/Wire.h"
 
 #include <cmath>
@@ -141,9 +142,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   for (int k = 0; k < 1024 && in.Next(&bytes); ++k) {
     v1::CreateMessage m;
     if (!m.ParseFromString(bytes)) return 0;  // gRPC drops the call
-    if (!c.Consume(m).ok()) return 0;         // the call ends with the error
+    const Status s = c.Consume(m);
+    if (!s.ok()) {  // the call ends with the error
+      fuzz::Say("message", s);
+      return 0;
+    }
     if (c.done) {
-      (void)c.Build();
+      fuzz::Say("build", c.Build());
       return 0;
     }
   }

@@ -15,6 +15,7 @@
 #include "core/extract/Extractor.h"
 #include "tests/fuzz/Cube.h"
 #include "tests/fuzz/Delimited.h"
+#include "tests/fuzz/FuzzUtil.h"
 #include "wire/Wire.h"
 
 #include <cmath>
@@ -143,7 +144,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   for (int k = 0; k < 4096 && in.Next(&bytes); ++k) {
     v1::FrameIn m;
     if (!m.ParseFromString(bytes)) return 0;  // gRPC drops the call
-    if (!s.Consume(m).ok()) return 0;         // the stream ends with the error
+    const Status st = s.Consume(m);
+    fuzz::Say("message", st);
+    if (!st.ok()) return 0;  // the stream ends with the error
   }
   return 0;
 }

@@ -9,6 +9,7 @@ using namespace shardmesh;
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string path = fuzz::WriteTemp("mesh.msh", fuzz::AsText(data, size));
   auto m = ReadTetMesh(path);
-  if (m.ok()) (void)FinalizeRestMesh(std::move(m->X), std::move(m->tets));
+  fuzz::Say("ReadTetMesh", m.status());
+  if (m.ok()) fuzz::Say("FinalizeRestMesh", FinalizeRestMesh(std::move(m->X), std::move(m->tets)).status());
   return 0;
 }

@@ -14,11 +14,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   for (size_t i = 0; i < parts.size(); ++i) files.push_back(fuzz::WriteTemp("dump" + std::to_string(i) + ".txt", parts[i]));
   (void)LooksLikeLammpsDump(files[0]);
   auto d = LammpsDump::Open(files);
+  fuzz::Say("LammpsDump::Open", d.status());
   if (!d.ok()) return 0;
   std::vector<float> positions;
   double time = 0;
   const int64_t frames = std::min<int64_t>((*d)->num_frames(), 64);
-  for (int64_t f = 0; f < frames; ++f) (void)(*d)->ReadFrame(f, &positions, &time);
+  for (int64_t f = 0; f < frames; ++f) fuzz::Say("ReadFrame", (*d)->ReadFrame(f, &positions, &time));
   (void)(*d)->ReadFrame(frames, &positions, &time);  // out of range: refused
   return 0;
 }

@@ -11,11 +11,12 @@ using namespace shardmesh;
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string path = fuzz::WriteTemp("points.xyz", fuzz::AsText(data, size));
   auto X = ReadPoints(path);
+  fuzz::Say("ReadPoints", X.status());
   if (!X.ok() || X->size() > 64) return 0;
   CarveOptions carve;
   carve.rule = CarveRule::Length;
   carve.max_edge = 1.5;
   carve.parallel = false;
-  (void)BuildFromParticles(std::move(*X), carve);
+  fuzz::Say("BuildFromParticles", BuildFromParticles(std::move(*X), carve).status());
   return 0;
 }

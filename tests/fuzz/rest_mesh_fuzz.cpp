@@ -11,6 +11,6 @@ using namespace shardmesh;
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   MeshReport report;
   RestMeshFileInfo info;
-  (void)RestMeshFromBytes(data, size, &report, &info, "fuzz");
+  fuzz::Say("RestMeshFromBytes", RestMeshFromBytes(data, size, &report, &info, "fuzz").status());
   return 0;
 }

@@ -32,6 +32,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(parts[0]);
   const std::string variant(parts.size() > 1 ? parts[1] : std::string_view());
   const std::string overrides(parts.size() > 2 ? parts[2] : std::string_view());
-  (void)sim::ParseScene(text, SceneDir(), variant, overrides);
+  fuzz::Say("ParseScene", sim::ParseScene(text, SceneDir(), variant, overrides).status());
   return 0;
 }

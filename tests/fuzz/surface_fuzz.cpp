@@ -16,6 +16,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                                                                               : ".obj";
   const std::string path = fuzz::WriteTemp(std::string("surface") + ext, text);
   auto s = ReadClosedSurface(path);
+  fuzz::Say("ReadClosedSurface", s.status());
   if (s.ok()) {
     (void)SurfaceArea(*s);
     (void)SurfaceVolume(*s);

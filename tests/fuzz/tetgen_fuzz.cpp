@@ -11,6 +11,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fuzz::WriteTemp("mesh.node", parts[0]);
   const std::string ele = fuzz::WriteTemp("mesh.ele", parts.size() > 1 ? parts[1] : std::string_view());
   auto m = ReadTetMesh(ele);
-  if (m.ok()) (void)FinalizeRestMesh(std::move(m->X), std::move(m->tets));
+  fuzz::Say("ReadTetMesh", m.status());
+  if (m.ok()) fuzz::Say("FinalizeRestMesh", FinalizeRestMesh(std::move(m->X), std::move(m->tets)).status());
   return 0;
 }
