@@ -29,7 +29,7 @@ namespace {
 struct ReplayArgs {
   std::vector<std::string> inputs;
   std::string server, out, format = "ply", method = "particle", f3 = "six", select = "both", backend = "auto";
-  bool in_process = false, tls = false, soup = false, quiet = false, velocity = false;
+  bool in_process = false, tls = false, soup = false, quiet = false, velocity = false, obj_pieces = false;
   std::string ca, cert, key;
   double break_stretch = -1, max_edge = 0;
 };
@@ -88,6 +88,7 @@ void Run(const ReplayArgs& a) {
   const bool local = conn->local != nullptr;
   FrameSequenceOptions wo;
   wo.velocity = a.velocity;
+  wo.obj_pieces = a.obj_pieces;
   auto writer = FrameSequenceWriter::Create(a.out, *format, select, wo);
   fail(writer.status());
   const auto t0 = std::chrono::steady_clock::now();
@@ -173,6 +174,7 @@ void Setup(CLI::App& app) {
   cmd->add_flag("--soup", a->soup, "Ask for triangle soup instead of indexed output");
   cmd->add_flag("--velocity", a->velocity,
                 "Write each vertex's velocity (length units per frame; PLY vx vy vz, glTF _VELOCITY, VTP velocity)");
+  cmd->add_flag("--obj-pieces", a->obj_pieces, "OBJ: a group per piece (boundary and interior as materials)");
   cmd->add_option("--backend", a->backend, "In-process server's extraction backend: auto|cpu|cuda")
       ->capture_default_str();
   AddRestOptions(cmd, &a->break_stretch, &a->max_edge);

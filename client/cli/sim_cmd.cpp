@@ -22,7 +22,7 @@ struct SimArgs {
   std::string scene, variant, out, format = "ply", cache, server, set, method = "particle", f3 = "six",
               backend = "auto";
   int64_t frames = 0;
-  bool in_process = false, direct = false, no_mesh = false, quiet = false, velocity = false;
+  bool in_process = false, direct = false, no_mesh = false, quiet = false, velocity = false, obj_pieces = false;
 };
 
 
@@ -53,6 +53,7 @@ void Run(const SimArgs& a) {
   std::unique_ptr<FrameSequenceWriter> writer;
   FrameSequenceOptions wo;
   wo.velocity = a.velocity;
+  wo.obj_pieces = a.obj_pieces;
   if (!a.out.empty())
     writer = OrDie(FrameSequenceWriter::Create(a.out, OrDie(ParseSurfaceFormat(a.format)), SurfaceSelect::Both, wo));
   ExtractOptions eo;
@@ -124,6 +125,7 @@ void Setup(CLI::App& app) {
   c->add_option("--frames", args->frames, "Override the scene's frame count")->check(CLI::PositiveNumber);
   c->add_flag("--velocity", args->velocity,
               "Write each vertex's velocity (length units per frame; PLY vx vy vz, glTF _VELOCITY, VTP velocity)");
+  c->add_flag("--obj-pieces", args->obj_pieces, "OBJ: a group per piece (boundary and interior as materials)");
   c->add_option("--set", args->set, "JSON merge patch applied to the scene, e.g. '{\"fps\": 120}'");
   c->add_option("--cache", args->cache, "Also write an HDF5 cache of the run (docs/cache-format.md)");
   c->add_option("--method", args->method, "Transform: particle | component | translation")->capture_default_str();

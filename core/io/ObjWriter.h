@@ -21,7 +21,9 @@
 
 namespace shardmesh {
 
-/// The OBJ file's text. `s` must pass ValidateSurface (EncodeSurface checks it).
-std::string EncodeObj(const Surface& s, SurfaceSelect select);
+/// The OBJ file's text. `s` must pass ValidateSurface (EncodeSurface checks it). With
+/// `by_piece` (and piece ids in `s`), a group `piece_<id>` a piece instead of the groups
+/// `boundary` and `interior`, which become materials (`usemtl`) inside each piece's group.
+std::string EncodeObj(const Surface& s, SurfaceSelect select, bool by_piece = false);
 
 }  // namespace shardmesh

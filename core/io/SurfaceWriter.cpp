@@ -172,15 +172,20 @@ Status FrameSequenceWriter::Write(const Surface& s) {
   if (finished_) return FailedPrecondition("frame sequence '{}': Write(frame {}) after Finish", folder_, s.frame);
   if (s.frame < 0) return InvalidArgument("frame sequence '{}': frame {} is negative", folder_, s.frame);
   const std::string path = FramePath(s.frame);
+  auto write = [&](const Surface& out) -> Status {
+    if (format_ != SurfaceFormat::Obj || !options_.obj_pieces) return WriteSurface(out, format_, path, select_);
+    SHARDMESH_RETURN_IF_ERROR(ValidateSurface(out));
+    return WriteFileAtomically(path, EncodeObj(out, select_, /*by_piece=*/true));
+  };
   if (options_.velocity) {
     Surface with = s;  // the surface and its velocity against the frame before
     SetVelocity(have_last_ ? &last_ : nullptr, &with);
-    SHARDMESH_RETURN_IF_ERROR(WriteSurface(with, format_, path, select_));
+    SHARDMESH_RETURN_IF_ERROR(write(with));
     last_.frame = s.frame;
     last_.positions = s.positions;
     have_last_ = true;
   } else {
-    SHARDMESH_RETURN_IF_ERROR(WriteSurface(s, format_, path, select_));
+    SHARDMESH_RETURN_IF_ERROR(write(s));
   }
   frames_[s.frame] = path.substr(folder_.size() + 1);
   if (format_ == SurfaceFormat::Vtp) return WriteSeries();

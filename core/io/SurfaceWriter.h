@@ -67,6 +67,8 @@ struct FrameSequenceOptions {
   /// Writes each vertex's velocity (SetVelocity against the frame written before; 0 on the
   /// first) where the format has a place for it: PLY vx vy vz, glTF _VELOCITY, VTP velocity.
   bool velocity = false;
+  /// OBJ only: a group per piece (`g piece_<id>`, boundary and interior as materials).
+  bool obj_pieces = false;
 };
 
 /// One file per frame in a folder: <folder>/<prefix>_000042.<ext> for frame 42. For Vtp it

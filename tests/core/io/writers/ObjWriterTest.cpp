@@ -36,6 +36,20 @@ TEST(ObjWriter, LinesAreExact) {
   EXPECT_EQ(Lines(text), want);
 }
 
+// By piece: a group a piece in ascending id (a triangle's piece is its first vertex's: 0 and
+// 2 here), boundary and interior as materials inside; the other lines as without.
+TEST(ObjWriter, GroupsByPiece) {
+  const std::vector<std::string> lines = Lines(EncodeObj(TwoTriangles(), SurfaceSelect::Both, /*by_piece=*/true));
+  const std::vector<std::string> tail(lines.end() - 6, lines.end());
+  EXPECT_EQ(tail, (std::vector<std::string>{"g piece_0", "usemtl boundary", "f 1//1 2//2 3//3", "g piece_2",
+                                             "usemtl interior", "f 2//2 4//4 3//3"}));
+  EXPECT_EQ(lines.size(), 4u + 8u + 6u);
+  // Without piece ids, the boundary and interior groups as usual.
+  Surface none = TwoTriangles();
+  none.piece.clear();
+  EXPECT_EQ(EncodeObj(none, SurfaceSelect::Both, true), EncodeObj(none, SurfaceSelect::Both));
+}
+
 TEST(ObjWriter, ShortestFloatsReadBackExactly) {
   Surface s = TwoTriangles();
   s.positions[0] = 0.1f;
