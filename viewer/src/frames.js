@@ -71,10 +71,11 @@ export function parseGlb(buffer, name) {
           f.rest = a._rest ? toArray(a._rest, Float32Array) : null;
           f.owner = a._owner ? toArray(a._owner, Int32Array) : null;
           f.piece = a._piece ? toArray(a._piece, Int32Array) : null;  // the server's piece ids
+          f.velocity = a._velocity ? toArray(a._velocity, Float32Array) : null;  // with --velocity
         } else {
           f.position = new Float32Array(0);
           f.normal = f.rest = null;
-          f.owner = f.piece = null;
+          f.owner = f.piece = f.velocity = null;
         }
         f.particles = null;
         resolve(f);

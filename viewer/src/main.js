@@ -2,7 +2,7 @@
 //
 // Query parameters (all optional; the figures script uses them for fixed cameras):
 //   index=frames.json  frame=<frame number>  fps=12  play=1
-//   color=piece|owner|material  boundary=0|1  interior=0|1  particles=0|1
+//   color=piece|owner|velocity|material  boundary=0|1  interior=0|1  particles=0|1
 //   space=world|rest  apart=auto|<distance>  (interior lifted above the boundary, Fig. 4c)
 //   dir=x,y,z (camera direction, fitted to the frame)  cam=x,y,z target=x,y,z (absolute)
 //   fit=first|current  fov=30  zoom=1  ui=0 (no panel)  bg=rrggbb  edges=1 (triangle edges)
@@ -40,7 +40,7 @@ const state = {
   boundaryVisible: flag('boundary', true),
   interiorVisible: flag('interior', true),
   particlesVisible: flag('particles', false),
-  colorBy: ['piece', 'owner', 'material'].includes(q.get('color')) ? q.get('color') : 'piece',
+  colorBy: ['piece', 'owner', 'velocity', 'material'].includes(q.get('color')) ? q.get('color') : 'piece',
   space: q.get('space') === 'rest' ? 'rest' : 'world',
   playing: false,
   fps: Math.min(120, Math.max(1, Number(q.get('fps')) || 12)),
@@ -114,9 +114,26 @@ function applyMaterials() {
   points.visible = state.particlesVisible && state.particles > 0;
 }
 
+// Speed |v| per vertex as colour, from dark blue (still) to yellow (the frame's fastest 1%).
+function speedColors(f, col) {
+  const n = f.numVertices;
+  const speed = new Float32Array(n);
+  for (let v = 0; v < n; ++v) speed[v] = Math.hypot(f.velocity[3 * v], f.velocity[3 * v + 1], f.velocity[3 * v + 2]);
+  const sorted = Float32Array.from(speed).sort();
+  const top = sorted[Math.floor(0.99 * (n - 1))] || 1;
+  for (let v = 0; v < n; ++v) {
+    const s = Math.min(1, speed[v] / top);
+    col[3 * v] = 0.1 + 0.9 * s;
+    col[3 * v + 1] = 0.15 + 0.75 * s * s;
+    col[3 * v + 2] = 0.5 * (1 - s);
+  }
+  return col;
+}
+
 function vertexColors(f, labels) {
   const n = f.numVertices;
   const col = new Float32Array(3 * n);
+  if (state.colorBy === 'velocity' && f.velocity && f.velocity.length === 3 * n) return speedColors(f, col);
   for (let v = 0; v < n; ++v) {
     const k = state.colorBy === 'owner' && f.owner ? hashId(f.owner[v]) % 4096 : Math.max(0, labels.label[v]);
     const c = paletteColor(k);
