@@ -32,6 +32,7 @@ class SessionTest(unittest.TestCase):
         with shardmesh.Session(server, self.rest, break_stretch=0.1, label="python test") as s:
             self.assertEqual(s.num_particles, N)
             self.assertGreater(s.num_tets, 0)
+            prev = None
             for k, x in enumerate(self.frames):
                 r = s.frame(x)
                 self.assertEqual(r.frame, k)
@@ -46,12 +47,17 @@ class SessionTest(unittest.TestCase):
                 self.assertTrue(0 <= r.owner.min() and r.owner.max() < N)
                 np.testing.assert_allclose(np.linalg.norm(r.normals, axis=1), 1, atol=1e-3)
                 self.assertTrue(np.isfinite(r.vertices).all())
-                # Arrays the server may or may not send: None when it did not.
+                # rest only when asked for; piece ids from the server; velocity from the frame before.
                 self.assertIsNone(r.rest)
-                if r.piece is not None:
-                    self.assertEqual(r.piece.shape[0], V)
-                if r.velocity is not None:
-                    self.assertEqual(r.velocity.shape, (V, 3))
+                self.assertEqual((r.piece.shape, r.piece.dtype), ((V,), np.int32))
+                self.assertEqual((r.velocity.shape, r.velocity.dtype), ((V, 3), np.float32))
+                if prev is None:
+                    self.assertFalse(r.velocity.any())
+                else:
+                    n = len(prev.vertices)  # append-only ids: the vertices the frame before had
+                    np.testing.assert_allclose(r.velocity[:n], r.vertices[:n] - prev.vertices, atol=1e-6)
+                    self.assertFalse(r.velocity[n:].any())
+                prev = r
                 self.assertIn("vertices", r.arrays)
                 # Closed: every edge in exactly two triangles, used once in each direction.
                 c = r.closure()
@@ -61,6 +67,7 @@ class SessionTest(unittest.TestCase):
             self.assertGreater(r.broken_total, 0)
             self.assertGreater(int(r.interior.sum()), 0)
             self.assertEqual(components(r.indices, r.num_vertices), 2)
+            self.assertEqual(len(set(r.piece.tolist())), 2)  # the server's pieces: the two halves
             self.assertIn("topology", r.times)
             info = s.info()
             self.assertEqual(info.next_frame, len(self.frames))

@@ -150,7 +150,8 @@ class _Stream:
     """One Stream call: frames go in through a queue; a reader thread turns what comes back into
     events ("surface", Surface) | ("end", None) | ("error", Error) in order."""
 
-    def __init__(self, stub: Any, metadata: Sequence[Tuple[str, str]]):
+    def __init__(self, stub: Any, metadata: Sequence[Tuple[str, str]], motion: Optional[Dict[str, Any]] = None):
+        self._motion = motion if motion is not None else {}  # the session's last frame and positions
         self._requests: "queue.Queue[Optional[List[Any]]]" = queue.Queue()
         self.events: "queue.Queue[Tuple[str, Any]]" = queue.Queue()
         self._topology: Dict[str, np.ndarray] = {}  # last topology arrays received on this stream
@@ -159,6 +160,23 @@ class _Stream:
         self.call = stub.Stream(self._generate(), metadata=tuple(metadata))
         self._thread = threading.Thread(target=self._read, name="shardmesh-stream", daemon=True)
         self._thread.start()
+
+    def _add_velocity(self, s: Surface, soup: bool) -> None:
+        """Sets s.velocity where the server sent none (indexed form): each vertex's position now
+        less its position in the session's frame before (vertex ids are append-only, so this is
+        the owner's rigid motion), per frame; 0 on a vertex's first frame, as the C++ writers'
+        SetVelocity."""
+        if "velocity" in s.arrays or soup:
+            return  # sent, or soup (no stable vertex ids)
+        v = np.zeros_like(s.vertices)
+        last = self._motion.get("frame", -1)
+        prev = self._motion.get("vertices")
+        if prev is not None and last < s.frame and last >= 0:
+            k = min(len(prev), len(s.vertices))
+            v[:k] = (s.vertices[:k] - prev[:k]) / np.float32(s.frame - last)
+        if last < s.frame:
+            self._motion["frame"], self._motion["vertices"] = s.frame, s.vertices
+        s.arrays["velocity"] = v
 
     def send(self, messages: List[Any]) -> None:
         self._requests.put(messages)
@@ -264,10 +282,12 @@ class _Stream:
                 raise Error(f"surface of frame {h.frame}: {name} {got}, expected {shape}", grpc.StatusCode.INTERNAL)
         t = h.times
         times = {f.name[:-3] if f.name.endswith("_ms") else f.name: getattr(t, f.name) for f in t.DESCRIPTOR.fields}
-        return Surface(frame=int(h.frame), vertices=out["vertices"], indices=out["indices"], normals=out["normals"],
-                       interior=interior, owner=out["owner"], topology_version=int(h.topology_version),
-                       has_topology=bool(topo), newly_broken=int(h.newly_broken), broken_total=int(h.broken_total),
-                       times=times, arrays=out)
+        surface = Surface(frame=int(h.frame), vertices=out["vertices"], indices=out["indices"],
+                          normals=out["normals"], interior=interior, owner=out["owner"],
+                          topology_version=int(h.topology_version), has_topology=bool(topo),
+                          newly_broken=int(h.newly_broken), broken_total=int(h.broken_total), times=times, arrays=out)
+        self._add_velocity(surface, soup)
+        return surface
 
 
 @dataclass
@@ -334,6 +354,7 @@ class Session:
         self._next_frame: Optional[int] = None
         self._dropped = False
         self._closed = False
+        self._motion: Dict[str, Any] = {}  # the last surface's frame and vertices (velocities)
         self.created: Any = None  #: the SessionCreated reply (``.info``: counts, mesh notes), None when attached
         self._conn = _Connection(server, credentials=credentials, server_binary=server_binary, server_args=server_args)
         try:
@@ -628,7 +649,7 @@ class Session:
         if self._pending and self._pending[0].frame > nf:
             raise FailedPrecondition(f"session {self.id} expects frame {nf}, but frames from "
                                      f"{self._pending[0].frame} are waiting to be sent (the server lost frames)")
-        stream = _Stream(self._conn.stub, md)
+        stream = _Stream(self._conn.stub, md, self._motion)
         for p in self._pending:
             if p.frame >= nf:  # not accepted before the drop: send again
                 stream.send(self._encode(p))

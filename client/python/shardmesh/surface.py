@@ -80,7 +80,10 @@ class Surface:
         interior: T bool, True for fracture (crack) triangles, False for the original boundary.
         owner: V int32, the particle each vertex follows.
         rest: V x 3 float32 rest-space positions (``send_rest=True``), else None.
-        piece, velocity: when the server sends them (newer servers), else None.
+        piece: V int32 piece (fragment) ids, when the server sends them (servers since pieces).
+        velocity: V x 3 float32, each vertex's rigid motion since the frame before, per frame
+            (computed from consecutive surfaces: vertex ids are append-only), 0 on a vertex's
+            first frame; None for soup output.
         arrays: every array received, by name (``"vertices"``, ``"flags"``, ...), including
             ones this package does not know yet.
         topology_version: changes only when the mesh's topology changed.
