@@ -3,6 +3,7 @@
 #include "core/mesh/Build.h"
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/IO/OFF.h>
 #include <CGAL/IO/polygon_soup_io.h>
 
 #include <algorithm>
@@ -78,6 +79,40 @@ Status CheckPlyHeader(const std::string& path, size_t file_bytes) {
   return element_done();
 }
 
+// CGAL 5.5's OFF reader trusts a line to hold the values the header's prefixes announce: with
+// "COFF" a facet line's colour is read at entries past the line's end (a heap overflow, found by
+// tests/fuzz/surface_fuzz), and normals and texture coordinates are located the same way. None
+// of them is used here, so the prefixes ST, C and N are dropped from the keyword ("CNOFF" is
+// read as "OFF": the first three values of a vertex line, the indices of a facet line, the rest
+// ignored), and a binary file with them, whose layout they change, is refused. `text` is the
+// file; returns what CGAL is to read.
+StatusOr<std::string> PlainOff(const std::string& path, std::string text) {
+  size_t i = 0;
+  while (i < text.size()) {  // blanks and comment lines before the keyword, as CGAL skips them
+    if (std::isspace(static_cast<unsigned char>(text[i]))) {
+      ++i;
+    } else if (text[i] == '#') {
+      while (i < text.size() && text[i] != '\n') ++i;
+    } else {
+      break;
+    }
+  }
+  size_t end = i;
+  while (end < text.size() && std::isalnum(static_cast<unsigned char>(text[end]))) ++end;
+  size_t j = i;
+  if (text.compare(j, 2, "ST") == 0 && j + 2 < end) j += 2;
+  if (j < end && text[j] == 'C') ++j;
+  if (j < end && text[j] == 'N') ++j;
+  if (j == i) return text;
+  size_t k = end;
+  while (k < text.size() && (text[k] == ' ' || text[k] == '\t')) ++k;
+  if (text.compare(k, 6, "BINARY") == 0)
+    return InvalidArgument("{}: binary OFF with colours, normals or texture coordinates ({}) is not read", path,
+                           text.substr(i, end - i));
+  text.erase(i, j - i);
+  return text;
+}
+
 // The containers CGAL's readers fill, with a bound on what a count read from the file may
 // make them hold: an OFF header's vertex and facet counts and a facet's vertex count are
 // resized to as read: a facet of 2^62 vertices threw std::length_error out of the reader
@@ -117,8 +152,18 @@ StatusOr<ClosedSurface> ReadClosedSurface(const std::string& path) {
   BoundedVector<BoundedVector<std::size_t>> polys;
   g_bound = file_bytes;
   try {
-    if (!CGAL::IO::read_polygon_soup(path, pts, polys, CGAL::parameters::verbose(false)))
-      return InvalidArgument("{}: not a readable {} surface", path, ext.substr(1));
+    bool read = false;
+    if (ext == ".off") {
+      std::ifstream in(path, std::ios::binary);
+      std::ostringstream text;
+      text << in.rdbuf();
+      SHARDMESH_ASSIGN_OR_RETURN(std::string off, PlainOff(path, text.str()));
+      std::istringstream is(std::move(off));
+      read = CGAL::IO::read_OFF(is, pts, polys, CGAL::parameters::verbose(false));
+    } else {
+      read = CGAL::IO::read_polygon_soup(path, pts, polys, CGAL::parameters::verbose(false));
+    }
+    if (!read) return InvalidArgument("{}: not a readable {} surface", path, ext.substr(1));
   } catch (const TooLarge& e) {
     return InvalidArgument("{}: a count of {} in a file of {} bytes", path, e.n, file_bytes);
   } catch (const std::exception& e) {  // CGAL's readers may throw on what they cannot parse

@@ -319,6 +319,27 @@ TEST(Surface, OffCountsPastTheFileAreRefused) {
             dir + "b.off: a count of 1000000000 in a file of 51 bytes");
 }
 
+// Colours, normals and texture coordinates of OFF files are not read (CGAL's reader reads a
+// colour past a facet line's end: found by tests/fuzz): COFF and NOFF read as OFF, whatever
+// follows a vertex's x y z or a facet's indices; binary files with them are refused.
+TEST(Surface, OffPrefixesAreReadAsPlainOff) {
+  const std::string dir = ::testing::TempDir() + "/shardmesh_coff_";
+  auto read = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + name) << text;
+    return ReadClosedSurface(dir + name);
+  };
+  for (const char* head : {"COFF", "# comment\nCNOFF", "STCNOFF"}) {
+    auto s = read("a.off", std::string(head) + "\n4 4 0\n0 0 0 255 0 0\n1 0 0 0.5\n0 1 0\n0 0 1 1 2 3 4 5 6\n"
+                                               "3 0 2 1 255\n3 0 1 3 1 2\n3 0 3 2\n3 1 2 3 0.1 0.2 0.3 0.4\n");
+    ASSERT_TRUE(s.ok()) << head << ": " << s.status();
+    EXPECT_EQ(s->V.size(), 4u);
+    EXPECT_EQ(s->V[3].z, 1.0);
+    EXPECT_EQ(s->F.size(), 4u);
+  }
+  EXPECT_EQ(Message(read("b.off", "NOFF BINARY\n").status()),
+            dir + "b.off: binary OFF with colours, normals or texture coordinates (NOFF) is not read");
+}
+
 // The acceptance test of the surface builder.
 TEST(BuildFromSurface, Armadillo50k) {
   auto s = ReadClosedSurface(TestAsset("armadillo.off"));
