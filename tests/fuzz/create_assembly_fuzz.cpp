@@ -11,7 +11,8 @@
 // the server's memory accounting (CheckCapacity) and ToExtractOptions (server/Session.cpp;
 // its enum checks are copied).
 //
-// Input: CreateMessage messages, each preceded by its size as a varint (tests/fuzz/Delimited.h).
+// Input: CreateMessage messages, each preceded by its size as a varint (tests/fuzz/Delimited.h);
+// each is parsed as the server parses its raw method's bytes (wire::ParseMessage).
 #include "core/extract/BreakInference.h"
 #include "core/extract/Extractor.h"
 #include "core/io/Cache.h"
@@ -19,6 +20,9 @@
 #include "tests/fuzz/Delimited.h"
 #include "tests/fuzz/FuzzUtil.h"
 #include "wire/Wire.h"
+
+#include <grpcpp/support/byte_buffer.h>
+#include <grpcpp/support/slice.h>
 
 #include <cmath>
 
@@ -141,7 +145,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::string bytes;
   for (int k = 0; k < 1024 && in.Next(&bytes); ++k) {
     v1::CreateMessage m;
-    if (!m.ParseFromString(bytes)) return 0;  // gRPC drops the call
+    // As the server parses a message its raw method received (wire::ParseMessage).
+    grpc::Slice slice(bytes.data(), bytes.size());
+    grpc::ByteBuffer buffer(&slice, 1);
+    if (!wire::ParseMessage(&buffer, &m, "create stream message").ok()) return 0;  // INVALID_ARGUMENT ends the call
     const Status s = c.Consume(m);
     if (!s.ok()) {  // the call ends with the error
       fuzz::Say("message", s);

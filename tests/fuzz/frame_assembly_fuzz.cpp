@@ -11,12 +11,16 @@
 // FrameOut messages (EncodeSurface), the resend buffer, persistence.
 //
 // Input: one byte of session options (transform method, F3 set, break inference on or off),
-// then FrameIn messages, each preceded by its size as a varint (tests/fuzz/Delimited.h).
+// then FrameIn messages, each preceded by its size as a varint (tests/fuzz/Delimited.h), each
+// parsed as the server parses its raw method's bytes (wire::ParseMessage).
 #include "core/extract/Extractor.h"
 #include "tests/fuzz/Cube.h"
 #include "tests/fuzz/Delimited.h"
 #include "tests/fuzz/FuzzUtil.h"
 #include "wire/Wire.h"
+
+#include <grpcpp/support/byte_buffer.h>
+#include <grpcpp/support/slice.h>
 
 #include <cmath>
 
@@ -143,7 +147,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::string bytes;
   for (int k = 0; k < 4096 && in.Next(&bytes); ++k) {
     v1::FrameIn m;
-    if (!m.ParseFromString(bytes)) return 0;  // gRPC drops the call
+    // As the server parses a message its raw method received (wire::ParseMessage).
+    grpc::Slice slice(bytes.data(), bytes.size());
+    grpc::ByteBuffer buffer(&slice, 1);
+    if (!wire::ParseMessage(&buffer, &m, "stream message").ok()) return 0;  // INVALID_ARGUMENT ends the call
     const Status st = s.Consume(m);
     fuzz::Say("message", st);
     if (!st.ok()) return 0;  // the stream ends with the error
