@@ -7,6 +7,7 @@
 #include <CGAL/IO/polygon_soup_io.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cctype>
 #include <cmath>
 #include <fstream>
@@ -43,6 +44,7 @@ Status CheckPlyHeader(const std::string& path, size_t file_bytes) {
     return absl::OkStatus();
   };
   for (int no = 1; std::getline(in, line); ++no) {
+    if (no <= 2) continue;  // "ply" and the format line: the reader takes no keyword from them
     std::istringstream words(line);
     std::string keyword;
     words >> keyword;
@@ -79,37 +81,75 @@ Status CheckPlyHeader(const std::string& path, size_t file_bytes) {
   return element_done();
 }
 
-// CGAL 5.5's OFF reader trusts a line to hold the values the header's prefixes announce: with
-// "COFF" a facet line's colour is read at entries past the line's end (a heap overflow, found by
-// tests/fuzz/surface_fuzz), and normals and texture coordinates are located the same way. None
-// of them is used here, so the prefixes ST, C and N are dropped from the keyword ("CNOFF" is
-// read as "OFF": the first three values of a vertex line, the indices of a facet line, the rest
-// ignored), and a binary file with them, whose layout they change, is refused. `text` is the
-// file; returns what CGAL is to read.
-StatusOr<std::string> PlainOff(const std::string& path, std::string text) {
-  size_t i = 0;
-  while (i < text.size()) {  // blanks and comment lines before the keyword, as CGAL skips them
-    if (std::isspace(static_cast<unsigned char>(text[i]))) {
-      ++i;
-    } else if (text[i] == '#') {
-      while (i < text.size() && text[i] != '\n') ++i;
-    } else {
-      break;
+// CGAL 5.5's OFF reader (CGAL/IO/OFF/) trusts a file in two ways a damaged one breaks:
+//   - a line holds the values the keyword's prefixes announce: with "COFF" a facet line's colour
+//     is read at entries past the line's end (a heap overflow, found by tests/fuzz/surface_fuzz),
+//     and normals and texture coordinates are located the same way. None of them is used here,
+//     so the prefixes ST, C and N are dropped from the keyword ("CNOFF" is read as "OFF": the
+//     first three values of a vertex line, the indices of a facet line, the rest ignored), and
+//     a binary file with them, whose layout they change, is refused;
+//   - the header's counts go into ints unchecked: the edge count is doubled (found by
+//     tests/fuzz/surface_fuzz: 2 x 1600482916) and 2.1 (vertices + facets) converted to int
+//     (found alike: 4.2e9), so an edge count past 2^30 is refused (it is not used), and so
+//     are vertex and facet counts that are negative or more than the file's bytes or 10^9.
+// `text` is the file; returns what CGAL is to read.
+StatusOr<std::string> PrepareOff(const std::string& path, std::string text) {
+  auto skip = [&](size_t i) {  // blanks and comments, as CGAL skips them before and after the keyword
+    while (i < text.size()) {
+      if (std::isspace(static_cast<unsigned char>(text[i]))) {
+        ++i;
+      } else if (text[i] == '#') {
+        while (i < text.size() && text[i] != '\n') ++i;
+      } else {
+        break;
+      }
     }
-  }
+    return i;
+  };
+  const size_t i = skip(0);
   size_t end = i;
   while (end < text.size() && std::isalnum(static_cast<unsigned char>(text[end]))) ++end;
   size_t j = i;
   if (text.compare(j, 2, "ST") == 0 && j + 2 < end) j += 2;
   if (j < end && text[j] == 'C') ++j;
   if (j < end && text[j] == 'N') ++j;
-  if (j == i) return text;
-  size_t k = end;
-  while (k < text.size() && (text[k] == ' ' || text[k] == '\t')) ++k;
-  if (text.compare(k, 6, "BINARY") == 0)
+  const size_t prefixes = j - i;
+  if (j < end && text[j] == '4') ++j;
+  const bool dimension = j < end && text[j] == 'n';
+  const size_t k = skip(end);
+  const bool binary = text.compare(k, 6, "BINARY") == 0;
+  if (prefixes > 0 && binary)
     return InvalidArgument("{}: binary OFF with colours, normals or texture coordinates ({}) is not read", path,
                            text.substr(i, end - i));
-  text.erase(i, j - i);
+  // The counts: [dimension] vertices facets edges.
+  std::vector<int64_t> counts;
+  const size_t want = dimension ? 4 : 3;
+  if (binary) {
+    size_t p = text.find('\n', k);
+    for (p = p == std::string::npos ? text.size() : p + 1; counts.size() < want && p + 4 <= text.size(); p += 4)
+      counts.push_back(int32_t(uint32_t(uint8_t(text[p])) << 24 | uint32_t(uint8_t(text[p + 1])) << 16 |
+                               uint32_t(uint8_t(text[p + 2])) << 8 | uint32_t(uint8_t(text[p + 3]))));
+  } else {
+    size_t p = k;
+    while (counts.size() < want) {
+      while (p < text.size() && std::isspace(static_cast<unsigned char>(text[p]))) ++p;
+      int64_t v = 0;
+      auto r = std::from_chars(text.data() + p, text.data() + text.size(), v);
+      if (r.ec != std::errc()) break;
+      counts.push_back(v);
+      p = size_t(r.ptr - text.data());
+    }
+  }
+  if (counts.size() >= want - 1) {
+    const int64_t nv = counts[want - 3], nf = counts[want - 2];
+    const int64_t bound = std::min<int64_t>(int64_t(text.size()), 1000000000);
+    if (nv < 0 || nf < 0 || nv + nf > bound)
+      return InvalidArgument("{}: OFF counts of {} vertices and {} facets in a file of {} bytes", path, nv, nf,
+                             text.size());
+  }
+  if (counts.size() == want && (counts.back() >= (int64_t(1) << 30) || counts.back() <= -(int64_t(1) << 30)))
+    return InvalidArgument("{}: OFF edge count {} out of range", path, counts.back());
+  text.erase(i, prefixes);
   return text;
 }
 
@@ -157,7 +197,7 @@ StatusOr<ClosedSurface> ReadClosedSurface(const std::string& path) {
       std::ifstream in(path, std::ios::binary);
       std::ostringstream text;
       text << in.rdbuf();
-      SHARDMESH_ASSIGN_OR_RETURN(std::string off, PlainOff(path, text.str()));
+      SHARDMESH_ASSIGN_OR_RETURN(std::string off, PrepareOff(path, text.str()));
       std::istringstream is(std::move(off));
       read = CGAL::IO::read_OFF(is, pts, polys, CGAL::parameters::verbose(false));
     } else {

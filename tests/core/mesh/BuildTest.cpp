@@ -281,6 +281,10 @@ TEST(Surface, PlyHeadersTheReaderWouldMisreadAreRefused) {
   EXPECT_EQ(Message(read("a.ply", "ply\nformat ascii 1.0\nproperty float w\nelement vertex 4\nproperty float x\n"
                                   "property float y\nproperty float z\n" + tail).status()),
             dir + "a.ply:3: PLY property before any element");
+  // The second line is the format line to the reader, whatever it says (found by tests/fuzz).
+  EXPECT_EQ(Message(read("a2.ply", "ply\nend_header ascii 1.0\nproperty float w\nelement vertex 4\nproperty float x\n"
+                                   "property float y\nproperty float z\n" + tail).status()),
+            dir + "a2.ply:3: PLY property before any element");
   EXPECT_EQ(Message(read("b.ply", "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
                                   "property uchar z\n" + tail).status()),
             dir + "b.ply:6: PLY vertex coordinate z of type 'uchar' (float or double expected)");
@@ -314,7 +318,7 @@ TEST(Surface, OffCountsPastTheFileAreRefused) {
   auto good = read("good.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n" + faces);
   ASSERT_TRUE(good.ok()) << good.status();
   EXPECT_EQ(Message(read("a.off", "OFF\n1000000000 4 0\n0 0 0\n").status()),
-            dir + "a.off: a count of 1000000000 in a file of 25 bytes");
+            dir + "a.off: OFF counts of 1000000000 vertices and 4 facets in a file of 25 bytes");
   EXPECT_EQ(Message(read("b.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n1000000000 0 2 1\n").status()),
             dir + "b.off: a count of 1000000000 in a file of 51 bytes");
 }
@@ -338,6 +342,12 @@ TEST(Surface, OffPrefixesAreReadAsPlainOff) {
   }
   EXPECT_EQ(Message(read("b.off", "NOFF BINARY\n").status()),
             dir + "b.off: binary OFF with colours, normals or texture coordinates (NOFF) is not read");
+  // The edge count, unused, which CGAL doubles in an int (found by tests/fuzz).
+  EXPECT_EQ(Message(read("c.off", "OFF\n4 4 1600482916\n").status()), dir + "c.off: OFF edge count 1600482916 out of range");
+  EXPECT_EQ(Message(read("e.off", "OFF\n4000000000 4 0\n").status()),
+            dir + "e.off: OFF counts of 4000000000 vertices and 4 facets in a file of 19 bytes");
+  EXPECT_EQ(Message(read("d.off", std::string("OFF BINARY\n\0\0\0\4\0\0\0\4\x7f\0\0\0", 23)).status()),
+            dir + "d.off: OFF edge count 2130706432 out of range");
 }
 
 // The acceptance test of the surface builder.
