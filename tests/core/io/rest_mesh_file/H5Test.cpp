@@ -91,8 +91,8 @@ TEST(H5, ChunksAndElementSizesPastTheBoundAreRefused) {
   auto f = File::CreateInMemory("odd.h5");
   ASSERT_TRUE(f.ok());
   std::vector<double> x(12, 1.0);
-  {  // 4 x 3 doubles in chunks of 65536 x 1024 (512 MB)
-    hsize_t dims[2] = {4, 3}, maxd[2] = {H5S_UNLIMITED, H5S_UNLIMITED}, chunk[2] = {65536, 1024};
+  {  // 4 x 3 doubles in chunks of 65536 x 8191 (4 GB: past the bound for any in-memory file size)
+    hsize_t dims[2] = {4, 3}, maxd[2] = {H5S_UNLIMITED, H5S_UNLIMITED}, chunk[2] = {65536, 8191};
     const hid_t space = H5Screate_simple(2, dims, maxd), dcpl = H5Pcreate(H5P_DATASET_CREATE);
     H5Pset_chunk(dcpl, 2, chunk);
     const hid_t ds = H5Dcreate2(f->id(), "/chunky", H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
@@ -113,7 +113,7 @@ TEST(H5, ChunksAndElementSizesPastTheBoundAreRefused) {
     H5Tclose(type);
   }
   const std::string chunky = Message(f->Read<double>("/chunky", nullptr, 2, {3}).status());
-  EXPECT_EQ(chunky.rfind("odd.h5: dataset /chunky (one chunk): shape 65536 x 1024 is more data than a file of ", 0), 0u)
+  EXPECT_EQ(chunky.rfind("odd.h5: dataset /chunky (one chunk): shape 65536 x 8191 is more data than a file of ", 0), 0u)
       << chunky;
   EXPECT_EQ(Message(f->ReadRows<double>("/wide", 0, 1).status()), "odd.h5: dataset /wide: elements of 40 bytes are not numbers");
   ASSERT_TRUE(f->Write<double>("/fine", x, {4, 3}).ok());  // what the helper writes reads back
