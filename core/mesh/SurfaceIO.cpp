@@ -30,8 +30,9 @@ namespace {
 //   - an element's count is at most the file's size in bytes, and an element with items has a
 //     property (the reader loops over the count reading the properties: with none it never
 //     reaches the end of the file, and "element vertex -1" is 2^64 - 1 items).
-// The first two and the last were found by tests/fuzz/surface_fuzz; the others are the same
-// unchecked assumptions, seen in the reader's code.
+// Lines 1 and 2 ("ply" and the format) are skipped as the reader skips them: it takes no
+// keyword from them, whatever they say. The first two checks and the last were found by
+// tests/fuzz/surface_fuzz; the others are the same unchecked assumptions, seen in its code.
 Status CheckPlyHeader(const std::string& path, size_t file_bytes) {
   std::ifstream in(path, std::ios::binary);
   std::string line, element;
@@ -154,8 +155,8 @@ StatusOr<std::string> PrepareOff(const std::string& path, std::string text) {
 }
 
 // The containers CGAL's readers fill, with a bound on what a count read from the file may
-// make them hold: an OFF header's vertex and facet counts and a facet's vertex count are
-// resized to as read: a facet of 2^62 vertices threw std::length_error out of the reader
+// make them hold: an OFF facet's vertex count (and the header's counts, checked before too)
+// is resized to as read: a facet of 2^62 vertices threw std::length_error out of the reader
 // (found by tests/fuzz/surface_fuzz), and 10^9 vertices would take 24 GB. A file of S
 // bytes holds at most S points, S polygons and S vertices in a polygon, so resizing past S
 // throws TooLarge, which ReadClosedSurface turns into an error.
