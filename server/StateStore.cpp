@@ -101,9 +101,10 @@ Status StateStore::SaveState(const Session& s) const {
 }
 
 namespace {
-std::string TopologyName(const Surface& t) {
-  return fmt::format("topology_{}_{}.h5", t.topology_version, t.pieces_version);
+std::string TopologyName(uint64_t topology_version, uint64_t pieces_version) {
+  return fmt::format("topology_{}_{}.h5", topology_version, pieces_version);
 }
+std::string TopologyName(const Surface& t) { return TopologyName(t.topology_version, t.pieces_version); }
 }  // namespace
 
 Status StateStore::SaveKept(const Session& s) const {
@@ -181,7 +182,7 @@ StatusOr<std::deque<Session::Kept>> LoadKept(const fs::path& folder, int64_t nex
     SHARDMESH_ASSIGN_OR_RETURN(k.normals, f.Read<float>("/normals"));
     SHARDMESH_ASSIGN_OR_RETURN(const int64_t tv, f.ReadIntAttr("/", "topology_version"));
     SHARDMESH_ASSIGN_OR_RETURN(const int64_t pv, f.ReadIntAttr("/", "pieces_version"));
-    const std::string tname = fmt::format("topology_{}_{}.h5", tv, pv);
+    const std::string tname = TopologyName(uint64_t(tv), uint64_t(pv));
     auto it = topologies.find(tname);
     if (it == topologies.end()) {
       SHARDMESH_ASSIGN_OR_RETURN(h5::File tf, h5::File::Open((folder / tname).string()));
